@@ -1,0 +1,49 @@
+cmake_minimum_required(VERSION 3.25)
+project(lander VERSION 0.1.0 LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+option(LANDER_FUZZ "Build the libFuzzer targets (clang only)" OFF)
+option(LANDER_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+
+# Flags every target of the project shares: warnings are errors, and no floating-point contraction,
+# so that host (gcc, clang) and Cortex-M results agree bit for bit.
+add_library(lander_flags INTERFACE)
+target_compile_options(lander_flags INTERFACE
+  -Wall -Wextra -Wpedantic -Werror -ffp-contract=off -fno-math-errno)
+# GCC 12 reports false -Wrestrict overlaps inside std::string's operator+ at -O2/-O3 (GCC bugs
+# 105329 and 105651, fixed in GCC 13); the warning stays on everywhere else.
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+  target_compile_options(lander_flags INTERFACE $<$<COMPILE_LANGUAGE:CXX>:-Wno-restrict>)
+endif()
+if(LANDER_SANITIZE)
+  target_compile_options(lander_flags INTERFACE -fsanitize=address,undefined -fno-sanitize-recover=all
+    -fno-omit-frame-pointer)
+  target_link_options(lander_flags INTERFACE -fsanitize=address,undefined)
+endif()
+
+# Flags of code that runs on the target: no exceptions, no RTTI.
+add_library(lander_embedded_flags INTERFACE)
+target_compile_options(lander_embedded_flags INTERFACE
+  $<$<COMPILE_LANGUAGE:CXX>:-fno-exceptions -fno-rtti>)
+
+add_subdirectory(firmware)
+
+if(CMAKE_CROSSCOMPILING)
+  # Cross build for a Cortex-M: only the firmware and its processor-in-the-loop images.
+  enable_testing()
+  add_subdirectory(firmware/target)
+  return()
+endif()
+
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+add_subdirectory(host_sim)
+add_subdirectory(learner)
+
+include(CTest)
+if(BUILD_TESTING)
+  add_subdirectory(tests)
+endif()

@@ -1,0 +1,158 @@
+// The tile coder (SPEC 3): one observation -> its active features' hashed indices, in family and
+// tiling order, plus the per-family feature weights. The one implementation used by the learner for
+// training and by the frozen controller in flight. No heap, no exceptions, no virtual calls, and the
+// same work for every input.
+#pragma once
+#include <array>
+#include <cmath>
+#include <cstdint>
+
+#include "lander/fw/tile_config.hpp"
+
+namespace lander::fw {
+
+using Observation = std::array<double, kVariables>;
+enum : int { kX = 0, kY = 1, kVx = 2, kVy = 3, kTheta = 4, kOmega = 5 };
+
+// Status bits of an encoding; 0 means every input was an ordinary finite number.
+enum EncodeStatus : std::uint8_t {
+  kEncodeOk = 0,
+  kEncodeNonFinite = 1,   // NaN or infinity: NaN encodes as 0, +-inf as the clamp bound (0 if wrapping)
+  kEncodeOutOfRange = 2,  // a wrapping variable beyond 2^30 turns; encodes as 0
+};
+
+// A wrapping variable further than this many tile widths from 0 cannot be reduced exactly in int32.
+inline constexpr double kMaxWrapTurns = 0x1.0p30;
+
+// Tile index of every (variable, offset) pair: the only floor, divide and modulo work of an
+// encoding. Every tiling's index is an integer combination of these (SPEC 3's two-stage rule).
+struct VariableTiles {
+  std::array<std::array<std::int32_t, kMaxOffsets>, kVariables> index;
+};
+
+inline std::uint8_t variable_tiles(const Layout& layout, const Observation& obs, VariableTiles& out) {
+  std::uint8_t status = kEncodeOk;
+  for (int v = 0; v < kVariables; ++v) {
+    const VariableSpec& spec = layout.config.variables[static_cast<std::size_t>(v)];
+    const double raw = obs[static_cast<std::size_t>(v)];
+    const bool finite = math::is_finite(raw);
+    status = static_cast<std::uint8_t>(status | (finite ? 0 : kEncodeNonFinite));
+    double q;
+    if (spec.wraps) {
+      q = (finite ? raw : 0.0) / spec.width;
+      const bool reducible = q <= kMaxWrapTurns && q >= -kMaxWrapTurns;
+      status = static_cast<std::uint8_t>(status | (reducible || !finite ? 0 : kEncodeOutOfRange));
+      q = reducible ? q : 0.0;
+    } else {
+      double c = raw != raw ? 0.0 : raw;
+      c = c < spec.lo ? spec.lo : c;
+      c = c > spec.hi ? spec.hi : c;
+      q = c / spec.width;
+    }
+    const double m = std::floor(q);
+    const auto j = static_cast<std::int32_t>(std::floor((q - m) * spec.offsets));
+    const auto mi = static_cast<std::int32_t>(m);
+    for (std::int32_t k = 0; k < spec.offsets; ++k) {
+      // Tiling k of n sits k/n of a tile further: it uses m for k <= j, m - 1 beyond; then mod T.
+      std::int32_t r = (mi - (k > j ? 1 : 0)) % spec.tiles;
+      r += r < 0 ? spec.tiles : 0;
+      out.index[static_cast<std::size_t>(v)][static_cast<std::size_t>(k)] = r;
+    }
+  }
+  return status;
+}
+
+// Writes layout.active hashed indices to `indices`, family by family, tilings row-major over the
+// family's offset indices (first variable slowest). Returns EncodeStatus bits.
+inline std::uint8_t encode(const Layout& layout, const Observation& obs, std::uint32_t* indices) {
+  VariableTiles tiles;
+  const std::uint8_t status = variable_tiles(layout, obs, tiles);
+  const std::uint32_t mask = layout.index_mask;
+  for (std::int32_t fi = 0; fi < layout.family_count; ++fi) {
+    const FamilyLayout& f = layout.families[static_cast<std::size_t>(fi)];
+    std::uint32_t* out = indices + f.first_feature;
+    out[0] = f.hashed_base;
+    std::uint32_t filled = 1;
+    // Expand variable by variable: out[i*n + k] = out[i] + term(k). In place, from the back, so the
+    // first variable ends up slowest. The last variable's pass also applies the mask.
+    for (std::int32_t pos = 0; pos < f.var_count; ++pos) {
+      const auto p = static_cast<std::size_t>(pos);
+      const std::int32_t var = f.vars[p];
+      const std::int32_t n = layout.config.variables[static_cast<std::size_t>(var)].offsets;
+      std::array<std::uint32_t, kMaxOffsets> term;
+      for (std::int32_t k = 0; k < n; ++k) {
+        const auto idx = static_cast<std::uint32_t>(tiles.index[static_cast<std::size_t>(var)][static_cast<std::size_t>(k)]);
+        term[static_cast<std::size_t>(k)] = f.hashed_tile[p] * idx + f.hashed_tiling[p] * static_cast<std::uint32_t>(k);
+      }
+      const bool last = pos + 1 == f.var_count;
+      const std::uint32_t level_mask = last ? mask : 0xFFFFFFFFu;
+      const auto nu = static_cast<std::uint32_t>(n);
+      for (std::uint32_t i = filled; i-- > 0;) {
+        const std::uint32_t base = out[i];
+        std::uint32_t* dst = out + i * nu;
+        for (std::uint32_t k = nu; k-- > 0;) dst[k] = (base + term[k]) & level_mask;
+      }
+      filled *= nu;
+    }
+    if (f.var_count == 0) out[0] &= mask;
+  }
+  return status;
+}
+
+// Per-family feature weights: n^-p for a family of n tilings, scaled so the feature vector has unit
+// L2 norm; `sum` is the L1 norm (the same for every state). Computed from +, -, *, /, sqrt and the
+// portable exp/log only, so learner and controller (host or target) get the same bits.
+struct FamilyWeights {
+  std::array<double, kMaxFamilies> weight{};
+  double sum = 0.0;
+};
+
+inline double family_power(std::uint32_t tilings, double exponent) {
+  const double n = static_cast<double>(tilings);
+  if (exponent == 0.0) return 1.0;
+  if (exponent == 0.5) return 1.0 / __builtin_sqrt(n);
+  if (exponent == 1.0) return 1.0 / n;
+  return math::exp(-exponent * math::log(n));
+}
+
+inline FamilyWeights family_weights(const Layout& layout) {
+  FamilyWeights w;
+  double norm2 = 0.0;
+  for (std::int32_t fi = 0; fi < layout.family_count; ++fi) {
+    const FamilyLayout& f = layout.families[static_cast<std::size_t>(fi)];
+    const double u = family_power(f.tilings, layout.config.exponent);
+    w.weight[static_cast<std::size_t>(fi)] = u;
+    norm2 += static_cast<double>(f.tilings) * (u * u);
+  }
+  const double norm = __builtin_sqrt(norm2);
+  for (std::int32_t fi = 0; fi < layout.family_count; ++fi) {
+    const FamilyLayout& f = layout.families[static_cast<std::size_t>(fi)];
+    double& u = w.weight[static_cast<std::size_t>(fi)];
+    u /= norm;
+    w.sum += static_cast<double>(f.tilings) * u;
+  }
+  return w;
+}
+
+// N linear outputs sum_j table_o[h_j] f_j at once, summed per family then weighted: the one
+// summation order of the project (learner and controller agree bit for bit through it).
+// read(index) returns std::array<double, N>.
+template <std::size_t N, class Read>
+std::array<double, N> linear_outputs(const Layout& layout, const FamilyWeights& weights,
+                                     const std::uint32_t* indices, Read&& read) {
+  std::array<double, N> total{};
+  for (std::int32_t fi = 0; fi < layout.family_count; ++fi) {
+    const FamilyLayout& f = layout.families[static_cast<std::size_t>(fi)];
+    std::array<double, N> acc{};
+    const std::uint32_t* idx = indices + f.first_feature;
+    for (std::uint32_t t = 0; t < f.tilings; ++t) {
+      const std::array<double, N> value = read(idx[t]);
+      for (std::size_t o = 0; o < N; ++o) acc[o] += value[o];
+    }
+    const double w = weights.weight[static_cast<std::size_t>(fi)];
+    for (std::size_t o = 0; o < N; ++o) total[o] += w * acc[o];
+  }
+  return total;
+}
+
+}  // namespace lander::fw

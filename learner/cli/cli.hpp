@@ -1,0 +1,31 @@
+// Shared pieces of the `lander` subcommands.
+#pragma once
+#include <CLI/CLI.hpp>
+#include <array>
+#include <stdexcept>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "lander/sim/episode.hpp"
+
+namespace lander::cli {
+
+// A bad argument or input file: printed as one line, exit status 2.
+struct UsageError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+// "a,b,c" -> exactly `count` finite numbers, or a UsageError naming the option.
+std::vector<double> parse_numbers(std::string_view option, const std::string& text, std::size_t count);
+sim::Variant parse_variant_option(const std::string& text);
+// Adds --variant original|strict to a subcommand.
+void add_variant_option(CLI::App& cmd, std::string& target);
+
+// Each registers one subcommand (its options and its callback) on the top-level app.
+void register_drop(CLI::App& app);
+void register_sim(CLI::App& app);
+void register_tiles(CLI::App& app);
+void register_golden(CLI::App& app);
+
+}  // namespace lander::cli

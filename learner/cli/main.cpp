@@ -1,0 +1,78 @@
+// `lander`: one executable, one subcommand per job (see `lander --help`).
+#include <cstdio>
+#include <exception>
+
+#include "cli.hpp"
+
+namespace lander::cli {
+
+std::vector<double> parse_numbers(std::string_view option, const std::string& text, std::size_t count) {
+  std::vector<double> out;
+  std::size_t start = 0;
+  while (true) {
+    const std::size_t comma = text.find(',', start);
+    const std::string item = text.substr(start, comma == std::string::npos ? std::string::npos : comma - start);
+    std::size_t used = 0;
+    double v = 0.0;
+    try {
+      v = std::stod(item, &used);
+    } catch (const std::exception&) {
+      used = 0;
+    }
+    if (item.empty() || used != item.size() || !std::isfinite(v)) {
+      throw UsageError(std::string(option) + ": '" + item + "' is not a finite number");
+    }
+    out.push_back(v);
+    if (comma == std::string::npos) break;
+    start = comma + 1;
+  }
+  if (out.size() != count) {
+    throw UsageError(std::string(option) + ": expected " + std::to_string(count) + " comma-separated numbers, got " +
+                     std::to_string(out.size()));
+  }
+  return out;
+}
+
+sim::Variant parse_variant_option(const std::string& text) {
+  const auto v = sim::parse_variant(text);
+  if (!v) throw UsageError("--variant: '" + text + "' is not one of original, strict");
+  return *v;
+}
+
+void add_variant_option(CLI::App& cmd, std::string& target) {
+  cmd.add_option("--variant", target, "Episode semantics: original (the paper's figures) or strict")
+      ->check(CLI::IsMember({"original", "strict"}))
+      ->default_val("original");
+}
+
+}  // namespace lander::cli
+
+int main(int argc, char** argv) {
+  using namespace lander::cli;
+  CLI::App app{"lander: learn to land the Apollo lunar module, and fly the learned policy as firmware"};
+  app.require_subcommand(1, 1);
+  app.set_version_flag("--version", std::string(LANDER_VERSION));
+  register_drop(app);
+  register_sim(app);
+  register_tiles(app);
+  register_golden(app);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForAllHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForVersion& e) {
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    std::fprintf(stderr, "lander: error: %s (see lander --help)\n", e.what());
+    return 2;
+  } catch (const UsageError& e) {
+    std::fprintf(stderr, "lander: error: %s\n", e.what());
+    return 2;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "lander: error: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}

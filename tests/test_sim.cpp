@@ -1,0 +1,202 @@
+// host_sim: the rigid body, contact, friction and impact stress against SPEC 1.4's reference values.
+#include <catch2/catch.hpp>
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+#include "lander/fw/rng.hpp"
+#include "lander/sim/drop.hpp"
+#include "lander/sim/lander.hpp"
+
+using namespace lander::sim;
+using namespace lander::sim::constants;
+using Catch::Matchers::WithinAbs;
+
+namespace {
+double energy(const Lander& l) {
+  return 0.5 * kMass * l.velocity().squaredNorm() + 0.5 * kInertia * l.omega() * l.omega() +
+         kMass * kGravity * l.position().y();
+}
+}  // namespace
+
+TEST_CASE("constants and colliders follow SPEC 1.1-1.2") {
+  CHECK(kThrustMax == 4.081113406545613);
+  CHECK(kRcsMax == 0.16056757359680382);
+  CHECK_THAT(bounding_radius(), WithinAbs(5.292213, 1e-6));
+  const double expected[8][2] = {{-4.044313, -2.882064}, {4.044313, -2.882064}, {-4.535000, -2.726967},
+                                 {4.535000, -2.727874},  {-2.493343, 3.035204}, {-0.245797, 4.275980},
+                                 {1.098377, 2.880107},   {2.261151, 1.174947}};
+  for (int i = 0; i < kColliders; ++i) {
+    CHECK_THAT(colliders()[static_cast<std::size_t>(i)].position.x(), WithinAbs(expected[i][0], 1e-6));
+    CHECK_THAT(colliders()[static_cast<std::size_t>(i)].position.y(), WithinAbs(expected[i][1], 1e-6));
+  }
+  // Leg strength rows [cos d/s, sin d/s], [-sin d/h, cos d/h]; the cabin is the identity.
+  const Mat2& left = colliders()[0].strength;
+  CHECK_THAT(left(0, 0), WithinAbs(std::cos(M_PI / 6) / 3.0e4, 1e-15));
+  CHECK_THAT(left(1, 0), WithinAbs(-std::sin(M_PI / 6) / 1.2e4, 1e-15));
+  CHECK_THAT(colliders()[1].strength(0, 0), WithinAbs(std::cos(5 * M_PI / 6) / 3.0e4, 1e-15));
+  CHECK(colliders()[5].strength == Mat2::Identity());
+}
+
+TEST_CASE("a lander initialised on the ground is raised to its resting height") {
+  CHECK_THAT(rest_height(0.0), WithinAbs(2.882064, 1e-6));
+  Lander l;
+  l.initialise(Pose{0.3, 0.0, 0, 0, 0, 0});
+  // The raise, then one step: the resting lander barely moves (it creeps by a few mm/s).
+  CHECK(std::abs(l.position().y() - 2.882064) < 0.001);
+  CHECK(!l.crashed());
+  // Tilted: the lowest collider touches y = 0 exactly after the raise.
+  const double theta = 0.4;
+  double lowest = 1e9;
+  for (const Collider& c : colliders()) {
+    lowest = std::min(lowest, rest_height(theta) + std::sin(theta) * c.position.x() + std::cos(theta) * c.position.y());
+  }
+  CHECK_THAT(lowest, WithinAbs(0.0, 1e-12));
+}
+
+TEST_CASE("level touchdown: peak impact is 0.3569 per m/s of vertical speed") {
+  const DropResult soft = drop_test(2.5);
+  CHECK_THAT(soft.peak_impact, WithinAbs(0.8924, 5e-5));
+  CHECK(!soft.crashed);
+  CHECK(soft.landed);
+  const DropResult hard = drop_test(3.0);
+  CHECK_THAT(hard.peak_impact, WithinAbs(1.0708, 5e-5));
+  CHECK(hard.crashed);
+  for (double v : {1.0, 2.0, 3.5, 4.0, 5.0}) CHECK_THAT(drop_test(v).peak_impact / v, WithinAbs(0.3569, 5e-5));
+  // The crash threshold is about 2.80 m/s.
+  CHECK(!drop_test(2.79).crashed);
+  CHECK(drop_test(2.81).crashed);
+  CHECK(drop_test(2.5, 0, 0, Variant::strict).landed);
+  CHECK(!drop_test(3.0, 0, 0, Variant::strict).landed);  // strict: a crashed lander never lands
+}
+
+TEST_CASE("free-falling touchdown: the impact scales with vy at the start of the touching step") {
+  Lander l;
+  l.initialise(Pose{0.0, 6.0, 0, 0, 0, 0});
+  double vy_before = 0.0;
+  while (!l.collided(kLeftFoot) && !l.contacted(kLeftFoot)) {
+    vy_before = l.velocity().y();
+    l.step(0.0, 0.0);
+  }
+  CHECK_THAT(l.breakage() / std::abs(vy_before), WithinAbs(0.3569, 5e-5));
+}
+
+TEST_CASE("settling after a drop takes 7, 7, 8, 8, 9 sim steps (within one)") {
+  const double speeds[] = {3.0, 3.25, 3.5, 3.75, 4.0};
+  const int expected[] = {7, 7, 8, 8, 9};
+  for (int i = 0; i < 5; ++i) {
+    const int steps = drop_test(speeds[i]).settle_steps;
+    INFO("speed " << speeds[i]);
+    CHECK(std::abs(steps - expected[i]) <= 1);
+  }
+}
+
+TEST_CASE("free fall follows the discrete closed form") {
+  Lander l;
+  const double y0 = 100.0;
+  l.initialise(Pose{0.0, y0, 0, 0, 0, 0});  // the initialisation runs step 1
+  for (int n = 2; n <= 20; ++n) l.step(0.0, 0.0);
+  const int n = 20;
+  CHECK_THAT(y0 - l.position().y(), WithinAbs(kGravity * kDt * kDt * n * (n + 1) / 2, 1e-9));
+  CHECK_THAT(y0 - l.position().y(), WithinAbs(0.8516, 5e-5));
+  CHECK_THAT(l.velocity().y(), WithinAbs(-kGravity * kDt * n, 1e-12));
+}
+
+TEST_CASE("thrust g / cos(theta) at constant theta holds altitude") {
+  for (double theta : {0.0, 0.2, -0.5}) {
+    Lander l;
+    l.initialise(Pose{0.0, 50.0, 0, 0, theta, 0});
+    // After the zero-thrust initialisation step vy = -g dt; hover from there.
+    const double y1 = l.position().y();
+    const double vy1 = l.velocity().y();
+    for (int i = 0; i < 200; ++i) l.step(kGravity / std::cos(theta), 0.0);
+    CHECK_THAT(l.velocity().y(), WithinAbs(vy1, 1e-12));
+    CHECK_THAT(l.position().y(), WithinAbs(y1 + 200 * kDt * vy1, 1e-9));
+    CHECK_THAT(l.theta(), WithinAbs(theta, 0.0));
+    // The horizontal component accelerates it sideways: -thrust sin(theta).
+    CHECK_THAT(l.velocity().x(), WithinAbs(-200 * kDt * kGravity * std::tan(theta), 1e-9));
+  }
+}
+
+TEST_CASE("RCS alone rotates the lander in place") {
+  Lander l;
+  l.initialise(Pose{5.0, 50.0, 0, 0, 0, 0});
+  const double rcs = 0.1;
+  for (int n = 1; n <= 20; ++n) l.step(0.0, rcs);
+  CHECK_THAT(l.omega(), WithinAbs(rcs * kDt * 20, 1e-14));
+  CHECK_THAT(l.theta(), WithinAbs(rcs * kDt * kDt * 20 * 21 / 2, 1e-14));
+  CHECK(l.position().x() == 5.0);
+  CHECK(l.velocity().x() == 0.0);
+  // Commands beyond the limits are clipped.
+  l.step(1e9, -1e9);
+  CHECK(l.applied_thrust() == kThrustMax);
+  CHECK(l.applied_rcs() == -kRcsMax);
+}
+
+TEST_CASE("a sideways touchdown sticks when slow and slides when fast") {
+  auto after_touchdown = [](double vx) {
+    Lander l;
+    l.initialise(Pose{0.0, 0.0, vx, -0.5, 0, 0});  // impact in the initialisation step
+    for (int i = 0; i < 3; ++i) l.step(0.0, 0.0);
+    return l.velocity().x();
+  };
+  CHECK(std::abs(after_touchdown(0.2)) < 0.01);  // static friction stops it
+  const double fast = after_touchdown(4.0);
+  CHECK(fast > 2.0);  // kinetic friction only slows it
+  CHECK(fast < 4.0);
+}
+
+TEST_CASE("contact never adds energy") {
+  // Level drops: every impact step loses energy, and the lander never regains it.
+  for (double v : {0.5, 1.0, 2.0, 3.0}) {
+    Lander l;
+    l.initialise(Pose{0.0, 4.0, 0.0, -v, 0.0, 0.0});
+    double before_touch = -1.0, e = energy(l);
+    for (int i = 0; i < 60; ++i) {
+      const double prev = e;
+      l.step(0.0, 0.0);
+      e = energy(l);
+      if (before_touch < 0 && l.collided(kLeftFoot)) {
+        before_touch = prev;
+        CHECK(e < prev);
+      }
+      if (before_touch > 0) CHECK(e < before_touch);
+    }
+    CHECK(before_touch > 0);
+  }
+  // Random touchdowns with tilt, spin and sideways speed. The discrete energy of semi-implicit
+  // Euler with impulses at a predicted pose is not exactly monotone (an impulse's work and gravity's
+  // land in different steps): measured over 3,000 such touchdowns its excess stays below 0.4 % of
+  // the energy at the first touch, so 0.5 % bounds "no gain"; and touchdowns dissipate a lot.
+  lander::fw::Rng rng(7);
+  std::vector<double> kept;
+  for (int trial = 0; trial < 300; ++trial) {
+    Lander l;
+    const Pose p{0.0, rng.uniform(3.0, 6.0), rng.uniform(-3.0, 3.0), rng.uniform(-4.0, -0.5),
+                 rng.uniform(-0.6, 0.6), rng.uniform(-0.5, 0.5)};
+    l.initialise(p);
+    double at_first_touch = -1.0;
+    for (int i = 0; i < 80; ++i) {
+      const double before = energy(l);
+      l.step(0.0, 0.0);
+      bool touched = false;
+      for (int c = 0; c < kColliders; ++c) touched = touched || l.collided(c) || l.contacted(c);
+      if (touched && at_first_touch < 0) at_first_touch = before;
+      if (at_first_touch > 0) {
+        INFO("trial " << trial << " step " << i);
+        CHECK(energy(l) <= at_first_touch * 1.005);
+      }
+    }
+    REQUIRE(at_first_touch > 0);
+    kept.push_back(energy(l) / at_first_touch);
+  }
+  std::sort(kept.begin(), kept.end());
+  CHECK(kept[kept.size() / 2] < 0.9);
+}
+
+TEST_CASE("a touch on the cabin is a crash") {
+  Lander l;
+  l.initialise(Pose{0.0, 0.0, 0, -0.3, M_PI, 0});  // upside down: the cabin is lowest
+  CHECK(l.collided(5));
+  CHECK(l.crashed());
+}

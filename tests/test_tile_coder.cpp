@@ -1,0 +1,279 @@
+// The tile coder and the fixed-capacity core (SPEC 3): counts, encoding rules, weights, queues.
+#include <catch2/catch.hpp>
+#include <cmath>
+#include <set>
+#include <vector>
+
+#include "lander/fw/ring_buffer.hpp"
+#include "lander/fw/rng.hpp"
+#include "lander/learn/coder.hpp"
+
+using namespace lander;
+using Catch::Matchers::WithinAbs;
+using Catch::Matchers::WithinRel;
+
+namespace {
+constexpr fw::TileCoderConfig with_subsets(std::initializer_list<int> sizes) {
+  fw::TileCoderConfig c = fw::kPaperConfig;
+  c.subset_sizes = fw::subset_bits(sizes);
+  return c;
+}
+
+std::vector<std::uint32_t> encode(const learn::TileCoder& coder, const fw::Observation& o, std::uint8_t* status = nullptr) {
+  std::vector<std::uint32_t> idx(coder.active() + 8, 0xFFFFFFFFu);
+  const std::uint8_t s = coder.encode(o, idx.data());
+  if (status) *status = s;
+  for (std::size_t i = coder.active(); i < idx.size(); ++i) REQUIRE(idx[i] == 0xFFFFFFFFu);  // no overrun
+  idx.resize(coder.active());
+  return idx;
+}
+}  // namespace
+
+// Counts are compile-time constants too (static_asserts in tile_config.hpp for the paper's).
+static_assert(fw::make_layout(with_subsets({6})).active == 2048);
+static_assert(fw::make_layout(with_subsets({0, 1, 2, 6})).active == 2301);
+
+TEST_CASE("feature counts of the paper's configuration and of other subset lists") {
+  struct Case {
+    std::initializer_list<int> subsets;
+    int families;
+    std::uint32_t active;
+    std::uint64_t total;
+    bool hashed;
+    std::uint32_t table;
+  };
+  const Case cases[] = {
+      {{1, 2, 6}, 22, 2300, 162580216ULL, true, 1u << 20},
+      {{6}, 1, 2048, 2048ULL * 79380ULL, true, 1u << 20},
+      {{1, 2}, 21, 252, 156 + 9820, false, 156 + 9820},
+      {{0, 1, 2, 6}, 23, 2301, 162580217ULL, true, 1u << 20},
+  };
+  for (const Case& c : cases) {
+    const fw::Layout L = fw::make_layout(with_subsets(c.subsets));
+    REQUIRE(L.ok());
+    CHECK(L.family_count == c.families);
+    CHECK(L.active == c.active);
+    CHECK(L.raw_total == c.total);
+    CHECK(L.hashed == c.hashed);
+    CHECK(L.table_size == c.table);
+  }
+}
+
+TEST_CASE("trace capacity is ceil(log_{gamma lambda}(threshold)), exactly") {
+  CHECK(fw::trace_capacity(0.75, 0.05) == 11);
+  CHECK(fw::trace_capacity(0.5, 0.05) == 5);
+  CHECK(fw::trace_capacity(0.9, 0.05) == 29);
+  CHECK(fw::trace_capacity(0.0, 0.05) == 1);
+  CHECK(fw::trace_capacity(1.0, 0.05) == fw::kMaxTraceCapacity);
+  // Exact ties: 0.5^5 == 0.03125 exactly, so 5 suffices; a hair above needs 5, a hair below 6.
+  CHECK(fw::trace_capacity(0.5, 0.03125) == 5);
+  CHECK(fw::trace_capacity(0.5, std::nextafter(0.03125, 1.0)) == 5);
+  CHECK(fw::trace_capacity(0.5, std::nextafter(0.03125, 0.0)) == 6);
+  CHECK(fw::trace_capacity(0.25, 0.25) == 1);
+  // Against libm away from ties.
+  fw::Rng rng(3);
+  for (int i = 0; i < 2000; ++i) {
+    const double d = rng.uniform(0.01, 0.98);
+    const double t = rng.uniform(0.001, 0.9);
+    const double l = std::log(t) / std::log(d);
+    if (std::abs(l - std::round(l)) < 1e-9) continue;
+    CHECK(fw::trace_capacity(d, t) == std::max(1, static_cast<int>(std::ceil(l))));
+  }
+}
+
+TEST_CASE("configuration errors are reported") {
+  fw::TileCoderConfig c = fw::kPaperConfig;
+  c.lambda = 1.5;
+  CHECK(fw::validate(c) == fw::ConfigError::bad_lambda);
+  c = fw::kPaperConfig;
+  c.variables[2].width = 0.0;
+  CHECK(fw::validate(c) == fw::ConfigError::bad_width);
+  c = fw::kPaperConfig;
+  c.subset_sizes = 0;
+  CHECK(fw::validate(c) == fw::ConfigError::bad_subsets);
+  CHECK_THROWS_AS(learn::parse_subsets("1,7"), std::invalid_argument);
+  CHECK_THROWS_AS(learn::parse_subsets("1,1"), std::invalid_argument);
+  CHECK_THROWS_AS(learn::parse_subsets("a"), std::invalid_argument);
+  CHECK(learn::parse_subsets("6,2,1") == fw::subset_bits({1, 2, 6}));
+  CHECK(learn::format_subsets(fw::subset_bits({0, 6})) == "0,6");
+}
+
+TEST_CASE("every tiling writes one in-range index; weights are unit-norm") {
+  const learn::TileCoder coder(fw::kPaperConfig);
+  fw::Rng rng(11);
+  for (int i = 0; i < 500; ++i) {
+    const fw::Observation o{rng.uniform(-5, 40), rng.uniform(-3, 25), rng.uniform(-12, 12),
+                            rng.uniform(-12, 12), rng.uniform(-20, 20), rng.uniform(-3, 3)};
+    for (std::uint32_t h : encode(coder, o)) REQUIRE(h < coder.layout().table_size);
+  }
+  const std::vector<double> w = coder.feature_weights();
+  REQUIRE(w.size() == 2300);
+  double sq = 0, sum = 0;
+  for (double v : w) {
+    sq += v * v;
+    sum += v;
+  }
+  CHECK_THAT(sq, WithinAbs(1.0, 1e-12));
+  CHECK_THAT(sum, WithinAbs(24.060300733, 1e-9));
+  CHECK_THAT(coder.weights().sum, WithinAbs(24.060300733, 1e-9));
+  for (std::int32_t f = 0; f < 22; ++f) {
+    const double n = coder.layout().families[static_cast<std::size_t>(f)].tilings;
+    CHECK_THAT(coder.weights().weight[static_cast<std::size_t>(f)], WithinRel(1.0 / std::sqrt(22.0 * n), 1e-14));
+  }
+  fw::TileCoderConfig flat = fw::kPaperConfig;
+  flat.exponent = 0.0;
+  for (double v : learn::TileCoder(flat).feature_weights()) CHECK_THAT(v, WithinRel(1.0 / std::sqrt(2300.0), 1e-14));
+  fw::TileCoderConfig other = fw::kPaperConfig;
+  other.exponent = 0.3;  // the portable pow path
+  const learn::TileCoder oc(other);
+  double sq2 = 0;
+  for (double v : oc.feature_weights()) sq2 += v * v;
+  CHECK_THAT(sq2, WithinAbs(1.0, 1e-12));
+  CHECK_THAT(oc.weights().weight[0] / oc.weights().weight[21], WithinRel(std::pow(2048.0 / 2.0, 0.3), 1e-12));
+}
+
+TEST_CASE("theta wraps every 2 pi; clamped variables saturate at their bounds") {
+  const learn::TileCoder coder(fw::kPaperConfig);
+  fw::Rng rng(5);
+  for (int i = 0; i < 1000; ++i) {
+    fw::Observation o{rng.uniform(0, 30), rng.uniform(0, 20), rng.uniform(-8, 8), rng.uniform(-8, 8),
+                      rng.uniform(-3.1, 3.1), rng.uniform(-1.5, 1.5)};
+    fw::Observation p = o;
+    p[fw::kTheta] += 2 * M_PI;
+    CHECK(encode(coder, o) == encode(coder, p));
+    p[fw::kTheta] = o[fw::kTheta] - 4 * M_PI;
+    CHECK(encode(coder, o) == encode(coder, p));
+  }
+  const fw::Observation base{12.0, 10.0, 0.5, -0.5, 0.1, 0.2};
+  const auto& vars = fw::kPaperConfig.variables;
+  for (int v : {fw::kX, fw::kY, fw::kVx, fw::kVy, fw::kOmega}) {
+    fw::Observation beyond = base, at = base;
+    beyond[static_cast<std::size_t>(v)] = vars[static_cast<std::size_t>(v)].hi + 50.0;
+    at[static_cast<std::size_t>(v)] = vars[static_cast<std::size_t>(v)].hi;
+    CHECK(encode(coder, beyond) == encode(coder, at));
+    beyond[static_cast<std::size_t>(v)] = vars[static_cast<std::size_t>(v)].lo - 50.0;
+    at[static_cast<std::size_t>(v)] = vars[static_cast<std::size_t>(v)].lo;
+    CHECK(encode(coder, beyond) == encode(coder, at));
+  }
+}
+
+TEST_CASE("nearby states share most coarse tiles") {
+  const learn::TileCoder coder(fw::kPaperConfig);
+  fw::Rng rng(8);
+  int shared = 0, coarse = 0;
+  for (int i = 0; i < 200; ++i) {
+    fw::Observation a{rng.uniform(0, 30), rng.uniform(0, 20), rng.uniform(-8, 8), rng.uniform(-8, 8),
+                      rng.uniform(-3, 3), rng.uniform(-1.5, 1.5)};
+    fw::Observation b = a;
+    for (double& v : b) v += 0.01;
+    const auto ia = encode(coder, a), ib = encode(coder, b);
+    for (std::size_t j = 0; j < 252; ++j) {  // the 1- and 2-variable families
+      shared += ia[j] == ib[j];
+      ++coarse;
+    }
+  }
+  CHECK(shared > 0.97 * coarse);
+}
+
+TEST_CASE("a known state's tiles in every family match a hand computation") {
+  // s = (12.3, 7.1, -1.3, 0.7, 0.4, -0.2). Per variable, offset k of n: floor((c - k w/n)/w) mod T.
+  //   x:  q = 2.46   -> k=0: 2, k=1: floor(1.96) = 1                         (T = 7)
+  //   y:  q = 1.42   -> 1, floor(0.92) = 0                                    (T = 5)
+  //   vx: q = -0.65  -> -1, -1, -2, -2 -> 8, 8, 7, 7                          (T = 9)
+  //   vy: q = 0.35   -> 0, 0, -1, -1 -> 0, 0, 8, 8                            (T = 9)
+  //   th: q = 0.2546 -> 0 for k <= 2 (k/8 <= 0.2546), else -1 -> 3            (T = 4)
+  //   w:  q = -0.382 -> -1 for k <= 2 (0.618 >= k/4), k = 3: -2 -> 6,6,6,5    (T = 7)
+  const std::vector<std::vector<int>> tile = {
+      {2, 1}, {1, 0}, {8, 8, 7, 7}, {0, 0, 8, 8}, {0, 0, 0, 3, 3, 3, 3, 3}, {6, 6, 6, 5}};
+  const int T[] = {7, 5, 9, 9, 4, 7};
+  const learn::TileCoder coder(fw::kPaperConfig);
+  const auto idx = encode(coder, {12.3, 7.1, -1.3, 0.7, 0.4, -0.2});
+
+  // Families in order: 1-subsets, 2-subsets, the 6-subset; tilings row-major, first variable slowest;
+  // raw index row-major over tile indices; each tiling's block after all earlier tilings' tiles.
+  std::vector<std::vector<int>> families;
+  for (int a = 0; a < 6; ++a) families.push_back({a});
+  for (int a = 0; a < 6; ++a)
+    for (int b = a + 1; b < 6; ++b) families.push_back({a, b});
+  families.push_back({0, 1, 2, 3, 4, 5});
+  std::uint64_t block = 0;
+  std::size_t feature = 0;
+  for (const auto& fam : families) {
+    std::size_t tilings = 1;
+    std::uint64_t tiles = 1;
+    for (int v : fam) {
+      tilings *= tile[static_cast<std::size_t>(v)].size();
+      tiles *= static_cast<std::uint64_t>(T[v]);
+    }
+    for (std::size_t t = 0; t < tilings; ++t, ++feature, block += tiles) {
+      std::size_t rest = t;
+      std::vector<std::size_t> offset(fam.size());
+      for (std::size_t i = fam.size(); i-- > 0;) {
+        const std::size_t n = tile[static_cast<std::size_t>(fam[i])].size();
+        offset[i] = rest % n;
+        rest /= n;
+      }
+      std::uint64_t raw = 0;
+      for (std::size_t i = 0; i < fam.size(); ++i)
+        raw = raw * static_cast<std::uint64_t>(T[fam[i]]) + static_cast<std::uint64_t>(tile[static_cast<std::size_t>(fam[i])][offset[i]]);
+      raw += block;
+      const std::uint64_t hashed = (raw * 2654435761ULL) % (1ULL << 20);
+      INFO("feature " << feature);
+      REQUIRE(idx[feature] == hashed);
+    }
+  }
+  CHECK(feature == 2300);
+  CHECK(block == 162580216ULL);
+}
+
+TEST_CASE("non-finite and absurd inputs encode to defined, in-range indices with a status") {
+  const learn::TileCoder coder(fw::kPaperConfig);
+  const fw::Observation ok{12.0, 10.0, 0.5, -0.5, 0.1, 0.05};
+  std::uint8_t status = 0;
+  encode(coder, ok, &status);
+  CHECK(status == fw::kEncodeOk);
+  for (int v = 0; v < 6; ++v) {
+    for (double bad : {NAN, INFINITY, -INFINITY}) {
+      fw::Observation o = ok;
+      o[static_cast<std::size_t>(v)] = bad;
+      const auto idx = encode(coder, o, &status);
+      CHECK((status & fw::kEncodeNonFinite) != 0);
+      for (std::uint32_t h : idx) REQUIRE(h < (1u << 20));
+    }
+  }
+  fw::Observation nan_theta = ok, zero_theta = ok;
+  nan_theta[fw::kTheta] = NAN;
+  zero_theta[fw::kTheta] = 0.0;
+  CHECK(encode(coder, nan_theta) == encode(coder, zero_theta));  // NaN encodes as 0
+  fw::Observation inf_x = ok, hi_x = ok;
+  inf_x[fw::kX] = INFINITY;
+  hi_x[fw::kX] = fw::kPaperConfig.variables[0].hi;
+  CHECK(encode(coder, inf_x) == encode(coder, hi_x));  // +inf encodes as the bound
+  fw::Observation huge = ok;
+  huge[fw::kTheta] = 1e300;
+  encode(coder, huge, &status);
+  CHECK(status == fw::kEncodeOutOfRange);
+  CHECK(encode(coder, huge) == encode(coder, zero_theta));
+}
+
+TEST_CASE("ring buffer: newest first, the oldest drops when full") {
+  fw::RingBuffer<int, fw::kPaperLayout.trace_capacity> q;
+  static_assert(decltype(q)::kCapacity == 11);
+  CHECK(q.empty());
+  for (int i = 0; i < 30; ++i) {
+    q.push(i);
+    CHECK(q.size() == static_cast<std::uint32_t>(std::min(i + 1, 11)));
+    for (std::uint32_t k = 0; k < q.size(); ++k) CHECK(q[k] == i - static_cast<int>(k));
+  }
+  CHECK(q.full());
+  q.clear();
+  CHECK(q.empty());
+  q.next() = 7;
+  q.commit_push();
+  CHECK(q[0] == 7);
+  fw::RingBuffer<int, 1> one;
+  one.push(1);
+  one.push(2);
+  CHECK(one.size() == 1);
+  CHECK(one[0] == 2);
+}
