@@ -40,6 +40,9 @@ if(CMAKE_CROSSCOMPILING)
 endif()
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(Threads REQUIRED)
 add_subdirectory(host_sim)
 add_subdirectory(learner)
 

@@ -3,16 +3,25 @@ add_library(lander_learn STATIC
   src/json_line.cpp
   src/coder.cpp
   src/golden.cpp
+  src/flight.cpp
+  src/actor_critic.cpp
+  src/files.cpp
+  src/trainer.cpp
+  src/blob_writer.cpp
 )
 target_include_directories(lander_learn PUBLIC include)
-target_link_libraries(lander_learn PUBLIC lander_flags lander_fw lander_sim)
+target_link_libraries(lander_learn PUBLIC lander_flags lander_fw lander_sim PRIVATE nlohmann_json::nlohmann_json Threads::Threads)
+target_compile_definitions(lander_learn PRIVATE LANDER_VERSION="${PROJECT_VERSION}")
 
-find_package(CLI11 REQUIRED)
 add_executable(lander
   cli/main.cpp
   cli/cmd_sim.cpp
   cli/cmd_tiles.cpp
   cli/cmd_golden.cpp
+  cli/cmd_train.cpp
+  cli/cmd_bench.cpp
+  cli/cmd_policy.cpp
+  cli/cmd_baseline.cpp
 )
 target_link_libraries(lander PRIVATE lander_learn CLI11::CLI11)
 target_compile_definitions(lander PRIVATE LANDER_VERSION="${PROJECT_VERSION}")

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "lander/learn/golden.hpp"
+#include "lander/learn/golden_controller.hpp"
 
 namespace {
 std::vector<std::string> lines_of(std::istream& in) {
@@ -35,4 +36,11 @@ TEST_CASE("tile coder golden vectors are reproduced bit for bit") {
 
 TEST_CASE("simulator golden trajectories are reproduced bit for bit") {
   compare_with_golden(lander::learn::golden_sim(), "sim.txt");
+}
+
+TEST_CASE("controller-in-the-loop golden commands are reproduced bit for bit") {
+  std::ifstream in(std::string(LANDER_GOLDEN_DIR) + "/policy_h15.llpb", std::ios::binary);
+  REQUIRE(in);
+  const std::vector<std::uint8_t> blob(std::istreambuf_iterator<char>(in), {});
+  compare_with_golden(lander::learn::golden_controller(blob), "controller.txt");
 }

@@ -82,7 +82,8 @@ void Lander::initialise(const Pose& pose) {
   step(0.0, 0.0);
 }
 
-bool Lander::apply_impulses(double restitution, const Vec2& predicted_position, double predicted_theta, Pass pass) {
+bool Lander::apply_impulses(double restitution, const Vec2& predicted_position, double predicted_theta,
+                            const StepRotation& now, Pass pass) {
   if (predicted_position.y() > bounding_radius()) return false;
   const auto& cols = colliders();
   const double ps = std::sin(predicted_theta);
@@ -106,8 +107,8 @@ bool Lander::apply_impulses(double restitution, const Vec2& predicted_position, 
   }
 
   // Lever arms for the contact-point velocity use the start-of-step rotation.
-  const double s = std::sin(theta_);
-  const double c = std::cos(theta_);
+  const double s = now.sin;
+  const double c = now.cos;
   bool processed = false;
   for (int n = 0; n < kColliders; ++n) {
     const int i = order[static_cast<std::size_t>(n)];
@@ -145,14 +146,15 @@ void Lander::step(double thrust, double rcs) {
   collided_.fill(false);
   contacted_.fill(false);
 
-  const Vec2 dv = Vec2(-applied_thrust_ * std::sin(theta_), applied_thrust_ * std::cos(theta_) - kGravity) * kDt;
+  const StepRotation now{std::sin(theta_), std::cos(theta_)};  // theta is fixed until the step's end
+  const Vec2 dv = Vec2(-applied_thrust_ * now.sin, applied_thrust_ * now.cos - kGravity) * kDt;
   const double dw = applied_rcs_ * kDt;
 
   // Collision pass: the predicted pose includes this step's forces; the impulses do not see them.
   for (int it = 0; it < kCollisionIterations; ++it) {
     const Vec2 predicted = position_ + kDt * (velocity_ + dv);
     const double predicted_theta = theta_ + kDt * (omega_ + dw);
-    if (!apply_impulses(kRestitution, predicted, predicted_theta, Pass::collision)) break;
+    if (!apply_impulses(kRestitution, predicted, predicted_theta, now, Pass::collision)) break;
   }
   velocity_ += dv;
   omega_ += dw;
@@ -161,7 +163,7 @@ void Lander::step(double thrust, double rcs) {
     const double restitution = (it - 9) / 10.0;
     const Vec2 predicted = position_ + kDt * velocity_;
     const double predicted_theta = theta_ + kDt * omega_;
-    if (!apply_impulses(restitution, predicted, predicted_theta, Pass::contact)) break;
+    if (!apply_impulses(restitution, predicted, predicted_theta, now, Pass::contact)) break;
   }
   position_ += kDt * velocity_;
   theta_ += kDt * omega_;

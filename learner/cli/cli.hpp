@@ -27,5 +27,12 @@ void register_drop(CLI::App& app);
 void register_sim(CLI::App& app);
 void register_tiles(CLI::App& app);
 void register_golden(CLI::App& app);
+void register_baseline(CLI::App& app);
+void register_train(CLI::App& app);
+void register_bench(CLI::App& app);
+void register_export(CLI::App& app);
+void register_inspect(CLI::App& app);
+void register_fly(CLI::App& app);
+void register_replay(CLI::App& app);
 
 }  // namespace lander::cli

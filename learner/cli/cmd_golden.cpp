@@ -2,16 +2,29 @@
 #include <cstdio>
 
 #include "cli.hpp"
+#include <fstream>
+
 #include "lander/learn/golden.hpp"
+#include "lander/learn/golden_controller.hpp"
 
 namespace lander::cli {
 
 void register_golden(CLI::App& app) {
   auto kind = std::make_shared<std::string>();
-  CLI::App* cmd = app.add_subcommand("golden", "Print the fresh contents of a golden file (tiles, sim)");
-  cmd->add_option("kind", *kind, "Which golden file: tiles or sim")->required()->check(CLI::IsMember({"tiles", "sim"}));
-  cmd->callback([kind] {
-    const std::string text = *kind == "tiles" ? learn::golden_tiles() : learn::golden_sim();
+  auto policy = std::make_shared<std::string>("tests/golden/policy_h15.llpb");
+  CLI::App* cmd = app.add_subcommand("golden", "Print the fresh contents of a golden file (tiles, sim, controller)");
+  cmd->add_option("kind", *kind, "Which golden file: tiles, sim or controller")
+      ->required()->check(CLI::IsMember({"tiles", "sim", "controller"}));
+  cmd->add_option("--policy", *policy, "controller: the policy blob flown")->capture_default_str();
+  cmd->callback([kind, policy] {
+    std::string text;
+    if (*kind == "tiles") text = learn::golden_tiles();
+    if (*kind == "sim") text = learn::golden_sim();
+    if (*kind == "controller") {
+      std::ifstream in(*policy, std::ios::binary);
+      if (!in) throw UsageError("--policy: cannot read '" + *policy + "'");
+      text = learn::golden_controller(std::vector<std::uint8_t>(std::istreambuf_iterator<char>(in), {}));
+    }
     std::fputs(text.c_str(), stdout);
   });
 }

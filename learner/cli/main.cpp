@@ -56,6 +56,13 @@ int main(int argc, char** argv) {
   register_sim(app);
   register_tiles(app);
   register_golden(app);
+  register_baseline(app);
+  register_train(app);
+  register_bench(app);
+  register_export(app);
+  register_inspect(app);
+  register_fly(app);
+  register_replay(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

@@ -62,6 +62,44 @@ inline std::uint8_t variable_tiles(const Layout& layout, const Observation& obs,
   return status;
 }
 
+namespace detail {
+
+// One expansion level: out[i*N + k] = (out[i] + term[k]) & mask for i < filled, in place from the
+// back (so the first variable ends up slowest). N is a constant in the common cases, so the k loop
+// unrolls and term[] stays in registers.
+template <std::uint32_t N>
+inline void expand_level(std::uint32_t* out, std::uint32_t filled, const std::uint32_t* term, std::uint32_t mask) {
+  std::uint32_t t[N];
+  for (std::uint32_t k = 0; k < N; ++k) t[k] = term[k];
+  for (std::uint32_t i = filled; i-- > 0;) {
+    const std::uint32_t base = out[i];
+    std::uint32_t* dst = out + i * N;
+    for (std::uint32_t k = N; k-- > 0;) dst[k] = (base + t[k]) & mask;
+  }
+}
+
+inline void expand_level_any(std::uint32_t* out, std::uint32_t filled, std::uint32_t n, const std::uint32_t* term,
+                             std::uint32_t mask) {
+  for (std::uint32_t i = filled; i-- > 0;) {
+    const std::uint32_t base = out[i];
+    std::uint32_t* dst = out + i * n;
+    for (std::uint32_t k = n; k-- > 0;) dst[k] = (base + term[k]) & mask;
+  }
+}
+
+inline void expand(std::uint32_t* out, std::uint32_t filled, std::uint32_t n, const std::uint32_t* term,
+                   std::uint32_t mask) {
+  switch (n) {
+    case 1: expand_level<1>(out, filled, term, mask); break;
+    case 2: expand_level<2>(out, filled, term, mask); break;
+    case 4: expand_level<4>(out, filled, term, mask); break;
+    case 8: expand_level<8>(out, filled, term, mask); break;
+    default: expand_level_any(out, filled, n, term, mask); break;
+  }
+}
+
+}  // namespace detail
+
 // Writes layout.active hashed indices to `indices`, family by family, tilings row-major over the
 // family's offset indices (first variable slowest). Returns EncodeStatus bits.
 inline std::uint8_t encode(const Layout& layout, const Observation& obs, std::uint32_t* indices) {
@@ -71,30 +109,22 @@ inline std::uint8_t encode(const Layout& layout, const Observation& obs, std::ui
   for (std::int32_t fi = 0; fi < layout.family_count; ++fi) {
     const FamilyLayout& f = layout.families[static_cast<std::size_t>(fi)];
     std::uint32_t* out = indices + f.first_feature;
-    out[0] = f.hashed_base;
+    out[0] = f.var_count == 0 ? f.hashed_base & mask : f.hashed_base;
     std::uint32_t filled = 1;
-    // Expand variable by variable: out[i*n + k] = out[i] + term(k). In place, from the back, so the
-    // first variable ends up slowest. The last variable's pass also applies the mask.
+    // Variable by variable: each tiling's index is the family base plus one premultiplied term per
+    // variable (hashing distributes over the sum); only the last pass applies the mask.
     for (std::int32_t pos = 0; pos < f.var_count; ++pos) {
       const auto p = static_cast<std::size_t>(pos);
       const std::int32_t var = f.vars[p];
-      const std::int32_t n = layout.config.variables[static_cast<std::size_t>(var)].offsets;
-      std::array<std::uint32_t, kMaxOffsets> term;
-      for (std::int32_t k = 0; k < n; ++k) {
-        const auto idx = static_cast<std::uint32_t>(tiles.index[static_cast<std::size_t>(var)][static_cast<std::size_t>(k)]);
-        term[static_cast<std::size_t>(k)] = f.hashed_tile[p] * idx + f.hashed_tiling[p] * static_cast<std::uint32_t>(k);
+      const auto n = static_cast<std::uint32_t>(layout.config.variables[static_cast<std::size_t>(var)].offsets);
+      std::uint32_t term[kMaxOffsets];
+      for (std::uint32_t k = 0; k < n; ++k) {
+        const auto idx = static_cast<std::uint32_t>(tiles.index[static_cast<std::size_t>(var)][k]);
+        term[k] = f.hashed_tile[p] * idx + f.hashed_tiling[p] * k;
       }
-      const bool last = pos + 1 == f.var_count;
-      const std::uint32_t level_mask = last ? mask : 0xFFFFFFFFu;
-      const auto nu = static_cast<std::uint32_t>(n);
-      for (std::uint32_t i = filled; i-- > 0;) {
-        const std::uint32_t base = out[i];
-        std::uint32_t* dst = out + i * nu;
-        for (std::uint32_t k = nu; k-- > 0;) dst[k] = (base + term[k]) & level_mask;
-      }
-      filled *= nu;
+      detail::expand(out, filled, n, term, pos + 1 == f.var_count ? mask : 0xFFFFFFFFu);
+      filled *= n;
     }
-    if (f.var_count == 0) out[0] &= mask;
   }
   return status;
 }

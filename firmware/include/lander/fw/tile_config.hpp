@@ -316,6 +316,15 @@ constexpr Layout make_layout(const TileCoderConfig& c) {
   return L;
 }
 
+constexpr std::uint64_t max_family_tilings(const Layout& layout) {
+  std::uint64_t m = 0;
+  for (std::int32_t fi = 0; fi < layout.family_count; ++fi) {
+    const std::uint64_t t = layout.families[static_cast<std::size_t>(fi)].tilings;
+    m = t > m ? t : m;
+  }
+  return m;
+}
+
 // The paper's configuration, checked at compile time (SPEC 3).
 inline constexpr Layout kPaperLayout = make_layout(kPaperConfig);
 static_assert(kPaperLayout.ok());

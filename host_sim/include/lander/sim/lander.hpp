@@ -88,8 +88,12 @@ class Lander {
 
  private:
   enum class Pass { collision, contact };
+  struct StepRotation {
+    double sin, cos;
+  };
   // One Gauss-Seidel sweep over the colliders at the predicted pose; true if any was processed.
-  bool apply_impulses(double restitution, const Vec2& predicted_position, double predicted_theta, Pass pass);
+  bool apply_impulses(double restitution, const Vec2& predicted_position, double predicted_theta,
+                      const StepRotation& now, Pass pass);
 
   Vec2 position_ = Vec2::Zero();
   Vec2 velocity_ = Vec2::Zero();

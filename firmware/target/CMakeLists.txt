@@ -1,0 +1,123 @@
+# Processor-in-the-loop images for the Cortex-M cross builds (presets cortex-m7 and cortex-m4f):
+# each image is a bare-metal ELF that ctest runs under QEMU (CMAKE_CROSSCOMPILING_EMULATOR, set by
+# the toolchain file), passing when the image exits 0 through semihosting.
+if(NOT LANDER_TARGET_BOARD OR NOT LANDER_TARGET_CPU)
+  message(FATAL_ERROR "firmware/target needs a Cortex-M toolchain file (toolchains/arm-cortex-*.cmake)")
+endif()
+
+set(LANDER_TARGET_LD_DIR ${CMAKE_CURRENT_SOURCE_DIR}/ld)
+set(LANDER_LINKER_SCRIPT ${LANDER_TARGET_LD_DIR}/${LANDER_TARGET_BOARD}.ld)
+if(NOT EXISTS ${LANDER_LINKER_SCRIPT})
+  message(FATAL_ERROR "no linker script for board ${LANDER_TARGET_BOARD}: ${LANDER_LINKER_SCRIPT}")
+endif()
+
+# Startup, semihosting and timer: an object library, so the vector table and the reset handler are
+# always linked (nothing references them by name).
+add_library(lander_target_rt OBJECT startup.cpp runtime.cpp timing.cpp)
+target_include_directories(lander_target_rt PUBLIC include)
+target_link_libraries(lander_target_rt PUBLIC lander_flags lander_embedded_flags)
+
+# Heap and exception guard: every reference to these symbols is redirected to __wrap_<symbol>,
+# which nothing defines, so an image that would allocate or throw fails to link. (newlib's own
+# stdio and string helpers call the reentrant _malloc_r, hence those too.) The symbol scan test
+# below checks the final ELF as well.
+set(LANDER_GUARDED_SYMBOLS
+  malloc free calloc realloc memalign aligned_alloc posix_memalign valloc pvalloc
+  _malloc_r _free_r _calloc_r _realloc_r _memalign_r _sbrk _sbrk_r
+  # operator new / new[] / delete / delete[] (size_t is unsigned int here), with their size,
+  # alignment and nothrow forms
+  _Znwj _Znaj _ZnwjRKSt9nothrow_t _ZnajRKSt9nothrow_t
+  _ZnwjSt11align_val_t _ZnajSt11align_val_t _ZnwjSt11align_val_tRKSt9nothrow_t _ZnajSt11align_val_tRKSt9nothrow_t
+  _ZdlPv _ZdaPv _ZdlPvj _ZdaPvj _ZdlPvRKSt9nothrow_t _ZdaPvRKSt9nothrow_t
+  _ZdlPvSt11align_val_t _ZdaPvSt11align_val_t _ZdlPvjSt11align_val_t _ZdaPvjSt11align_val_t
+  # the C++ exception runtime
+  __cxa_allocate_exception __cxa_free_exception __cxa_throw __cxa_rethrow
+  __cxa_begin_catch __cxa_end_catch __cxa_bad_cast __cxa_bad_typeid __cxa_throw_bad_array_new_length
+  __gxx_personality_v0 _Unwind_Resume _Unwind_RaiseException
+  # libstdc++'s throw helpers, which the library's headers call even under -fno-exceptions (the
+  # nano libstdc++ turns them into abort(); the full one into __cxa_throw)
+  _ZSt16__throw_bad_castv _ZSt17__throw_bad_allocv _ZSt18__throw_bad_typeidv _ZSt19__throw_ios_failurePKc
+  _ZSt19__throw_ios_failurePKci _ZSt19__throw_logic_errorPKc _ZSt19__throw_range_errorPKc
+  _ZSt19__throw_regex_errorNSt15regex_constants10error_typeE _ZSt20__throw_domain_errorPKc
+  _ZSt20__throw_future_errori _ZSt20__throw_length_errorPKc _ZSt20__throw_out_of_rangePKc
+  _ZSt20__throw_system_errori _ZSt21__throw_bad_exceptionv _ZSt21__throw_runtime_errorPKc
+  _ZSt22__throw_overflow_errorPKc _ZSt23__throw_underflow_errorPKc _ZSt24__throw_invalid_argumentPKc
+  _ZSt24__throw_out_of_range_fmtPKcz _ZSt25__throw_bad_function_callv _ZSt28__throw_bad_array_new_lengthv
+  _ZN9__gnu_cxx26__throw_insufficient_spaceEPKcS1_)
+list(TRANSFORM LANDER_GUARDED_SYMBOLS PREPEND "LINKER:--wrap=" OUTPUT_VARIABLE LANDER_GUARD_OPTIONS)
+
+# lander_target_image(NAME SOURCES...): a bare-metal image for this board, with a linker map.
+function(lander_target_image name)
+  add_executable(${name} ${ARGN})
+  target_link_libraries(${name} PRIVATE lander_target_rt lander_fw lander_flags lander_embedded_flags)
+  target_compile_definitions(${name} PRIVATE LANDER_TARGET_CPU="${LANDER_TARGET_CPU}"
+    LANDER_TARGET_BOARD="${LANDER_TARGET_BOARD}" LANDER_TARGET_IMAGE="${name}")
+  target_link_options(${name} PRIVATE -T${LANDER_LINKER_SCRIPT} -L${LANDER_TARGET_LD_DIR}
+    LINKER:-Map=${CMAKE_CURRENT_BINARY_DIR}/${name}.map ${LANDER_GUARD_OPTIONS})
+  set_target_properties(${name} PROPERTIES LINK_DEPENDS "${LANDER_LINKER_SCRIPT};${LANDER_TARGET_LD_DIR}/sections.ld")
+endfunction()
+
+# lander_target_test(NAME SOURCES...): an image, the ctest test that runs it under QEMU, and two
+# checks of the linked ELF: its symbols (no heap, no exceptions) and its memory use (from the map).
+function(lander_target_test name)
+  lander_target_image(${name} ${ARGN})
+  add_test(NAME ${name} COMMAND ${name})
+  add_test(NAME ${name}_symbols COMMAND ${CMAKE_COMMAND} -DNM=${CMAKE_NM} -DELF=$<TARGET_FILE:${name}>
+    -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/check_symbols.cmake)
+  add_test(NAME ${name}_memory COMMAND ${CMAKE_COMMAND} -DMAP=${CMAKE_CURRENT_BINARY_DIR}/${name}.map
+    -DNAME=${name} -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/map_usage.cmake)
+  set_tests_properties(${name} PROPERTIES TIMEOUT 60)
+endfunction()
+
+# The tile-coder golden set as a header: states, statuses, digests and family weights.
+set(LANDER_GOLDEN_TILES ${PROJECT_SOURCE_DIR}/tests/golden/tiles.txt)
+set(LANDER_GOLDEN_HEADER ${CMAKE_CURRENT_BINARY_DIR}/generated/golden_tiles.hpp)
+add_custom_command(OUTPUT ${LANDER_GOLDEN_HEADER}
+  COMMAND ${CMAKE_COMMAND} -DIN=${LANDER_GOLDEN_TILES} -DOUT=${LANDER_GOLDEN_HEADER}
+    -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/golden_tiles.cmake
+  DEPENDS ${LANDER_GOLDEN_TILES} ${CMAKE_CURRENT_SOURCE_DIR}/cmake/golden_tiles.cmake
+  COMMENT "Generating golden_tiles.hpp from tests/golden/tiles.txt" VERBATIM)
+
+# Startup, FPU, .data/.bss, static constructors, stack paint, and the instruction-count formula.
+lander_target_test(target_runtime pil/runtime_check.cpp)
+
+# The firmware encoder against the host's golden digests, bit for bit.
+lander_target_test(target_golden_tiles pil/golden_tiles.cpp ${LANDER_GOLDEN_HEADER})
+target_include_directories(target_golden_tiles PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
+
+# Instruction count and stack of one encode call (paper configuration): one JSON line.
+lander_target_test(target_encode_timing pil/encode_timing.cpp ${LANDER_GOLDEN_HEADER})
+target_include_directories(target_encode_timing PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
+
+# A fault must be reported and end the run with kExitFault, not hang.
+lander_target_image(target_fault_probe pil/fault_probe.cpp)
+list(GET CMAKE_CROSSCOMPILING_EMULATOR 0 lander_runner)
+add_test(NAME target_fault_handler COMMAND ${CMAKE_COMMAND}
+  -DRUNNER=${lander_runner} -DBOARD=${LANDER_TARGET_BOARD} -DIMAGE=$<TARGET_FILE:target_fault_probe> -DEXPECT_CODE=3
+  "-DEXPECT_REGEX=lander target: fault: exception 3 \\(HardFault\\)"
+  -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/expect_run.cmake)
+set_tests_properties(target_fault_handler PROPERTIES TIMEOUT 60)
+
+# So must a stack overflow.
+lander_target_image(target_stack_overflow_probe pil/stack_overflow_probe.cpp)
+add_test(NAME target_stack_overflow COMMAND ${CMAKE_COMMAND}
+  -DRUNNER=${lander_runner} -DBOARD=${LANDER_TARGET_BOARD} -DIMAGE=$<TARGET_FILE:target_stack_overflow_probe>
+  -DEXPECT_CODE=3 "-DEXPECT_REGEX=lander target: stack overflow"
+  -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/expect_run.cmake)
+set_tests_properties(target_stack_overflow PROPERTIES TIMEOUT 60)
+
+# The guard itself: images that allocate or throw must fail to link. They are built by the tests
+# only (EXCLUDE_FROM_ALL), one at a time since they share this build tree.
+foreach(probe malloc new exception)
+  lander_target_image(target_heap_probe_${probe} pil/heap_probe_${probe}.cpp)
+  set_target_properties(target_heap_probe_${probe} PROPERTIES EXCLUDE_FROM_ALL ON)
+endforeach()
+set(expect_malloc "undefined reference to `__wrap_(malloc|free)'")
+set(expect_new "undefined reference to `__wrap__Z(nw|dl)")
+set(expect_exception "undefined reference to `__wrap_(__cxa_|_ZSt[0-9]+__throw_)")
+foreach(probe malloc new exception)
+  add_test(NAME target_heap_guard_${probe} COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${CMAKE_BINARY_DIR}
+    -DTARGET=target_heap_probe_${probe} "-DEXPECT=${expect_${probe}}"
+    -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/expect_link_failure.cmake)
+  set_tests_properties(target_heap_guard_${probe} PROPERTIES RESOURCE_LOCK lander_build_tree TIMEOUT 120)
+endforeach()

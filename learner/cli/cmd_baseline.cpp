@@ -1,0 +1,58 @@
+// `lander baseline`: the classical feedback controller (host_sim/baseline.hpp) flown over the standard
+// initial states; prints one JSON line with the flight summary.
+#include <cstdio>
+#include <fstream>
+#include <memory>
+
+#include "cli.hpp"
+#include "lander/learn/flight.hpp"
+#include "lander/learn/json_line.hpp"
+#include "lander/sim/baseline.hpp"
+
+namespace lander::cli {
+
+void register_baseline(CLI::App& app) {
+  struct Args {
+    int episodes = 200;
+    std::uint64_t seed = 1;
+    std::string variant = "original";
+    std::string trace;
+  };
+  auto args = std::make_shared<Args>();
+  CLI::App* cmd = app.add_subcommand(
+      "baseline", "Fly the classical feedback controller over N episodes (episode i seeded derive_seed(S, i))");
+  cmd->add_option("--episodes", args->episodes, "Number of episodes")
+      ->check(CLI::Range(1, 100'000'000))
+      ->capture_default_str();
+  cmd->add_option("--seed", args->seed, "Base seed of the initial states")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  add_variant_option(*cmd, args->variant);
+  cmd->add_option("--trace", args->trace, "Write a per-decision CSV trace to this file");
+  cmd->callback([args] {
+    learn::FlightOptions options;
+    options.episodes = args->episodes;
+    options.seed = args->seed;
+    options.variant = parse_variant_option(args->variant);
+    std::ofstream trace;
+    if (!args->trace.empty()) {
+      trace.open(args->trace);
+      if (!trace) throw UsageError("--trace: cannot open '" + args->trace + "' for writing");
+      options.trace = &trace;
+    }
+    const sim::BaselineController controller;
+    const learn::FlightSummary s = learn::fly([&](const sim::Observation& o) { return controller.step(o); }, options);
+    learn::JsonLine j;
+    j.add("episodes", s.episodes)
+        .add("landing_rate", s.landing_rate)
+        .add("crash_rate", s.crash_rate)
+        .add("timeout_rate", s.timeout_rate)
+        .add("mean_abs_x", s.mean_abs_x)
+        .add("mean_impact", s.mean_impact)
+        .add("mean_fuel", s.mean_fuel)
+        .add("mean_return", s.mean_return);
+    std::printf("%s\n", j.str().c_str());
+  });
+}
+
+}  // namespace lander::cli

@@ -1,0 +1,241 @@
+// `lander export`, `inspect`, `fly` and `replay`: the frozen policy as a blob, and the firmware
+// controller flying it in the loop (see docs/policy-blob.md and docs/controller.md).
+#include <cinttypes>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "cli.hpp"
+#include "lander/fw/controller.hpp"
+#include "lander/learn/blob_writer.hpp"
+#include "lander/learn/files.hpp"
+#include "lander/learn/flight.hpp"
+#include "lander/learn/json_line.hpp"
+#include "lander/learn/trainer.hpp"
+
+namespace lander::cli {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+std::vector<std::uint8_t> read_bytes(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw UsageError("cannot read '" + path + "'");
+  return std::vector<std::uint8_t>(std::istreambuf_iterator<char>(in), {});
+}
+
+std::string hex64(std::uint64_t v) {
+  char buf[20];
+  std::snprintf(buf, sizeof buf, "%016" PRIx64, v);
+  return buf;
+}
+
+// A blob file loaded into a controller that adopts the blob's own configuration.
+struct LoadedPolicy {
+  std::vector<std::uint8_t> bytes;
+  std::vector<std::uint32_t> indices = std::vector<std::uint32_t>(fw::kMaxAdoptedActive);
+  fw::AdoptingController controller{indices.data()};
+
+  explicit LoadedPolicy(const std::string& path) : bytes(read_bytes(path)) {
+    const fw::BlobError e = controller.load(bytes.data(), bytes.size());
+    if (e != fw::BlobError::ok) throw std::runtime_error("'" + path + "' is not a valid policy: " + fw::to_string(e));
+  }
+  learn::Controller as_flight_controller() {
+    return [this](const sim::Observation& obs) {
+      const fw::Command c = controller.step(obs);
+      return sim::Action{c.thrust, c.rcs};
+    };
+  }
+};
+
+void print_summary(const learn::FlightSummary& s) {
+  learn::JsonLine j;
+  j.add("episodes", s.episodes).add("landing_rate", s.landing_rate).add("crash_rate", s.crash_rate)
+      .add("timeout_rate", s.timeout_rate).add("mean_abs_x", s.mean_abs_x).add("mean_impact", s.mean_impact)
+      .add("mean_fuel", s.mean_fuel).add("mean_return", s.mean_return);
+  std::printf("%s\n", j.str().c_str());
+}
+
+}  // namespace
+
+void register_export(CLI::App& app) {
+  struct Args {
+    std::string run, out, dtype = "f32", cpp, ns = "lander_policy";
+    bool with_sigma = false;
+  };
+  auto a = std::make_shared<Args>();
+  CLI::App* cmd = app.add_subcommand("export", "Export a trained run's policy as a blob (and optionally C++)");
+  cmd->add_option("run", a->run, "Run directory of `lander train`")->required();
+  cmd->add_option("--out", a->out, "Blob file to write (.llpb)")->required();
+  cmd->add_option("--dtype", a->dtype, "Weight type: f32 or i16 (per-table scale)")
+      ->check(CLI::IsMember({"f32", "i16"}))->capture_default_str();
+  cmd->add_flag("--with-sigma", a->with_sigma, "Include the sigma tables (the controller's stochastic mode)");
+  cmd->add_option("--cpp", a->cpp, "Also write a C++ source embedding the blob and its configuration");
+  cmd->add_option("--namespace", a->ns, "Namespace of the generated C++")->capture_default_str();
+  cmd->callback([a] {
+    learn::TrainOptions options;
+    try {
+      options = learn::load_run_options(a->run);
+    } catch (const std::exception& e) {
+      throw UsageError(std::string("export: ") + e.what());
+    }
+    if (!fs::exists(fs::path(a->run) / "checkpoint")) throw UsageError("export: '" + a->run + "' has no checkpoint yet");
+    if (!fs::exists(fs::path(a->run) / "summary.json")) {
+      std::fprintf(stderr, "lander: export: the run in '%s' is not finished; exporting its last checkpoint\n", a->run.c_str());
+    }
+    learn::Trainer trainer(options);
+    const learn::CheckpointInfo info = learn::read_checkpoint(fs::path(a->run) / "checkpoint", trainer);
+    const fw::TileCoderConfig config = learn::make_config(options.coder);
+    learn::ExportOptions eo;
+    eo.dtype = a->dtype == "i16" ? learn::Dtype::i16 : learn::Dtype::f32;
+    eo.with_sigma = a->with_sigma;
+    const std::vector<std::uint8_t> blob = learn::make_blob(config, trainer.table(), options.agent.truncated, eo);
+    learn::write_file_atomically(a->out, std::string_view(reinterpret_cast<const char*>(blob.data()), blob.size()));
+    if (!a->cpp.empty()) learn::write_file_atomically(a->cpp, learn::make_cpp_source(blob, config, a->ns));
+    learn::JsonLine j;
+    j.add("out", a->out).add("bytes", static_cast<std::uint64_t>(blob.size())).add("dtype", a->dtype)
+        .add("with_sigma", a->with_sigma).add("episodes", info.episodes).add("fingerprint", hex64(fw::config_fingerprint(config)));
+    if (!a->cpp.empty()) j.add("cpp", a->cpp);
+    std::printf("%s\n", j.str().c_str());
+  });
+}
+
+void register_inspect(CLI::App& app) {
+  auto path = std::make_shared<std::string>();
+  CLI::App* cmd = app.add_subcommand("inspect", "Print a policy blob's header as JSON and whether it is valid");
+  cmd->add_option("policy", *path, "Blob file (.llpb)")->required();
+  cmd->callback([path] {
+    const std::vector<std::uint8_t> bytes = read_bytes(*path);
+    fw::PolicyView v;
+    const fw::BlobError e = fw::read_blob(bytes.data(), bytes.size(), v);
+    learn::JsonLine j;
+    j.add("policy", *path).add("valid", e == fw::BlobError::ok).add("bytes", static_cast<std::uint64_t>(bytes.size()));
+    if (e != fw::BlobError::ok) {
+      j.add("error", fw::to_string(e));
+      std::printf("%s\n", j.str().c_str());
+      std::exit(1);
+    }
+    const fw::Layout L = fw::make_layout(v.config);
+    j.add("version", static_cast<int>(fw::kBlobVersion)).add("fingerprint", hex64(v.fingerprint))
+        .add("subsets", learn::format_subsets(v.config.subset_sizes)).add("exponent", v.config.exponent)
+        .add("hash_bits", v.config.hash_bits).add("lambda", v.config.lambda).add("gamma", v.config.gamma)
+        .add("threshold", v.config.threshold).add("families", L.family_count).add("active_features", L.active)
+        .add("table_entries", v.table_entries).add("truncated", v.truncated()).add("stochastic_mode", v.has_sigma());
+    std::string variables = "[";
+    for (int i = 0; i < fw::kVariables; ++i) {
+      const fw::VariableSpec& s = v.config.variables[static_cast<std::size_t>(i)];
+      learn::JsonLine vj;
+      vj.add("name", fw::kVariableNames[i]).add("width", s.width).add("tiles", s.tiles).add("offsets", s.offsets)
+          .add("lo", s.lo).add("hi", s.hi).add("wraps", s.wraps);
+      variables += (i ? "," : "") + vj.str();
+    }
+    j.add_raw("variables", variables + "]");
+    auto bounds = [](const fw::ActionBounds& b) {
+      learn::JsonLine bj;
+      bj.add("min", b.a_min).add("max", b.a_max).add("sigma_min", b.sigma_min).add("sigma_max", b.sigma_max);
+      return bj.str();
+    };
+    j.add_raw("thrust", bounds(v.thrust)).add_raw("rcs", bounds(v.rcs));
+    std::string tables = "[";
+    bool first = true;
+    for (std::uint32_t t = 0; t < fw::kBlobMaxTables; ++t) {
+      if (!v.present[t]) continue;
+      learn::JsonLine tj;
+      tj.add("name", fw::kTableNames[t]).add("dtype", v.tables[t].type == fw::TableType::f32 ? "f32" : "i16")
+          .add("scale", v.tables[t].scale);
+      tables += (first ? "" : ",") + tj.str();
+      first = false;
+    }
+    j.add_raw("tables", tables + "]");
+    std::printf("%s\n", j.str().c_str());
+  });
+}
+
+void register_fly(CLI::App& app) {
+  struct Args {
+    std::string policy, trace, variant = "original";
+    int episodes = 200;
+    std::uint64_t seed = 1;
+  };
+  auto a = std::make_shared<Args>();
+  CLI::App* cmd = app.add_subcommand("fly", "Fly a policy blob in the loop: the firmware controller at 2 Hz in the 20 Hz simulator");
+  cmd->add_option("policy", a->policy, "Blob file (.llpb)")->required();
+  cmd->add_option("--episodes", a->episodes, "Episodes")->check(CLI::Range(1, 100000000))->capture_default_str();
+  cmd->add_option("--seed", a->seed, "Seed of the initial states")->capture_default_str();
+  cmd->add_option("--trace", a->trace, "Write every decision to this CSV file");
+  add_variant_option(*cmd, a->variant);
+  cmd->callback([a] {
+    LoadedPolicy policy(a->policy);
+    learn::FlightOptions fo;
+    fo.episodes = a->episodes;
+    fo.seed = a->seed;
+    fo.variant = parse_variant_option(a->variant);
+    std::ofstream trace;
+    if (!a->trace.empty()) {
+      trace.open(a->trace);
+      if (!trace) throw UsageError("--trace: cannot write '" + a->trace + "'");
+      fo.trace = &trace;
+    }
+    print_summary(learn::fly(policy.as_flight_controller(), fo));
+  });
+}
+
+void register_replay(CLI::App& app) {
+  struct Args {
+    std::string policy, out, variant = "original";
+    std::uint64_t seed = 1;
+  };
+  auto a = std::make_shared<Args>();
+  CLI::App* cmd = app.add_subcommand("replay", "Draw one descent flown by a policy (trajectory, attitude, thrust) with gnuplot");
+  cmd->add_option("policy", a->policy, "Blob file (.llpb)")->required();
+  cmd->add_option("--seed", a->seed, "Seed of the episode's initial state")->capture_default_str();
+  cmd->add_option("--out", a->out, "Picture to write: .png or .svg")->required();
+  add_variant_option(*cmd, a->variant);
+  cmd->callback([a] {
+    const std::string ext = fs::path(a->out).extension().string();
+    if (ext != ".png" && ext != ".svg") throw UsageError("--out: the picture must end in .png or .svg");
+    LoadedPolicy policy(a->policy);
+    const fs::path dir = fs::temp_directory_path() / ("lander-replay-" + std::to_string(::getpid()));
+    fs::create_directories(dir);
+    const fs::path data = dir / "trace.csv", script = dir / "plot.gp";
+    learn::FlightRecord rec;
+    {
+      std::ofstream trace(data);
+      learn::write_trace_header(trace);
+      // The first episode of `lander fly POLICY --seed S`.
+      rec = learn::fly_episode(policy.as_flight_controller(), parse_variant_option(a->variant),
+                               fw::derive_seed(a->seed, 0), 0, &trace);
+    }
+    std::ostringstream gp;
+    gp << (ext == ".png" ? "set terminal pngcairo size 1200,900 font ',10'\n" : "set terminal svg size 1200,900 font ',10'\n");
+    gp << "set output '" << a->out << "'\nset datafile separator ','\nset key autotitle columnhead\n"
+       << "set multiplot layout 2,2 title 'lander replay: seed " << a->seed << ", "
+       << sim::to_string(rec.outcome) << ", return " << rec.ret << ", final |x| " << rec.abs_x << " m'\n"
+       << "set grid\nset title 'trajectory'\nset xlabel 'x (m)'\nset ylabel 'y (m)'\n"
+       << "plot '" << data.string() << "' using 4:5 with linespoints pt 7 ps 0.4 title 'centre of mass', "
+       << "0 with lines lw 2 lc rgb 'gray40' title 'ground'\n"
+       << "set title 'attitude'\nset xlabel 't (s)'\nset ylabel 'rad, rad/s'\n"
+       << "plot '" << data.string() << "' using 3:8 with lines title 'theta', '' using 3:9 with lines title 'omega'\n"
+       << "set title 'thrust'\nset ylabel 'm/s^2'\n"
+       << "plot '" << data.string() << "' using 3:10 with steps title 'thrust', " << sim::constants::kGravity
+       << " with lines dt 2 title 'lunar g'\n"
+       << "set title 'RCS and velocity'\nset ylabel 'rad/s^2, m/s'\nset y2tics\n"
+       << "plot '" << data.string() << "' using 3:11 with steps title 'rcs', '' using 3:6 with lines axes x1y2 title 'vx', "
+       << "'' using 3:7 with lines axes x1y2 title 'vy'\n"
+       << "unset multiplot\n";
+    learn::write_file_atomically(script, gp.str());
+    const std::string command = "gnuplot '" + script.string() + "' 2>&1";
+    const int rc = std::system(command.c_str());
+    fs::remove_all(dir);
+    if (rc != 0) throw std::runtime_error("gnuplot failed (is gnuplot-nox installed?)");
+    learn::JsonLine j;
+    j.add("out", a->out).add("seed", a->seed).add("outcome", sim::to_string(rec.outcome)).add("return", rec.ret)
+        .add("decisions", rec.decisions).add("final_abs_x", rec.abs_x).add("peak_impact", rec.peak_impact);
+    std::printf("%s\n", j.str().c_str());
+  });
+}
+
+}  // namespace lander::cli

@@ -1,0 +1,36 @@
+// File output that never leaves a half-written file behind: write to PATH.tmp, fsync, rename over
+// PATH, fsync the directory. Every failure (a full disk, a file-size limit, a missing directory)
+// throws std::runtime_error naming the file and the reason; the previous PATH stays intact.
+#pragma once
+#include <cstdint>
+#include <filesystem>
+#include <string>
+#include <string_view>
+
+namespace lander::learn {
+
+class AtomicFile {
+ public:
+  explicit AtomicFile(std::filesystem::path path);
+  ~AtomicFile();  // removes the temporary file unless commit() succeeded
+  AtomicFile(const AtomicFile&) = delete;
+  AtomicFile& operator=(const AtomicFile&) = delete;
+
+  void write(const void* data, std::size_t size);
+  void write(std::string_view text) { write(text.data(), text.size()); }
+  void commit();
+  const std::filesystem::path& path() const { return path_; }
+
+ private:
+  std::filesystem::path path_, tmp_;
+  int fd_ = -1;
+  bool committed_ = false;
+};
+
+void write_file_atomically(const std::filesystem::path& path, std::string_view content);
+std::string read_text_file(const std::filesystem::path& path);  // throws std::runtime_error
+// fsync of a file or directory, throwing on failure.
+void sync_path(const std::filesystem::path& path);
+[[noreturn]] void throw_io_error(std::string_view what, const std::filesystem::path& path);
+
+}  // namespace lander::learn

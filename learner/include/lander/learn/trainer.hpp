@@ -1,0 +1,113 @@
+// Training: K workers run episodes against one shared parameter table (SPEC 4). One worker is
+// deterministic (same seed, same build -> bit-identical episode log); several share the table without
+// locks (Hogwild) and are not bit-reproducible. A run directory holds episodes.csv, config.json, an
+// atomically replaced checkpoint and, once finished, summary.json.
+#pragma once
+#include <atomic>
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "lander/learn/actor_critic.hpp"
+
+namespace lander::learn {
+
+struct TrainOptions {
+  std::uint64_t episodes = 20000;
+  std::uint64_t seed = 1;
+  int workers = 1;
+  CoderOptions coder;
+  AgentOptions agent;
+  sim::Variant variant = sim::Variant::original;
+  std::uint64_t checkpoint_every = 5000;
+};
+
+inline constexpr int kMaxWorkers = 64;
+inline constexpr std::uint64_t kSummaryWindow = 2000;
+
+// Throws std::invalid_argument naming the offending option.
+void validate(const TrainOptions& options);
+// Digest of every option that changes what is learned (not episodes or checkpoint_every).
+std::uint64_t fingerprint(const TrainOptions& options);
+std::string config_json(const TrainOptions& options);
+TrainOptions options_from_config_json(const std::string& json);  // throws std::runtime_error
+
+struct TrainSummary {
+  std::uint64_t episodes = 0;
+  double cumulative_return = 0.0;
+  double last2000_mean_return = 0.0;
+  double last2000_landing_rate = 0.0;
+  std::uint64_t decisions = 0;
+  double seconds = 0.0;               // wall time of this invocation
+  double decisions_per_second = 0.0;  // decisions made in this invocation / seconds
+  std::string json() const;
+};
+
+class Trainer {
+ public:
+  explicit Trainer(const TrainOptions& options);
+  ~Trainer();
+  Trainer(const Trainer&) = delete;
+  Trainer& operator=(const Trainer&) = delete;
+
+  // Called once per finished episode, in order of completion, never concurrently.
+  using EpisodeCallback = std::function<void(std::uint64_t number, const EpisodeRecord& record)>;
+  // Runs until `target` episodes have finished in all. If *stop becomes true no new episode starts
+  // (those in flight finish and are recorded). Returns the number of episodes finished now.
+  std::uint64_t run_until(std::uint64_t target, const EpisodeCallback& on_episode = {},
+                          const std::atomic<bool>* stop = nullptr);
+
+  const TrainOptions& options() const { return options_; }
+  const TileCoder& coder() const { return coder_; }
+  ParameterTable& table() { return table_; }
+  const ParameterTable& table() const { return table_; }
+  const std::vector<EpisodeRecord>& records() const { return records_; }
+  void restore_records(std::vector<EpisodeRecord> records) { records_ = std::move(records); }
+  std::uint64_t episodes_done() const { return records_.size(); }
+  std::uint64_t decisions() const;  // over all recorded episodes
+  std::vector<fw::Rng::State> rng_states() const;
+  void set_rng_states(const std::vector<fw::Rng::State>& states);
+  TrainSummary summary(double seconds, std::uint64_t decisions_now) const;
+
+ private:
+  struct Worker;
+  TrainOptions options_;
+  TileCoder coder_;
+  ParameterTable table_;
+  std::vector<std::unique_ptr<Worker>> workers_;
+  std::vector<EpisodeRecord> records_;
+};
+
+// Episode log: one CSV row per episode (17 significant digits, so a resumed run reads back the
+// exact returns).
+inline constexpr const char* kEpisodesHeader = "episode,return,outcome,decisions,final_x,peak_impact,fuel\n";
+std::string episode_row(std::uint64_t number, const EpisodeRecord& r);
+std::vector<EpisodeRecord> parse_episodes_csv(const std::string& text, std::uint64_t expected);  // throws
+
+// Checkpoint: the parameter table, every worker's random state, the episode count and how much of
+// episodes.csv belongs to it, behind a CRC-32. Written atomically; read back streaming (the table is
+// never held twice in memory).
+void write_checkpoint(const std::filesystem::path& path, const Trainer& trainer, std::uint64_t csv_bytes);
+// Loads into `trainer` (built with the run's options). Throws std::runtime_error for a corrupt file
+// or one from another configuration.
+struct CheckpointInfo {
+  std::uint64_t episodes;
+  std::uint64_t csv_bytes;  // how much of episodes.csv the checkpoint covers
+};
+CheckpointInfo read_checkpoint(const std::filesystem::path& path, Trainer& trainer);
+
+enum class RunMode { fresh, resume, force };
+struct RunResult {
+  TrainSummary summary;
+  bool interrupted = false;  // stopped by SIGINT/SIGTERM after a checkpoint
+};
+// The whole `lander train` job in one directory. Progress goes to stderr unless quiet.
+RunResult train_to_directory(const TrainOptions& options, const std::filesystem::path& dir, RunMode mode,
+                             bool quiet);
+// The options a run directory was started with (its config.json).
+TrainOptions load_run_options(const std::filesystem::path& dir);
+
+}  // namespace lander::learn

@@ -1,0 +1,560 @@
+#include "lander/learn/trainer.hpp"
+
+#include <unistd.h>
+
+#include <chrono>
+#include <cinttypes>
+#include <cmath>
+#include <csignal>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <mutex>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <stdexcept>
+#include <thread>
+
+#include "lander/fw/crc32.hpp"
+#include "lander/learn/files.hpp"
+#include "lander/learn/golden.hpp"
+#include "lander/learn/json_line.hpp"
+
+#ifndef LANDER_VERSION
+#define LANDER_VERSION "0.1.0"
+#endif
+
+namespace lander::learn {
+
+namespace fs = std::filesystem;
+
+// ---------------------------------------------------------------------------------------------
+// Options
+
+void validate(const TrainOptions& o) {
+  auto fail = [](const std::string& m) { throw std::invalid_argument(m); };
+  if (o.episodes < 1 || o.episodes > 1'000'000'000ULL) fail("--episodes must be in [1, 1e9]");
+  if (o.workers < 1 || o.workers > kMaxWorkers) fail("--workers must be in [1, 64]");
+  if (!(o.coder.lambda >= 0.0 && o.coder.lambda <= 1.0)) fail("--lambda must be in [0, 1]");
+  if (!(o.agent.alpha_v > 0.0) || !std::isfinite(o.agent.alpha_v)) fail("--alpha-v must be a finite number > 0");
+  if (!(o.agent.alpha_u > 0.0) || !std::isfinite(o.agent.alpha_u)) fail("--alpha-u must be a finite number > 0");
+  if (!(o.coder.threshold > 0.0 && o.coder.threshold < 1.0)) fail("--threshold must be in (0, 1)");
+  if (o.coder.hash_bits < 1 || o.coder.hash_bits > 26) fail("--hash-bits must be in [1, 26] (2^26 rows is 2.5 GiB)");
+  if (!std::isfinite(o.coder.exponent)) fail("--exponent must be finite");
+  if (o.checkpoint_every < 1) fail("--checkpoint-every must be at least 1");
+  make_config(o.coder);  // subsets and the rest of the tile coder (throws with the reason)
+}
+
+namespace {
+std::string canonical_text(const TrainOptions& o) {
+  std::string s = "lander-train-v1";
+  s += ";subsets=" + format_subsets(parse_subsets(o.coder.subsets));
+  s += ";exponent=" + hex_double(o.coder.exponent);
+  s += ";hash_bits=" + std::to_string(o.coder.hash_bits);
+  s += ";lambda=" + hex_double(o.coder.lambda);
+  s += ";gamma=" + hex_double(o.coder.gamma);
+  s += ";threshold=" + hex_double(o.coder.threshold);
+  s += ";alpha_v=" + hex_double(o.agent.alpha_v);
+  s += ";alpha_u=" + hex_double(o.agent.alpha_u);
+  s += ";critic_v0=" + hex_double(o.agent.critic_v0);
+  s += std::string(";truncated=") + (o.agent.truncated ? "1" : "0");
+  s += ";variant=" + std::string(sim::to_string(o.variant));
+  s += ";seed=" + std::to_string(o.seed);
+  s += ";workers=" + std::to_string(o.workers);
+  return s;
+}
+}  // namespace
+
+std::uint64_t fingerprint(const TrainOptions& o) {
+  Digest d;
+  const std::string s = canonical_text(o);
+  d.bytes(s.data(), s.size());
+  return d.value();
+}
+
+std::string config_json(const TrainOptions& o) {
+  const TileCoder coder(make_config(o.coder));
+  nlohmann::ordered_json j;
+  j["version"] = LANDER_VERSION;
+  j["episodes"] = o.episodes;
+  j["seed"] = o.seed;
+  j["workers"] = o.workers;
+  j["lambda"] = o.coder.lambda;
+  j["alpha_v"] = o.agent.alpha_v;
+  j["alpha_u"] = o.agent.alpha_u;
+  j["truncation"] = o.agent.truncated;
+  j["subsets"] = format_subsets(parse_subsets(o.coder.subsets));
+  j["exponent"] = o.coder.exponent;
+  j["hash_bits"] = o.coder.hash_bits;
+  j["threshold"] = o.coder.threshold;
+  j["gamma"] = o.coder.gamma;
+  j["critic_v0"] = o.agent.critic_v0;
+  j["variant"] = std::string(sim::to_string(o.variant));
+  j["checkpoint_every"] = o.checkpoint_every;
+  j["reproducible"] = o.workers == 1;  // Hogwild workers interleave updates nondeterministically
+  char fp[20];
+  std::snprintf(fp, sizeof fp, "%016" PRIx64, fingerprint(o));
+  j["fingerprint"] = fp;
+  j["derived"] = {{"families", coder.layout().family_count},
+                  {"active_features", coder.active()},
+                  {"raw_features", coder.layout().raw_total},
+                  {"table_size", coder.layout().table_size},
+                  {"trace_capacity", coder.layout().trace_capacity},
+                  {"weight_sum", coder.weights().sum}};
+  return j.dump(2) + "\n";
+}
+
+TrainOptions options_from_config_json(const std::string& text) {
+  TrainOptions o;
+  try {
+    const auto j = nlohmann::json::parse(text);
+    o.episodes = j.at("episodes").get<std::uint64_t>();
+    o.seed = j.at("seed").get<std::uint64_t>();
+    o.workers = j.at("workers").get<int>();
+    o.coder.lambda = j.at("lambda").get<double>();
+    o.agent.alpha_v = j.at("alpha_v").get<double>();
+    o.agent.alpha_u = j.at("alpha_u").get<double>();
+    o.agent.truncated = j.at("truncation").get<bool>();
+    o.coder.subsets = j.at("subsets").get<std::string>();
+    o.coder.exponent = j.at("exponent").get<double>();
+    o.coder.hash_bits = j.at("hash_bits").get<int>();
+    o.coder.threshold = j.at("threshold").get<double>();
+    o.coder.gamma = j.value("gamma", 1.0);
+    o.agent.critic_v0 = j.value("critic_v0", 1.0);
+    const auto v = sim::parse_variant(j.at("variant").get<std::string>());
+    if (!v) throw std::runtime_error("unknown variant");
+    o.variant = *v;
+    o.checkpoint_every = j.value("checkpoint_every", std::uint64_t{5000});
+  } catch (const nlohmann::json::exception& e) {
+    throw std::runtime_error(std::string("config.json is not a lander run configuration: ") + e.what());
+  }
+  try {
+    validate(o);
+  } catch (const std::invalid_argument& e) {
+    throw std::runtime_error(std::string("config.json holds invalid options: ") + e.what());
+  }
+  return o;
+}
+
+std::string TrainSummary::json() const {
+  JsonLine j;
+  j.add("episodes", episodes)
+      .add("cumulative_return", cumulative_return)
+      .add("last2000_mean_return", last2000_mean_return)
+      .add("last2000_landing_rate", last2000_landing_rate)
+      .add("decisions", decisions)
+      .add("seconds", seconds)
+      .add("decisions_per_second", decisions_per_second);
+  return j.str();
+}
+
+// ---------------------------------------------------------------------------------------------
+// Trainer
+
+struct Trainer::Worker {
+  sim::Episode env;
+  std::unique_ptr<Agent<PlainAccess>> plain;
+  std::unique_ptr<Agent<SharedAccess>> shared;
+  explicit Worker(sim::Variant v) : env(v, sim::Frame::agent) {}
+  EpisodeRecord run() { return plain ? plain->run_episode(env) : shared->run_episode(env); }
+  fw::Rng& rng() { return plain ? plain->rng() : shared->rng(); }
+};
+
+Trainer::Trainer(const TrainOptions& options)
+    : options_((validate(options), options)),
+      coder_(make_config(options.coder)),
+      table_(coder_.layout().table_size, coder_.weights().sum, options.agent) {
+  for (int w = 0; w < options_.workers; ++w) {
+    auto worker = std::make_unique<Worker>(options_.variant);
+    const std::uint64_t seed = fw::derive_seed(options_.seed, static_cast<std::uint64_t>(w));
+    if (options_.workers == 1) {
+      worker->plain = std::make_unique<Agent<PlainAccess>>(coder_, table_.data(), options_.agent, seed);
+    } else {
+      worker->shared = std::make_unique<Agent<SharedAccess>>(coder_, table_.data(), options_.agent, seed);
+    }
+    workers_.push_back(std::move(worker));
+  }
+  records_.reserve(options_.episodes);
+}
+
+Trainer::~Trainer() = default;
+
+std::uint64_t Trainer::run_until(std::uint64_t target, const EpisodeCallback& on_episode, const std::atomic<bool>* stop) {
+  const std::uint64_t before = records_.size();
+  auto stopped = [stop] { return stop != nullptr && stop->load(std::memory_order_relaxed); };
+  if (workers_.size() == 1) {
+    while (records_.size() < target && !stopped()) {
+      records_.push_back(workers_[0]->run());
+      if (on_episode) on_episode(records_.size(), records_.back());
+    }
+    return records_.size() - before;
+  }
+  std::atomic<std::uint64_t> claimed{records_.size()};
+  std::mutex log_mutex;
+  std::vector<std::thread> threads;
+  for (auto& w : workers_) {
+    threads.emplace_back([&, worker = w.get()] {
+      while (!stopped() && claimed.fetch_add(1, std::memory_order_relaxed) < target) {
+        const EpisodeRecord rec = worker->run();
+        const std::lock_guard<std::mutex> lock(log_mutex);
+        records_.push_back(rec);  // the i-th to finish is episode i
+        if (on_episode) on_episode(records_.size(), rec);
+      }
+    });
+  }
+  for (auto& t : threads) t.join();
+  return records_.size() - before;
+}
+
+std::uint64_t Trainer::decisions() const {
+  std::uint64_t n = 0;
+  for (const EpisodeRecord& r : records_) n += static_cast<std::uint64_t>(r.decisions);
+  return n;
+}
+
+std::vector<fw::Rng::State> Trainer::rng_states() const {
+  std::vector<fw::Rng::State> out;
+  for (const auto& w : workers_) out.push_back(w->rng().state());
+  return out;
+}
+
+void Trainer::set_rng_states(const std::vector<fw::Rng::State>& states) {
+  if (states.size() != workers_.size()) throw std::runtime_error("checkpoint has a different number of workers");
+  for (std::size_t i = 0; i < states.size(); ++i) workers_[i]->rng().set_state(states[i]);
+}
+
+TrainSummary Trainer::summary(double seconds, std::uint64_t decisions_now) const {
+  TrainSummary s;
+  s.episodes = records_.size();
+  for (const EpisodeRecord& r : records_) s.cumulative_return += r.ret;
+  const std::size_t window = std::min<std::size_t>(kSummaryWindow, records_.size());
+  double sum = 0.0;
+  std::size_t landed = 0;
+  for (std::size_t i = records_.size() - window; i < records_.size(); ++i) {
+    sum += records_[i].ret;
+    landed += records_[i].outcome == sim::Outcome::landed;
+  }
+  if (window > 0) {
+    s.last2000_mean_return = sum / static_cast<double>(window);
+    s.last2000_landing_rate = static_cast<double>(landed) / static_cast<double>(window);
+  }
+  s.decisions = decisions();
+  s.seconds = seconds;
+  s.decisions_per_second = seconds > 0 ? static_cast<double>(decisions_now) / seconds : 0.0;
+  return s;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Episode log
+
+std::string episode_row(std::uint64_t number, const EpisodeRecord& r) {
+  char buf[256];
+  std::snprintf(buf, sizeof buf, "%" PRIu64 ",%.17g,%s,%d,%.17g,%.17g,%.17g\n", number, r.ret,
+                std::string(sim::to_string(r.outcome)).c_str(), r.decisions, r.final_x, r.peak_impact, r.fuel);
+  return buf;
+}
+
+std::vector<EpisodeRecord> parse_episodes_csv(const std::string& text, std::uint64_t expected) {
+  std::istringstream in(text);
+  std::string line;
+  if (!std::getline(in, line) || line + "\n" != kEpisodesHeader) throw std::runtime_error("episodes.csv: bad header");
+  std::vector<EpisodeRecord> out;
+  while (std::getline(in, line)) {
+    EpisodeRecord r;
+    unsigned long long n = 0;
+    char outcome[16] = {};
+    if (std::sscanf(line.c_str(), "%llu,%lf,%15[a-z],%d,%lf,%lf,%lf", &n, &r.ret, outcome, &r.decisions, &r.final_x,
+                    &r.peak_impact, &r.fuel) != 7 ||
+        n != out.size() + 1) {
+      throw std::runtime_error("episodes.csv: malformed row " + std::to_string(out.size() + 1));
+    }
+    const std::string o = outcome;
+    r.outcome = o == "landed" ? sim::Outcome::landed
+                : o == "crashed" ? sim::Outcome::crashed
+                : o == "timeout" ? sim::Outcome::timeout
+                                 : sim::Outcome::flying;
+    out.push_back(r);
+  }
+  if (out.size() != expected) {
+    throw std::runtime_error("episodes.csv holds " + std::to_string(out.size()) + " episodes, the checkpoint " +
+                             std::to_string(expected));
+  }
+  return out;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Checkpoint
+
+namespace {
+constexpr char kCheckpointMagic[8] = {'L', 'L', 'C', 'K', 'P', 'T', '\r', '\n'};
+constexpr std::uint32_t kCheckpointVersion = 1;
+
+struct CheckpointHeader {
+  char magic[8];
+  std::uint32_t version;
+  std::uint32_t params_per_row;
+  std::uint64_t fingerprint;
+  std::uint64_t episodes;
+  std::uint64_t csv_bytes;
+  std::uint32_t workers;
+  std::uint32_t rows;
+};
+static_assert(sizeof(CheckpointHeader) == 48);
+
+class CrcWriter {
+ public:
+  explicit CrcWriter(AtomicFile& f) : f_(f) {}
+  void write(const void* p, std::size_t n) {
+    crc_ = fw::crc32_update(crc_, static_cast<const std::uint8_t*>(p), n);
+    f_.write(p, n);
+  }
+  std::uint32_t crc() const { return crc_; }
+
+ private:
+  AtomicFile& f_;
+  std::uint32_t crc_ = 0;
+};
+}  // namespace
+
+void write_checkpoint(const fs::path& path, const Trainer& trainer, std::uint64_t csv_bytes) {
+  AtomicFile file(path);
+  CrcWriter out(file);
+  CheckpointHeader h{};
+  std::memcpy(h.magic, kCheckpointMagic, sizeof h.magic);
+  h.version = kCheckpointVersion;
+  h.params_per_row = kParamCount;
+  h.fingerprint = fingerprint(trainer.options());
+  h.episodes = trainer.episodes_done();
+  h.csv_bytes = csv_bytes;
+  h.workers = static_cast<std::uint32_t>(trainer.options().workers);
+  h.rows = trainer.table().size();
+  out.write(&h, sizeof h);
+  for (const fw::Rng::State& s : trainer.rng_states()) out.write(s.words, sizeof s.words);
+  constexpr std::size_t kChunkRows = 1 << 14;
+  const ParamRow* rows = trainer.table().data();
+  for (std::size_t i = 0; i < h.rows; i += kChunkRows) {
+    const std::size_t n = std::min<std::size_t>(kChunkRows, h.rows - i);
+    out.write(rows + i, n * sizeof(ParamRow));
+  }
+  const std::uint32_t crc = out.crc();
+  file.write(&crc, sizeof crc);
+  file.commit();
+}
+
+CheckpointInfo read_checkpoint(const fs::path& path, Trainer& trainer) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw_io_error("cannot read checkpoint", path);
+  std::uint32_t crc = 0;
+  auto read = [&](void* p, std::size_t n) {
+    if (!in.read(static_cast<char*>(p), static_cast<std::streamsize>(n))) {
+      throw std::runtime_error("corrupt checkpoint '" + path.string() + "': truncated");
+    }
+    crc = fw::crc32_update(crc, static_cast<const std::uint8_t*>(p), n);
+  };
+  CheckpointHeader h{};
+  read(&h, sizeof h);
+  const std::string where = "checkpoint '" + path.string() + "'";
+  if (std::memcmp(h.magic, kCheckpointMagic, sizeof h.magic) != 0) throw std::runtime_error(where + " is not a lander checkpoint");
+  if (h.version != kCheckpointVersion) throw std::runtime_error(where + ": unsupported version " + std::to_string(h.version));
+  if (h.fingerprint != fingerprint(trainer.options())) {
+    throw std::runtime_error(where + " is from another configuration (options differ from this run's)");
+  }
+  if (h.params_per_row != kParamCount || h.rows != trainer.table().size() ||
+      h.workers != static_cast<std::uint32_t>(trainer.options().workers)) {
+    throw std::runtime_error("corrupt " + where + ": header does not match the run");
+  }
+  if (h.episodes > trainer.options().episodes) {
+    throw std::runtime_error(where + " already holds " + std::to_string(h.episodes) + " episodes, more than the " +
+                             std::to_string(trainer.options().episodes) + " asked for");
+  }
+  std::vector<fw::Rng::State> states(h.workers);
+  for (auto& s : states) read(s.words, sizeof s.words);
+  read(trainer.table().data(), static_cast<std::size_t>(h.rows) * sizeof(ParamRow));
+  const std::uint32_t computed = crc;
+  std::uint32_t stored = 0;
+  if (!in.read(reinterpret_cast<char*>(&stored), sizeof stored)) throw std::runtime_error("corrupt " + where + ": truncated");
+  if (stored != computed) throw std::runtime_error("corrupt " + where + ": CRC mismatch");
+  if (in.peek() != std::char_traits<char>::eof()) throw std::runtime_error("corrupt " + where + ": trailing bytes");
+  trainer.set_rng_states(states);
+  return {h.episodes, h.csv_bytes};
+}
+
+// ---------------------------------------------------------------------------------------------
+// The run directory
+
+namespace {
+
+std::atomic<bool> g_stop_requested{false};
+extern "C" void on_stop_signal(int) { g_stop_requested.store(true); }
+
+// SIGINT/SIGTERM: finish the episodes in flight, checkpoint, exit. A file-size limit must give
+// EFBIG from write(), not kill the process.
+class SignalScope {
+ public:
+  SignalScope() {
+    g_stop_requested = false;
+    struct sigaction sa {};
+    sa.sa_handler = on_stop_signal;
+    sigemptyset(&sa.sa_mask);
+    sigaction(SIGINT, &sa, &old_int_);
+    sigaction(SIGTERM, &sa, &old_term_);
+    old_xfsz_ = std::signal(SIGXFSZ, SIG_IGN);
+  }
+  ~SignalScope() {
+    sigaction(SIGINT, &old_int_, nullptr);
+    sigaction(SIGTERM, &old_term_, nullptr);
+    std::signal(SIGXFSZ, old_xfsz_);
+  }
+
+ private:
+  struct sigaction old_int_ {}, old_term_ {};
+  void (*old_xfsz_)(int) = SIG_DFL;
+};
+
+class EpisodeLog {
+ public:
+  EpisodeLog(const fs::path& path, std::uint64_t keep_bytes, bool fresh) : path_(path) {
+    if (fresh) {
+      file_ = std::fopen(path.c_str(), "wb");
+      if (!file_) throw_io_error("cannot create", path);
+      write(kEpisodesHeader);
+    } else {
+      if (::truncate(path.c_str(), static_cast<off_t>(keep_bytes)) != 0) throw_io_error("cannot truncate", path);
+      file_ = std::fopen(path.c_str(), "ab");
+      if (!file_) throw_io_error("cannot open", path);
+    }
+  }
+  ~EpisodeLog() {
+    if (file_) std::fclose(file_);
+  }
+  void write(const std::string& text) {
+    if (std::fwrite(text.data(), 1, text.size(), file_) != text.size()) throw_io_error("cannot write", path_);
+  }
+  // Makes everything written so far durable; returns the file's size.
+  std::uint64_t sync() {
+    if (std::fflush(file_) != 0 || ::fsync(::fileno(file_)) != 0) throw_io_error("cannot write", path_);
+    const long size = std::ftell(file_);
+    if (size < 0) throw_io_error("cannot tell the size of", path_);
+    return static_cast<std::uint64_t>(size);
+  }
+
+ private:
+  fs::path path_;
+  std::FILE* file_ = nullptr;
+};
+
+class Progress {
+ public:
+  Progress(std::uint64_t target, std::uint64_t start, bool quiet)
+      : target_(target), start_(start), quiet_(quiet), tty_(::isatty(2) == 1), t0_(Clock::now()), last_(t0_) {}
+
+  void episode(std::uint64_t number, const EpisodeRecord& r) {
+    window_.push_back(r);
+    if (window_.size() > kWindow) window_.erase(window_.begin());
+    if (quiet_) return;
+    const auto now = Clock::now();
+    const double since = std::chrono::duration<double>(now - last_).count();
+    if (number != target_ && since < (tty_ ? 0.25 : 10.0)) return;
+    last_ = now;
+    double sum = 0;
+    std::size_t landed = 0;
+    for (const EpisodeRecord& e : window_) {
+      sum += e.ret;
+      landed += e.outcome == sim::Outcome::landed;
+    }
+    const double elapsed = std::chrono::duration<double>(now - t0_).count();
+    const double rate = elapsed > 0 ? static_cast<double>(number - start_) / elapsed : 0.0;
+    const double eta = rate > 0 ? static_cast<double>(target_ - number) / rate : 0.0;
+    const int width = 24;
+    const int filled = static_cast<int>(static_cast<double>(width) * static_cast<double>(number) / static_cast<double>(target_));
+    std::string bar(static_cast<std::size_t>(filled), '#');
+    bar.resize(static_cast<std::size_t>(width), '.');
+    std::fprintf(stderr, "%s[%s] %" PRIu64 "/%" PRIu64 " episodes  %.0f ep/s  ETA %.0fs  mean return %.3f  landing %.1f%%%s",
+                 tty_ ? "\r" : "", bar.c_str(), number, target_, rate, eta,
+                 window_.empty() ? 0.0 : sum / static_cast<double>(window_.size()),
+                 window_.empty() ? 0.0 : 100.0 * static_cast<double>(landed) / static_cast<double>(window_.size()),
+                 tty_ ? "   " : "\n");
+    if (tty_ && number == target_) std::fputc('\n', stderr);
+    std::fflush(stderr);
+  }
+
+ private:
+  using Clock = std::chrono::steady_clock;
+  static constexpr std::size_t kWindow = 1000;  // rolling window of the bar's mean return and landing rate
+  std::uint64_t target_, start_;
+  bool quiet_, tty_;
+  Clock::time_point t0_, last_;
+  std::vector<EpisodeRecord> window_;
+};
+
+const char* const kRunFiles[] = {"episodes.csv", "config.json", "checkpoint", "summary.json", "checkpoint.tmp",
+                                 "summary.json.tmp", "config.json.tmp"};
+
+}  // namespace
+
+TrainOptions load_run_options(const fs::path& dir) {
+  return options_from_config_json(read_text_file(dir / "config.json"));
+}
+
+RunResult train_to_directory(const TrainOptions& options, const fs::path& dir, RunMode mode, bool quiet) {
+  validate(options);
+  const auto t0 = std::chrono::steady_clock::now();
+  const bool exists = fs::exists(dir);
+  if (exists && !fs::is_directory(dir)) throw std::runtime_error("'" + dir.string() + "' exists and is not a directory");
+  const fs::path checkpoint = dir / "checkpoint";
+  bool resume = mode == RunMode::resume && fs::exists(checkpoint);
+  if (mode == RunMode::resume && !fs::exists(dir / "config.json")) {
+    throw std::runtime_error("'" + dir.string() + "' holds no run to resume (no config.json)");
+  }
+  if (mode == RunMode::fresh && exists && !fs::is_empty(dir)) {
+    throw std::runtime_error("run directory '" + dir.string() +
+                             "' is not empty: use --resume to continue it or --force to overwrite it");
+  }
+  if (mode == RunMode::force) {
+    for (const char* f : kRunFiles) fs::remove(dir / f);
+  }
+  fs::create_directories(dir);
+  if (mode == RunMode::resume && !resume && !quiet) {
+    std::fprintf(stderr, "lander: %s has no checkpoint yet: starting the run from the beginning\n", dir.c_str());
+  }
+  if (mode == RunMode::resume) fs::remove(dir / "summary.json");  // no longer finished
+  write_file_atomically(dir / "config.json", config_json(options));
+
+  Trainer trainer(options);
+  std::uint64_t csv_bytes = 0;
+  if (resume) {
+    const CheckpointInfo info = read_checkpoint(checkpoint, trainer);
+    csv_bytes = info.csv_bytes;
+    const std::string csv = read_text_file(dir / "episodes.csv");
+    if (csv.size() < csv_bytes) throw std::runtime_error("episodes.csv is shorter than its checkpoint says");
+    // Rows written after the checkpoint are dropped: the resumed run writes them again.
+    trainer.restore_records(parse_episodes_csv(csv.substr(0, csv_bytes), info.episodes));
+  }
+  EpisodeLog log(dir / "episodes.csv", csv_bytes, !resume);
+  const std::uint64_t decisions_before = trainer.decisions();
+  Progress progress(options.episodes, trainer.episodes_done(), quiet);
+  SignalScope signals;
+  RunResult result;
+  while (trainer.episodes_done() < options.episodes) {
+    const std::uint64_t every = options.checkpoint_every;
+    const std::uint64_t next = std::min(options.episodes, (trainer.episodes_done() / every + 1) * every);
+    trainer.run_until(
+        next,
+        [&](std::uint64_t n, const EpisodeRecord& r) {
+          log.write(episode_row(n, r));
+          progress.episode(n, r);
+        },
+        &g_stop_requested);
+    write_checkpoint(checkpoint, trainer, log.sync());
+    if (g_stop_requested.load()) {
+      result.interrupted = true;
+      break;
+    }
+  }
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  result.summary = trainer.summary(seconds, trainer.decisions() - decisions_before);
+  if (!result.interrupted) write_file_atomically(dir / "summary.json", result.summary.json() + "\n");
+  return result;
+}
+
+}  // namespace lander::learn

@@ -1,0 +1,271 @@
+// The controller-in-the-loop flight harness (learner/flight.hpp) and the classical baseline
+// controller (host_sim/baseline.hpp).
+#include <catch2/catch.hpp>
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <cstdlib>
+#include <new>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "lander/fw/rng.hpp"
+#include "lander/learn/flight.hpp"
+#include "lander/sim/baseline.hpp"
+
+// Counting operator new, for the controller's no-heap check (this executable only).
+namespace {
+std::atomic<long> g_news{0};
+}  // namespace
+void* operator new(std::size_t n) {
+  g_news.fetch_add(1, std::memory_order_relaxed);
+  if (void* p = std::malloc(n ? n : 1)) return p;
+  throw std::bad_alloc();
+}
+void* operator new[](std::size_t n) { return operator new(n); }
+// The nothrow forms too, so that every replaced delete frees what malloc allocated.
+void* operator new(std::size_t n, const std::nothrow_t&) noexcept {
+  g_news.fetch_add(1, std::memory_order_relaxed);
+  return std::malloc(n ? n : 1);
+}
+void* operator new[](std::size_t n, const std::nothrow_t& t) noexcept { return operator new(n, t); }
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete[](void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+void operator delete(void* p, const std::nothrow_t&) noexcept { std::free(p); }
+void operator delete[](void* p, const std::nothrow_t&) noexcept { std::free(p); }
+
+using namespace lander;
+using namespace lander::sim::constants;
+using Catch::Matchers::WithinAbs;
+using Catch::Matchers::WithinRel;
+
+namespace {
+
+learn::Controller baseline(const sim::BaselineGains& gains = {}) {
+  return [c = sim::BaselineController(gains)](const sim::Observation& o) { return c.step(o); };
+}
+
+std::vector<std::vector<double>> parse_csv(const std::string& text) {
+  std::vector<std::vector<double>> rows;
+  std::istringstream in(text);
+  std::string line;
+  std::getline(in, line);  // header
+  while (std::getline(in, line)) {
+    std::vector<double> row;
+    std::istringstream fields(line);
+    std::string f;
+    while (std::getline(fields, f, ',')) row.push_back(std::stod(f));
+    rows.push_back(row);
+  }
+  return rows;
+}
+
+// A controller that never starts the final descent: it hovers near x = 0 until the timeout.
+sim::BaselineGains hover_forever() {
+  sim::BaselineGains g;
+  g.aligned_x = 1e-12;
+  g.aligned_vx = 1e-12;
+  g.hold_clearance = 5.0;
+  return g;
+}
+
+}  // namespace
+
+TEST_CASE("flight: the 20 Hz schedule flies exactly what step() flies, and the trace records it") {
+  const learn::Controller ctl = baseline();
+  for (sim::Variant variant : {sim::Variant::original, sim::Variant::strict}) {
+    for (std::uint64_t i = 0; i < 6; ++i) {
+      const std::uint64_t seed = fw::derive_seed(3, i);
+      std::ostringstream trace;
+      learn::write_trace_header(trace);
+      const learn::FlightRecord rec = learn::fly_episode(ctl, variant, seed, static_cast<int>(i), &trace);
+      const auto rows = parse_csv(trace.str());
+
+      sim::Episode ep(variant, sim::Frame::world);
+      sim::Observation obs = ep.reset(seed);
+      double ret = 0.0, peak = 0.0;
+      std::size_t d = 0;
+      while (!ep.done()) {
+        const sim::Action a = ctl(obs);
+        const sim::StepResult r = ep.step(a);
+        REQUIRE(d < rows.size());
+        const auto& row = rows[d];
+        REQUIRE(row.size() == 13);
+        CHECK(row[0] == static_cast<double>(i));
+        CHECK(row[1] == static_cast<double>(d));
+        CHECK(row[2] == static_cast<double>(d) * 0.5);
+        for (std::size_t k = 0; k < 6; ++k) CHECK(row[3 + k] == obs[k]);
+        CHECK(row[9] == std::clamp(a.thrust, 0.0, kThrustMax));
+        CHECK(row[10] == std::clamp(a.rcs, -kRcsMax, kRcsMax));
+        CHECK(row[11] == r.reward);
+        CHECK(row[12] == r.info.impact);
+        ret += r.reward;
+        peak = std::max(peak, r.info.impact);
+        obs = r.observation;
+        ++d;
+      }
+      CHECK(rows.size() == d);
+      CHECK(rec.ret == ret);
+      CHECK(rec.peak_impact == peak);
+      CHECK(rec.outcome == ep.outcome());
+      CHECK(rec.decisions == ep.decisions());
+      CHECK(rec.fuel == ep.fuel());
+      CHECK(rec.abs_x == std::abs(ep.lander().position().x()));
+    }
+  }
+}
+
+TEST_CASE("flight: the timeout update is flown, traced and counted") {
+  std::ostringstream trace;
+  learn::FlightOptions options;
+  options.episodes = 1;
+  options.seed = 5;
+  options.trace = &trace;
+  const learn::FlightSummary s = learn::fly(baseline(hover_forever()), options);
+  CHECK(s.timeout_rate == 1.0);
+  CHECK(s.landing_rate == 0.0);
+  CHECK(s.crash_rate == 0.0);
+  const auto rows = parse_csv(trace.str());
+  REQUIRE(rows.size() == sim::kMaxDecisions + 1);
+  const auto& last = rows.back();
+  CHECK(last[1] == sim::kMaxDecisions);
+  CHECK(last[2] == 600.0);
+  CHECK(last[11] == -1.0);
+  CHECK(last[12] == 0.0);
+  double ret = 0.0;
+  for (const auto& r : rows) ret += r[11];
+  CHECK_THAT(s.mean_return, WithinAbs(ret, 1e-9));
+  // The fuel is the applied thrust integrated over 600 s of hovering: about g per second.
+  CHECK_THAT(s.mean_fuel, WithinRel(kGravity * 600.0, 0.02));
+}
+
+TEST_CASE("flight: the summary is the mean of the episodes' records") {
+  const learn::FlightRecord recs[] = {
+      {sim::Outcome::landed, 0.5, 0.1, 30.0, 0.9, 40},
+      {sim::Outcome::landed, 1.5, 0.3, 20.0, 0.7, 30},
+      {sim::Outcome::crashed, 10.0, 5000.0, 10.0, -5.0, 8},
+      {sim::Outcome::timeout, 2.0, 0.0, 1000.0, -6.0, 1200},
+  };
+  const learn::FlightSummary s = learn::summarise(recs);
+  CHECK(s.episodes == 4);
+  CHECK(s.landing_rate == 0.5);
+  CHECK(s.crash_rate == 0.25);
+  CHECK(s.timeout_rate == 0.25);
+  CHECK_THAT(s.mean_abs_x, WithinAbs(14.0 / 4, 1e-15));
+  CHECK_THAT(s.mean_impact, WithinAbs(5000.4 / 4, 1e-12));
+  CHECK_THAT(s.mean_fuel, WithinAbs(1060.0 / 4, 1e-12));
+  CHECK_THAT(s.mean_return, WithinAbs(-9.4 / 4, 1e-15));
+
+  // fly() seeds episode i with derive_seed(seed, i) and summarises exactly those episodes.
+  const learn::Controller ctl = baseline();
+  learn::FlightOptions options;
+  options.episodes = 7;
+  options.seed = 11;
+  options.variant = sim::Variant::strict;
+  std::vector<learn::FlightRecord> mine;
+  for (int i = 0; i < options.episodes; ++i) {
+    mine.push_back(learn::fly_episode(ctl, options.variant, fw::derive_seed(11, static_cast<std::uint64_t>(i))));
+  }
+  const learn::FlightSummary a = learn::fly(ctl, options), b = learn::summarise(mine);
+  CHECK(a.episodes == 7);
+  CHECK(a.landing_rate == b.landing_rate);
+  CHECK(a.crash_rate == b.crash_rate);
+  CHECK(a.timeout_rate == b.timeout_rate);
+  CHECK(a.mean_abs_x == b.mean_abs_x);
+  CHECK(a.mean_impact == b.mean_impact);
+  CHECK(a.mean_fuel == b.mean_fuel);
+  CHECK(a.mean_return == b.mean_return);
+  CHECK(a.landing_rate + a.crash_rate + a.timeout_rate == 1.0);
+
+  options.episodes = 0;
+  CHECK_THROWS_AS(learn::fly(ctl, options), std::invalid_argument);
+  options.episodes = 1;
+  CHECK_THROWS_AS(learn::fly(learn::Controller{}, options), std::invalid_argument);
+}
+
+TEST_CASE("flight: the same seed gives the same summary") {
+  learn::FlightOptions options;
+  options.episodes = 20;
+  options.seed = 42;
+  const learn::FlightSummary a = learn::fly(baseline(), options), b = learn::fly(baseline(), options);
+  CHECK(a.landing_rate == b.landing_rate);
+  CHECK(a.mean_abs_x == b.mean_abs_x);
+  CHECK(a.mean_impact == b.mean_impact);
+  CHECK(a.mean_fuel == b.mean_fuel);
+  CHECK(a.mean_return == b.mean_return);
+  options.seed = 43;
+  const learn::FlightSummary c = learn::fly(baseline(), options);
+  CHECK(c.mean_return != a.mean_return);
+  CHECK(c.mean_fuel != a.mean_fuel);
+}
+
+TEST_CASE("baseline: it lands almost every standard episode, near x = 0 and softly") {
+  // Measured (docs/baseline.md): over 10,000 episodes 99.92 % land and the 0.08 % that crash start
+  // tilted beyond the point where any thrust still lifts the lander (unsavable); over landed episodes
+  // the mean |x| is 0.05 m and the mean peak impact 0.021. Over 300 episodes the expected number of
+  // crashes is 0.24, so 98 % (6 crashes) has a wide margin and still catches any real regression.
+  const learn::Controller ctl = baseline();
+  const int n = 300;
+  std::vector<learn::FlightRecord> recs;
+  double landed_x = 0.0, landed_impact = 0.0;
+  int landed = 0;
+  for (int i = 0; i < n; ++i) {
+    recs.push_back(learn::fly_episode(ctl, sim::Variant::original, fw::derive_seed(2024, static_cast<std::uint64_t>(i))));
+    if (recs.back().outcome == sim::Outcome::landed) {
+      ++landed;
+      landed_x += recs.back().abs_x;
+      landed_impact += recs.back().peak_impact;
+    }
+  }
+  const learn::FlightSummary s = learn::summarise(recs);
+  CHECK(s.landing_rate >= 0.98);
+  CHECK(s.timeout_rate == 0.0);
+  REQUIRE(landed > 0);
+  CHECK(landed_x / landed < 0.2);        // measured 0.05 m
+  CHECK(landed_impact / landed < 0.06);  // measured 0.021 (a 0.06 m/s level touchdown)
+  CHECK(s.mean_fuel < 40.0);             // measured 32.9 m/s: about 20 s of flight
+}
+
+TEST_CASE("baseline: commands are finite, in range and allocation-free") {
+  const sim::BaselineController c;
+  fw::Rng rng(7);
+  std::vector<sim::Observation> states;
+  for (int i = 0; i < 2000; ++i) {
+    states.push_back({rng.uniform(-120, 120), rng.uniform(0, 40), rng.uniform(-15, 15), rng.uniform(-15, 15),
+                      rng.uniform(-7, 7), rng.uniform(-3, 3)});
+  }
+  const long before = g_news.load();
+  std::vector<sim::Action> out(states.size());
+  const long reserved = g_news.load();
+  for (std::size_t i = 0; i < states.size(); ++i) out[i] = c.step(states[i]);
+  CHECK(g_news.load() == reserved);
+  CHECK(reserved - before == 1);  // the vector itself
+  for (std::size_t i = 0; i < states.size(); ++i) {
+    const sim::Action& a = out[i];
+    REQUIRE(std::isfinite(a.thrust));
+    REQUIRE(std::isfinite(a.rcs));
+    CHECK(a.thrust >= 0.0);
+    CHECK(a.thrust <= kThrustMax);
+    CHECK(std::abs(a.rcs) <= kRcsMax);
+  }
+}
+
+TEST_CASE("baseline: mirror-symmetric commands") {
+  // Mirrored state, mirrored RCS, same thrust. Tilts stay below 0.8 rad, where a leg is the lowest
+  // point (the cabin colliders are not symmetric), and the legs' 0.9 mm asymmetry reaches the command
+  // through the ground clearance; a sign error would show as 2 |rcs|.
+  const sim::BaselineController c;
+  fw::Rng rng(8);
+  for (int i = 0; i < 2000; ++i) {
+    const sim::Observation o{rng.uniform(-120, 120), rng.uniform(0, 40), rng.uniform(-15, 15), rng.uniform(-15, 15),
+                             rng.uniform(-0.8, 0.8), rng.uniform(-3, 3)};
+    const sim::Action a = c.step(o);
+    const sim::Action m = c.step({-o[0], o[1], -o[2], o[3], -o[4], -o[5]});
+    CHECK_THAT(m.thrust, WithinAbs(a.thrust, 1e-2));
+    CHECK_THAT(m.rcs, WithinAbs(-a.rcs, 1e-2));
+  }
+}

@@ -1,0 +1,321 @@
+// The policy blob and the frozen controller (SPEC 6): round trips, every error value, every byte
+// change detected, greedy equivalence with the learner, i16 bounds, faults, the 2 Hz schedule.
+#include <catch2/catch.hpp>
+#include <cmath>
+#include <cstring>
+#include <limits>
+
+#include "lander/fw/controller.hpp"
+#include "lander/fw/crc32.hpp"
+#include "lander/learn/blob_writer.hpp"
+#include "lander/learn/flight.hpp"
+#include "lander/learn/trainer.hpp"
+
+using namespace lander;
+using namespace lander::learn;
+using fw::BlobError;
+
+namespace {
+
+// A small configuration (2^8 rows) so that blobs are a few KiB and byte-by-byte sweeps are quick.
+fw::TileCoderConfig small_config() {
+  fw::TileCoderConfig c = fw::kPaperConfig;
+  c.hash_bits = 8;
+  return c;
+}
+struct SmallConfig {
+  static constexpr fw::TileCoderConfig value = [] {
+    fw::TileCoderConfig c = fw::kPaperConfig;
+    c.hash_bits = 8;
+    return c;
+  }();
+};
+
+// A table with varied, f32-representable weights (so an f32 blob holds them exactly).
+ParameterTable random_table(const TileCoder& coder, std::uint64_t seed, bool f32_exact = true) {
+  ParameterTable t(coder.layout().table_size, coder.weights().sum, AgentOptions{});
+  fw::Rng rng(seed);
+  for (std::uint32_t i = 0; i < t.size(); ++i) {
+    for (int o = 0; o < kParamCount; ++o) {
+      double v = rng.uniform(-0.2, 0.5);
+      if (f32_exact) v = static_cast<double>(static_cast<float>(v));
+      t.data()[i].p[o] = v;
+    }
+  }
+  return t;
+}
+
+// Recomputes the CRC after a deliberate edit, so that the edit reaches the semantic checks.
+void reseal(std::vector<std::uint8_t>& b) {
+  const std::uint32_t crc = fw::crc32_update(0, b.data(), b.size() - 4);
+  std::memcpy(b.data() + b.size() - 4, &crc, 4);
+}
+
+BlobError check(const std::vector<std::uint8_t>& b) {
+  fw::PolicyView v;
+  return fw::read_blob(b.data(), b.size(), v);
+}
+
+template <class T>
+void poke(std::vector<std::uint8_t>& b, std::size_t at, T v) {
+  std::memcpy(b.data() + at, &v, sizeof v);
+}
+
+fw::Observation random_state(fw::Rng& rng) {
+  return {rng.uniform(-35, 35), rng.uniform(-1, 22), rng.uniform(-9, 9), rng.uniform(-9, 9), rng.uniform(-4, 4),
+          rng.uniform(-2, 2)};
+}
+
+}  // namespace
+
+TEST_CASE("blob round trip: f32 and i16") {
+  const TileCoder coder(small_config());
+  const ParameterTable table = random_table(coder, 1);
+  for (bool sigma : {false, true}) {
+    const auto blob = make_blob(small_config(), table, true, {Dtype::f32, sigma});
+    fw::PolicyView v;
+    REQUIRE(fw::read_blob(blob.data(), blob.size(), v) == BlobError::ok);
+    CHECK(fw::same_config(v.config, small_config()));
+    CHECK(v.fingerprint == fw::config_fingerprint(small_config()));
+    CHECK(v.truncated());
+    CHECK(v.has_sigma() == sigma);
+    CHECK(v.thrust.a_max == thrust_bounds().a_max);
+    CHECK(v.rcs.sigma_min == rcs_bounds().sigma_min);
+    for (std::uint32_t i = 0; i < table.size(); ++i) {
+      REQUIRE(v.tables[fw::kThrustMu].f32(i) == static_cast<float>(table.data()[i].p[kThrustMu]));
+      REQUIRE(v.tables[fw::kRcsMu].f32(i) == static_cast<float>(table.data()[i].p[kRcsMu]));
+      if (sigma) REQUIRE(v.tables[fw::kRcsS].f32(i) == static_cast<float>(table.data()[i].p[kRcsS]));
+    }
+  }
+  const auto q = make_blob(small_config(), table, false, {Dtype::i16, false});
+  fw::PolicyView v;
+  REQUIRE(fw::read_blob(q.data(), q.size(), v) == BlobError::ok);
+  CHECK(!v.truncated());
+  const double scale = v.tables[fw::kThrustMu].scale;
+  CHECK(scale == i16_scale(table.data(), table.size(), kThrustMu));
+  for (std::uint32_t i = 0; i < table.size(); ++i) {
+    REQUIRE(std::abs(v.tables[fw::kThrustMu].value(i) - table.data()[i].p[kThrustMu]) <= 0.5 * scale * (1 + 1e-12));
+  }
+}
+
+TEST_CASE("every single-byte change anywhere in a blob is detected") {
+  const TileCoder coder(small_config());
+  const auto blob = make_blob(small_config(), random_table(coder, 2), true, {Dtype::f32, true});
+  REQUIRE(blob.size() < 16384);
+  std::vector<std::uint8_t> b = blob;
+  for (std::size_t i = 0; i < b.size(); ++i) {
+    for (std::uint8_t x : {std::uint8_t{0x01}, std::uint8_t{0x80}, std::uint8_t{0xFF}}) {
+      b[i] ^= x;
+      const BlobError e = check(b);
+      INFO("byte " << i << " xor " << int(x));
+      REQUIRE(e != BlobError::ok);
+      b[i] ^= x;
+    }
+  }
+  REQUIRE(check(b) == BlobError::ok);
+}
+
+TEST_CASE("each blob error value") {
+  using namespace fw::blob_layout;
+  const TileCoder coder(small_config());
+  const ParameterTable table = random_table(coder, 3);
+  const auto good = make_blob(small_config(), table, true, {Dtype::f32, false});
+  REQUIRE(check(good) == BlobError::ok);
+  auto b = good;
+
+  CHECK(fw::read_blob(nullptr, 0, *std::make_unique<fw::PolicyView>()) == BlobError::truncated);
+  CHECK(check(std::vector<std::uint8_t>(good.begin(), good.begin() + 100)) == BlobError::truncated);
+  CHECK(check(std::vector<std::uint8_t>(good.begin(), good.end() - 1)) == BlobError::truncated);
+  b = good;
+  b.push_back(0);
+  CHECK(check(b) == BlobError::bad_size);
+  b = good;
+  b[0] = 'X';
+  CHECK(check(b) == BlobError::bad_magic);
+  b = good;
+  poke<std::uint16_t>(b, kVersion, 2);
+  CHECK(check(b) == BlobError::unsupported_version);
+  b = good;
+  poke<std::uint32_t>(b, kByteOrder, 0x04030201u);
+  CHECK(check(b) == BlobError::wrong_byte_order);
+  b = good;
+  b[b.size() / 2] ^= 1;
+  CHECK(check(b) == BlobError::crc_mismatch);
+  b = good;
+  poke<double>(b, kLambda, 1.5);  // invalid configuration (and no longer its fingerprint)
+  reseal(b);
+  CHECK(check(b) == BlobError::bad_config);
+  b = good;
+  poke<std::uint64_t>(b, kFingerprint, 12345);
+  reseal(b);
+  CHECK(check(b) == BlobError::bad_config);
+  b = good;
+  poke<double>(b, kThrustBounds + 8, -1.0);  // a_max below a_min
+  reseal(b);
+  CHECK(check(b) == BlobError::bad_bounds);
+  b = good;
+  poke<double>(b, kRcsBounds + 16, std::numeric_limits<double>::quiet_NaN());
+  reseal(b);
+  CHECK(check(b) == BlobError::bad_bounds);
+  b = good;
+  b[fw::kBlobHeaderBytes + kEntryName] = 'X';  // unknown table name
+  reseal(b);
+  CHECK(check(b) == BlobError::bad_table);
+  b = good;
+  poke<std::uint32_t>(b, fw::kBlobHeaderBytes + kEntryType, 7);
+  reseal(b);
+  CHECK(check(b) == BlobError::bad_table);
+  b = good;
+  std::memcpy(b.data() + fw::kBlobHeaderBytes + fw::kBlobDirectoryEntryBytes, "thrust_mu\0\0\0\0\0\0\0", 16);  // repeat
+  reseal(b);
+  CHECK(check(b) == BlobError::bad_table);
+  b = good;
+  poke<std::uint32_t>(b, fw::kBlobHeaderBytes + kEntryOffset, 0xFFFFFFC0u);  // beyond the payload
+  reseal(b);
+  CHECK(check(b) == BlobError::bad_size);
+  b = good;
+  std::memcpy(b.data() + fw::kBlobHeaderBytes + fw::kBlobDirectoryEntryBytes, "thrust_s\0\0\0\0\0\0\0\0", 16);
+  reseal(b);
+  CHECK(check(b) == BlobError::missing_table);  // no rcs_mu, and one sigma table alone
+  b = good;
+  poke<double>(b, fw::kBlobHeaderBytes + kEntryScale, 2.0);  // f32 tables have scale 1
+  reseal(b);
+  CHECK(check(b) == BlobError::scale_out_of_range);
+  auto q = make_blob(small_config(), table, true, {Dtype::i16, false});
+  poke<double>(q, fw::kBlobHeaderBytes + kEntryScale, -1.0);
+  reseal(q);
+  CHECK(check(q) == BlobError::scale_out_of_range);
+  poke<double>(q, fw::kBlobHeaderBytes + kEntryScale, std::numeric_limits<double>::infinity());
+  reseal(q);
+  CHECK(check(q) == BlobError::scale_out_of_range);
+  b = good;
+  const std::uint32_t first_table = [&] {
+    std::uint32_t o;
+    std::memcpy(&o, b.data() + fw::kBlobHeaderBytes + kEntryOffset, 4);
+    return o;
+  }();
+  poke<float>(b, first_table + 4 * 17, std::numeric_limits<float>::infinity());
+  reseal(b);
+  CHECK(check(b) == BlobError::non_finite_weight);
+
+  // Controller-level errors: another configuration, stochastic mode without sigma, not loaded.
+  static fw::Controller<fw::PaperConfig>::Workspace ws;
+  fw::Controller<fw::PaperConfig> paper(ws);
+  CHECK(paper.load(good.data(), good.size()) == BlobError::config_mismatch);
+  const fw::Command c = paper.step({1, 2, 3, 4, 5, 6});
+  CHECK(c.status == fw::kControlNotLoaded);
+  CHECK(std::isfinite(c.thrust));
+  static fw::Controller<SmallConfig>::Workspace sws;
+  fw::Controller<SmallConfig> small(sws);
+  CHECK(small.load(good.data(), good.size(), fw::Controller<SmallConfig>::Mode::stochastic) == BlobError::missing_table);
+  CHECK(small.load(good.data(), good.size()) == BlobError::ok);
+  for (int e = 0; e <= static_cast<int>(BlobError::not_loaded); ++e) CHECK(std::strlen(fw::to_string(static_cast<BlobError>(e))) > 1);
+}
+
+TEST_CASE("the controller's greedy action equals the learner's, bit for bit") {
+  const TileCoder coder(small_config());
+  const ParameterTable table = random_table(coder, 4);  // f32-representable weights
+  const auto blob = make_blob(small_config(), table, true, {Dtype::f32, false});
+  static fw::Controller<SmallConfig>::Workspace ws;
+  fw::Controller<SmallConfig> ctrl(ws);
+  REQUIRE(ctrl.load(blob.data(), blob.size()) == BlobError::ok);
+  fw::Rng rng(5);
+  int mirrored = 0, clipped = 0;
+  for (int i = 0; i < 5000; ++i) {
+    const fw::Observation o = random_state(rng);
+    const sim::Action expected = greedy_action(coder, table.data(), o);
+    const fw::Command got = ctrl.step(o);
+    REQUIRE(got.status == fw::kControlOk);
+    REQUIRE(got.thrust == expected.thrust);
+    REQUIRE(got.rcs == expected.rcs);
+    mirrored += o[fw::kX] < 0;
+    clipped += expected.thrust == 0.0 || expected.thrust == thrust_bounds().a_max;
+  }
+  CHECK(mirrored > 1000);
+  CHECK(clipped > 20);  // some actions clip to the bounds, where the clamp must match too
+}
+
+TEST_CASE("the i16 policy stays within its quantisation bound of the f32 one") {
+  const TileCoder coder(small_config());
+  const ParameterTable table = random_table(coder, 6, false);
+  const auto f = make_blob(small_config(), table, true, {Dtype::f32, false});
+  const auto q = make_blob(small_config(), table, true, {Dtype::i16, false});
+  static fw::Controller<SmallConfig>::Workspace w1, w2;
+  fw::Controller<SmallConfig> cf(w1), cq(w2);
+  REQUIRE(cf.load(f.data(), f.size()) == BlobError::ok);
+  REQUIRE(cq.load(q.data(), q.size()) == BlobError::ok);
+  fw::PolicyView v;
+  REQUIRE(fw::read_blob(q.data(), q.size(), v) == BlobError::ok);
+  // |sum_j f_j (w_j - q_j s)| <= (s/2) sum_j f_j, plus f32 rounding of the reference weights.
+  const double bound_t = 0.5 * v.tables[fw::kThrustMu].scale * coder.weights().sum * (1 + 1e-9) + 1e-6;
+  const double bound_r = 0.5 * v.tables[fw::kRcsMu].scale * coder.weights().sum * (1 + 1e-9) + 1e-6;
+  fw::Rng rng(7);
+  double worst = 0;
+  for (int i = 0; i < 5000; ++i) {
+    const fw::Observation o = random_state(rng);
+    const fw::Command a = cf.step(o), b = cq.step(o);
+    REQUIRE(std::abs(a.thrust - b.thrust) <= bound_t);
+    REQUIRE(std::abs(a.rcs - b.rcs) <= bound_r);
+    worst = std::max(worst, std::abs(a.thrust - b.thrust) / bound_t);
+  }
+  CHECK(worst > 0.0);
+}
+
+TEST_CASE("non-finite observations give a fault status and a finite, held command") {
+  const TileCoder coder(small_config());
+  const auto blob = make_blob(small_config(), random_table(coder, 8), true, {Dtype::f32, true});
+  static fw::Controller<SmallConfig>::Workspace ws;
+  fw::Controller<SmallConfig> ctrl(ws);
+  REQUIRE(ctrl.load(blob.data(), blob.size()) == BlobError::ok);
+  const fw::Command first = ctrl.step({NAN, 1, 1, 1, 1, 1});
+  CHECK(first.status == fw::kControlNonFinite);
+  CHECK(first.thrust == fw::kInitialFallback.thrust);
+  CHECK(first.rcs == 0.0);
+  const fw::Command good = ctrl.step({3, 4, 0.5, -1, 0.1, 0});
+  CHECK(good.status == fw::kControlOk);
+  for (double bad : {NAN, INFINITY, -INFINITY}) {
+    for (int v = 0; v < 6; ++v) {
+      fw::Observation o{3, 4, 0.5, -1, 0.1, 0};
+      o[static_cast<std::size_t>(v)] = bad;
+      const fw::Command c = ctrl.step(o);
+      CHECK(c.status == fw::kControlNonFinite);
+      CHECK(c.thrust == good.thrust);  // the last valid command is held
+      CHECK(c.rcs == good.rcs);
+    }
+  }
+  const fw::Command wrapped = ctrl.step({3, 4, 0.5, -1, 1e300, 0});
+  CHECK(wrapped.status == fw::kControlOutOfRange);
+  CHECK(std::isfinite(wrapped.thrust));
+  // Stochastic mode: samples stay in range, and the seed fixes them.
+  fw::Controller<SmallConfig> s1(ws), s2(ws);
+  REQUIRE(s1.load(blob.data(), blob.size(), fw::Controller<SmallConfig>::Mode::stochastic, 99) == BlobError::ok);
+  REQUIRE(s2.load(blob.data(), blob.size(), fw::Controller<SmallConfig>::Mode::stochastic, 99) == BlobError::ok);
+  bool varied = false;
+  double previous = -1;
+  for (int i = 0; i < 500; ++i) {
+    const fw::Observation o{3, 4, 0.5, -1, 0.1, 0};
+    const fw::Command a = s1.step(o), b = s2.step(o);
+    CHECK(a.thrust == b.thrust);
+    CHECK(a.rcs == b.rcs);
+    CHECK(a.thrust >= 0.0);
+    CHECK(a.thrust <= thrust_bounds().a_max);
+    CHECK(std::abs(a.rcs) <= rcs_bounds().a_max);
+    varied = varied || (previous >= 0 && a.thrust != previous);
+    previous = a.thrust;
+  }
+  CHECK(varied);
+}
+
+TEST_CASE("the schedule runs the controller on every 10th tick and holds its command") {
+  struct Counting {
+    int calls = 0;
+    fw::Command step(const fw::Observation&) { return {static_cast<double>(++calls), 0.0, 0}; }
+  } counting;
+  fw::Schedule<Counting> schedule(counting);
+  for (int tick = 0; tick < 95; ++tick) {
+    CHECK(schedule.decision_due() == (tick % 10 == 0));
+    const fw::Command c = schedule.tick({});
+    CHECK(c.thrust == static_cast<double>(tick / 10 + 1));
+  }
+  CHECK(counting.calls == 10);
+}

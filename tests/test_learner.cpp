@@ -1,0 +1,359 @@
+// The learner (SPEC 4): policy gradients, variance, sampler, initial values, the trace queue against
+// a dense trace, learning, determinism, checkpoints and bad input.
+#include <catch2/catch.hpp>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <random>
+
+#include "lander/learn/files.hpp"
+#include "lander/learn/trainer.hpp"
+
+using namespace lander;
+using namespace lander::learn;
+using Catch::Matchers::WithinAbs;
+using Catch::Matchers::WithinRel;
+
+namespace {
+
+// ln pi(a | mu, sigma) of the (truncated) normal, straight from its definition.
+double log_density(double a, double mu, double sigma, double lo, double hi, bool truncated) {
+  const double z = (a - mu) / sigma;
+  double l = -std::log(sigma) - 0.5 * z * z - 0.5 * std::log(2 * M_PI);
+  if (truncated) l -= std::log(LibmMath::cdf((hi - mu) / sigma) - LibmMath::cdf((lo - mu) / sigma));
+  return l;
+}
+
+std::filesystem::path temp_dir(const std::string& name) {
+  auto p = std::filesystem::temp_directory_path() / ("lander-test-" + name + "-" + std::to_string(::getpid()));
+  std::filesystem::remove_all(p);
+  return p;
+}
+
+TrainOptions small_options(std::uint64_t episodes) {
+  TrainOptions o;
+  o.episodes = episodes;
+  o.seed = 7;
+  o.coder.hash_bits = 16;  // small table: fast checkpoints in tests
+  o.checkpoint_every = episodes;
+  return o;
+}
+
+}  // namespace
+
+TEST_CASE("sigma(s0) = sigma0 and the bounds of SPEC 4") {
+  const ActorBounds t = thrust_bounds(), r = rcs_bounds();
+  CHECK_THAT(t.sigma(t.s0()), WithinRel(t.sigma0, 1e-14));
+  CHECK_THAT(r.sigma(r.s0()), WithinRel(r.sigma0, 1e-14));
+  CHECK_THAT(t.s0(), WithinAbs(-1.5562, 1e-4));
+  CHECK_THAT(r.s0(), WithinAbs(-1.8171, 1e-4));
+  CHECK(t.a_max == sim::constants::kThrustMax);
+  CHECK(t.sigma_min == t.a_max / 64);
+  CHECK(r.sigma_max == r.a_max);
+  CHECK(t.mu0 == 0.5);
+}
+
+TEST_CASE("a new table gives v0, mu0 and sigma0 at every state") {
+  const TileCoder coder(fw::kPaperConfig);
+  const AgentOptions opt;
+  ParameterTable table(coder.layout().table_size, coder.weights().sum, opt);
+  const auto init = ParameterTable::initial_row(coder.weights().sum, opt);
+  CHECK_THAT(init[kCritic], WithinAbs(0.0415622, 1e-7));
+  CHECK_THAT(init[kThrustMu], WithinAbs(0.0207811, 1e-7));
+  Agent<PlainAccess> agent(coder, table.data(), opt, 1);
+  fw::Rng rng(4);
+  std::vector<std::uint32_t> idx(coder.active());
+  for (int i = 0; i < 200; ++i) {
+    const fw::Observation o{rng.uniform(0, 40), rng.uniform(0, 25), rng.uniform(-9, 9), rng.uniform(-9, 9),
+                            rng.uniform(-7, 7), rng.uniform(-2, 2)};
+    coder.encode(o, idx.data());
+    const auto v = agent.values(idx.data());
+    CHECK_THAT(v[kCritic], WithinAbs(1.0, 1e-12));
+    CHECK_THAT(v[kThrustMu], WithinAbs(0.5, 1e-12));
+    CHECK_THAT(v[kRcsMu], WithinAbs(0.0, 1e-12));
+    CHECK_THAT(thrust_bounds().sigma(v[kThrustS]), WithinRel(thrust_bounds().sigma0, 1e-12));
+    CHECK_THAT(rcs_bounds().sigma(v[kRcsS]), WithinRel(rcs_bounds().sigma0, 1e-12));
+  }
+}
+
+TEST_CASE("d ln pi / d mu and d ln pi / d s match finite differences") {
+  const ActorBounds b = thrust_bounds();
+  fw::Rng rng(9);
+  for (bool truncated : {true, false}) {
+    for (int i = 0; i < 300; ++i) {
+      const double s = rng.uniform(-4.0, 4.0);
+      const double sigma = b.sigma(s);
+      // mu anywhere the clamp allows, including far outside the action range.
+      const double mu = rng.uniform(b.a_min - 3 * sigma, b.a_max + 3 * sigma);
+      const double a = rng.uniform(b.a_min, b.a_max);
+      const ActorGradient g = actor_gradient(b, {mu, sigma}, a, truncated);
+      const double h = 1e-6;
+      const double dmu = (log_density(a, mu + h, sigma, b.a_min, b.a_max, truncated) -
+                          log_density(a, mu - h, sigma, b.a_min, b.a_max, truncated)) / (2 * h);
+      const double ds = (log_density(a, mu, b.sigma(s + h), b.a_min, b.a_max, truncated) -
+                         log_density(a, mu, b.sigma(s - h), b.a_min, b.a_max, truncated)) / (2 * h);
+      INFO("truncated " << truncated << " mu " << mu << " sigma " << sigma << " a " << a);
+      CHECK_THAT(g.dlog_dmu, WithinAbs(dmu, 1e-5 * (1 + std::abs(dmu))));
+      CHECK_THAT(g.dlog_ds, WithinAbs(ds, 1e-5 * (1 + std::abs(ds))));
+    }
+  }
+  // Untruncated: the plain normal's formulas.
+  const ActorGradient plain = actor_gradient(b, {1.0, 0.5}, 1.4, false);
+  CHECK_THAT(plain.variance, WithinRel(0.25, 1e-15));
+  CHECK_THAT(plain.dlog_dmu, WithinRel(0.4 / 0.25, 1e-12));
+}
+
+TEST_CASE("the truncated normal's variance matches numerical integration") {
+  const ActorBounds b = rcs_bounds();
+  fw::Rng rng(10);
+  for (int i = 0; i < 60; ++i) {
+    const double sigma = b.sigma(rng.uniform(-4, 4));
+    const double mu = rng.uniform(b.a_min - 3 * sigma, b.a_max + 3 * sigma);
+    // Simpson's rule for the mean and variance of the renormalised density on [a_min, a_max].
+    const int n = 20000;
+    const double w = (b.a_max - b.a_min) / n;
+    double m0 = 0, m1 = 0, m2 = 0;
+    for (int k = 0; k <= n; ++k) {
+      const double a = b.a_min + k * w;
+      const double c = (k == 0 || k == n) ? 1 : (k % 2 ? 4 : 2);
+      const double f = std::exp(-0.5 * std::pow((a - mu) / sigma, 2));
+      m0 += c * f;
+      m1 += c * f * a;
+      m2 += c * f * a * a;
+    }
+    const double mean = m1 / m0;
+    const double var = m2 / m0 - mean * mean;
+    const ActorGradient g = actor_gradient(b, {mu, sigma}, 0.0, true);
+    INFO("mu " << mu << " sigma " << sigma);
+    CHECK_THAT(g.variance, WithinRel(var, 1e-6));
+  }
+}
+
+TEST_CASE("the sampler follows the truncated normal density (chi-square, fixed seed)") {
+  const ActorBounds b = thrust_bounds();
+  struct Case {
+    double mu, sigma;
+  };
+  // Inside the range, near a bound, and clamped 3 sigma beyond each bound.
+  const Case cases[] = {{2.0, 0.8}, {0.2, 0.5}, {b.a_max + 3 * 0.3, 0.3}, {b.a_min - 3 * 0.1, 0.1}};
+  fw::Rng rng(12345);
+  for (const Case& c : cases) {
+    const fw::TruncatedNormal<LibmMath> tn(c.mu, c.sigma, b.a_min, b.a_max, true);
+    const int bins = 40, draws = 200000;
+    std::vector<int> count(bins, 0);
+    for (int i = 0; i < draws; ++i) {
+      const double a = tn.sample(rng.uniform_open());
+      REQUIRE(a >= b.a_min);
+      REQUIRE(a <= b.a_max);
+      count[static_cast<std::size_t>(std::min(bins - 1, static_cast<int>((a - b.a_min) / (b.a_max - b.a_min) * bins)))]++;
+    }
+    double chi2 = 0;
+    int dof = 0;
+    for (int k = 0; k < bins; ++k) {
+      const double lo = b.a_min + k * (b.a_max - b.a_min) / bins, hi = lo + (b.a_max - b.a_min) / bins;
+      const double p = (LibmMath::cdf((hi - c.mu) / c.sigma) - LibmMath::cdf((lo - c.mu) / c.sigma)) / tn.mass;
+      const double expected = p * draws;
+      if (expected < 5) continue;
+      chi2 += (count[static_cast<std::size_t>(k)] - expected) * (count[static_cast<std::size_t>(k)] - expected) / expected;
+      ++dof;
+    }
+    INFO("mu " << c.mu << " sigma " << c.sigma << " chi2 " << chi2 << " dof " << dof);
+    // 99.9th percentile of chi-square: dof + 3.1 sqrt(2 dof) + 10 is a generous bound for dof <= 40.
+    CHECK(chi2 < dof + 3.1 * std::sqrt(2.0 * dof) + 10);
+  }
+}
+
+TEST_CASE("the queue update equals a dense accumulating trace truncated at L") {
+  fw::TileCoderConfig cfg = fw::kPaperConfig;
+  cfg.subset_sizes = fw::subset_bits({1, 2});  // 252 features, table of 9,976 rows, no hashing
+  cfg.lambda = 0.8;
+  cfg.gamma = 0.9;
+  const TileCoder coder(cfg);
+  const std::uint32_t n = coder.layout().table_size;
+  const std::uint32_t L = static_cast<std::uint32_t>(coder.layout().trace_capacity);
+  const double decay = cfg.gamma * cfg.lambda;
+  REQUIRE(L == static_cast<std::uint32_t>(std::ceil(std::log(0.05) / std::log(decay))));
+  TraceQueue queue(coder.layout(), coder.weights());
+  std::vector<ParamRow> table(n);
+  std::vector<std::array<double, kParamCount>> dense(n);
+  for (auto& r : table) std::fill(std::begin(r.p), std::end(r.p), 0.0);
+  const std::vector<double> fweight = coder.feature_weights();
+  struct Past {
+    std::vector<std::uint32_t> idx;
+    std::array<double, kParamCount> scale;
+  };
+  std::vector<Past> history;
+  fw::Rng rng(77);
+  for (int step = 0; step < 60; ++step) {
+    Past p;
+    p.idx.resize(coder.active());
+    coder.encode({rng.uniform(0, 30), rng.uniform(0, 20), rng.uniform(-8, 8), rng.uniform(-8, 8), rng.uniform(-3, 3),
+                  rng.uniform(-1.5, 1.5)},
+                 p.idx.data());
+    p.scale = {1.0, rng.uniform(-2, 2), rng.uniform(-2, 2), rng.uniform(-2, 2), rng.uniform(-2, 2)};
+    history.push_back(p);
+    queue.push(p.idx.data(), {p.scale[1], p.scale[2], p.scale[3], p.scale[4]});
+    const double g[3] = {rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-1, 1)};
+    queue.apply<PlainAccess>(table.data(), g[0], g[1], g[2]);
+    // Dense oracle: e = sum_{k < L} decay^k scale_k phi_k, w += g e.
+    std::vector<std::array<double, kParamCount>> e(n, std::array<double, kParamCount>{});
+    double dk = 1.0;
+    for (std::uint32_t k = 0; k < L && k < history.size(); ++k, dk *= decay) {
+      const Past& h = history[history.size() - 1 - k];
+      for (std::size_t j = 0; j < h.idx.size(); ++j)
+        for (int o = 0; o < kParamCount; ++o) e[h.idx[j]][static_cast<std::size_t>(o)] += dk * h.scale[static_cast<std::size_t>(o)] * fweight[j];
+    }
+    const double go[kParamCount] = {g[0], g[1], g[1], g[2], g[2]};
+    for (std::uint32_t i = 0; i < n; ++i)
+      for (int o = 0; o < kParamCount; ++o) dense[i][static_cast<std::size_t>(o)] += go[o] * e[i][static_cast<std::size_t>(o)];
+  }
+  double worst = 0;
+  for (std::uint32_t i = 0; i < n; ++i)
+    for (int o = 0; o < kParamCount; ++o) worst = std::max(worst, std::abs(table[i].p[o] - dense[i][static_cast<std::size_t>(o)]));
+  CHECK(worst < 1e-12);
+  CHECK(queue.size() == L);
+}
+
+TEST_CASE("one worker: the same seed gives a bit-identical log, and it learns") {
+  TrainOptions o = small_options(2500);
+  o.coder.hash_bits = 20;
+  Trainer a(o), b(o);
+  a.run_until(o.episodes);
+  b.run_until(o.episodes);
+  REQUIRE(a.records().size() == 2500);
+  for (std::size_t i = 0; i < a.records().size(); ++i) {
+    REQUIRE(a.records()[i].ret == b.records()[i].ret);
+    REQUIRE(a.records()[i].decisions == b.records()[i].decisions);
+  }
+  CHECK(std::memcmp(a.table().data(), b.table().data(), sizeof(ParamRow) * a.table().size()) == 0);
+  o.seed = 8;
+  Trainer c(o);
+  c.run_until(10);
+  CHECK(c.records()[0].ret != a.records()[0].ret);
+}
+
+TEST_CASE("a smoke run learns: returns and landings rise") {
+  // Measured over seeds 1-5 with the paper's settings: the first 500 episodes have mean return -1.96
+  // to -1.76 and land 30-34 %; episodes 4501-5000 -1.36 to -0.69 and 76-91 %. The smallest gains
+  // seen were +0.47 in return and +0.42 in landing rate; the margins below are half of those.
+  TrainOptions o;
+  o.episodes = 5000;
+  o.seed = 1;
+  Trainer t(o);
+  t.run_until(o.episodes);
+  auto window = [&](std::size_t from) {
+    double ret = 0, landed = 0;
+    for (std::size_t i = from; i < from + 500; ++i) {
+      ret += t.records()[i].ret;
+      landed += t.records()[i].outcome == sim::Outcome::landed;
+    }
+    return std::pair<double, double>{ret / 500, landed / 500};
+  };
+  const auto [r0, l0] = window(0);
+  const auto [r1, l1] = window(4500);
+  INFO("first 500: " << r0 << " / " << l0 << "   last 500: " << r1 << " / " << l1);
+  CHECK(r1 - r0 > 0.23);
+  CHECK(l1 - l0 > 0.21);
+}
+
+TEST_CASE("several workers share the table and learn") {
+  TrainOptions o;
+  o.episodes = 5000;
+  o.workers = 2;
+  Trainer t(o);
+  t.run_until(o.episodes);
+  REQUIRE(t.records().size() == 5000);
+  double early = 0, late = 0;
+  for (std::size_t i = 0; i < 500; ++i) {
+    early += t.records()[i].outcome == sim::Outcome::landed;
+    late += t.records()[4500 + i].outcome == sim::Outcome::landed;
+  }
+  // Measured (seeds 1-3): +0.38 to +0.46 in landing rate. Hogwild is not reproducible: half margin.
+  CHECK(late - early > 0.19 * 500);
+}
+
+TEST_CASE("a checkpointed and resumed run equals an uninterrupted one") {
+  const TrainOptions o = small_options(600);
+  Trainer whole(o);
+  whole.run_until(600);
+
+  const auto dir = temp_dir("ckpt");
+  std::filesystem::create_directories(dir);
+  Trainer first(o);
+  first.run_until(250);
+  write_checkpoint(dir / "checkpoint", first, 1234);
+  Trainer second(o);
+  const CheckpointInfo info = read_checkpoint(dir / "checkpoint", second);
+  CHECK(info.episodes == 250);
+  CHECK(info.csv_bytes == 1234);
+  second.restore_records(first.records());
+  second.run_until(600);
+  for (std::size_t i = 0; i < 600; ++i) REQUIRE(second.records()[i].ret == whole.records()[i].ret);
+  CHECK(std::memcmp(second.table().data(), whole.table().data(), sizeof(ParamRow) * whole.table().size()) == 0);
+  std::filesystem::remove_all(dir);
+}
+
+TEST_CASE("train_to_directory: fresh, refuse to overwrite, resume, and its files") {
+  const auto dir = temp_dir("run");
+  TrainOptions o = small_options(300);
+  o.checkpoint_every = 100;
+  const RunResult r = train_to_directory(o, dir, RunMode::fresh, true);
+  CHECK(!r.interrupted);
+  CHECK(r.summary.episodes == 300);
+  CHECK(std::filesystem::exists(dir / "summary.json"));
+  CHECK(std::filesystem::exists(dir / "checkpoint"));
+  const auto rows = parse_episodes_csv(read_text_file(dir / "episodes.csv"), 300);
+  double cum = 0;
+  for (const auto& e : rows) cum += e.ret;
+  CHECK(cum == r.summary.cumulative_return);
+  CHECK_THROWS_WITH(train_to_directory(o, dir, RunMode::fresh, true), Catch::Contains("--force"));
+  CHECK(load_run_options(dir).episodes == 300);
+  // Extending a finished run with --resume and more episodes continues from its checkpoint.
+  TrainOptions more = o;
+  more.episodes = 400;
+  const RunResult r2 = train_to_directory(more, dir, RunMode::resume, true);
+  CHECK(r2.summary.episodes == 400);
+  const TrainOptions whole_o = [&] { TrainOptions w = o; w.episodes = 400; return w; }();
+  Trainer whole(whole_o);
+  whole.run_until(400);
+  CHECK(whole.summary(1, 1).cumulative_return == r2.summary.cumulative_return);
+  std::filesystem::remove_all(dir);
+}
+
+TEST_CASE("bad options and bad checkpoints give clear errors") {
+  TrainOptions o = small_options(10);
+  o.coder.lambda = -0.1;
+  CHECK_THROWS_WITH(validate(o), Catch::Contains("--lambda"));
+  o = small_options(10);
+  o.agent.alpha_v = 0;
+  CHECK_THROWS_WITH(validate(o), Catch::Contains("--alpha-v"));
+  o = small_options(10);
+  o.agent.alpha_u = NAN;
+  CHECK_THROWS_WITH(validate(o), Catch::Contains("--alpha-u"));
+  o = small_options(10);
+  o.coder.subsets = "1,9";
+  CHECK_THROWS_WITH(validate(o), Catch::Contains("--subsets"));
+
+  const auto dir = temp_dir("badckpt");
+  std::filesystem::create_directories(dir);
+  const TrainOptions good = small_options(20);
+  Trainer t(good);
+  t.run_until(5);
+  write_checkpoint(dir / "checkpoint", t, 0);
+  TrainOptions other = good;
+  other.coder.lambda = 0.5;
+  Trainer t2(other);
+  CHECK_THROWS_WITH(read_checkpoint(dir / "checkpoint", t2), Catch::Contains("another configuration"));
+  // Flip one byte in the table: the CRC catches it. Truncate: reported as truncated.
+  std::string bytes = read_text_file(dir / "checkpoint");
+  bytes[bytes.size() / 2] ^= 0x10;
+  write_file_atomically(dir / "checkpoint", bytes);
+  Trainer t3(good);
+  CHECK_THROWS_WITH(read_checkpoint(dir / "checkpoint", t3), Catch::Contains("CRC"));
+  write_file_atomically(dir / "checkpoint", bytes.substr(0, 100));
+  CHECK_THROWS_WITH(read_checkpoint(dir / "checkpoint", t3), Catch::Contains("truncated"));
+  write_file_atomically(dir / "checkpoint", "hello");
+  CHECK_THROWS_WITH(read_checkpoint(dir / "checkpoint", t3), Catch::Contains("truncated"));
+  std::filesystem::remove_all(dir);
+}
