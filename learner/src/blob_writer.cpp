@@ -33,7 +33,7 @@ std::size_t align_up(std::size_t v, std::size_t a) { return (v + a - 1) / a * a;
 
 double i16_scale(const ParamRow* rows, std::uint32_t count, int param) {
   double m = 0.0;
-  for (std::uint32_t i = 0; i < count; ++i) m = std::max(m, std::abs(rows[i].p[param]));
+  for (std::uint32_t i = 0; i < count; ++i) m = std::max(m, std::abs(static_cast<double>(rows[i].p[param])));
   return m > 0.0 ? m / 32767.0 : 1.0 / 32767.0;
 }
 

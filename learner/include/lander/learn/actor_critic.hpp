@@ -38,8 +38,11 @@ struct AgentOptions {
   double critic_v0 = 1.0;
 };
 
+// Doubles: measured on the late-training workload, f32 rows (32 bytes, one cache line) were only
+// 5 % faster, which does not pay for the rounding of every update (docs/training.md).
+using Weight = double;
 struct ParamRow {
-  double p[kParamCount];
+  Weight p[kParamCount];
 };
 
 // The hashed parameter table: every entry set so that each linear output starts at its v0.
@@ -61,18 +64,18 @@ class ParameterTable {
 
 // Plain loads and stores: one worker owns the table.
 struct PlainAccess {
-  static double load(const double& x) { return x; }
-  static void add(double& x, double d) { x += d; }
+  static double load(const Weight& x) { return x; }
+  static void add(Weight& x, double d) { x = static_cast<Weight>(x + d); }
 };
 // Relaxed atomic loads and stores (not a read-modify-write: Hogwild tolerates a lost update, as the
 // paper's shared-memory training did); well-defined under concurrent access.
 struct SharedAccess {
-  static double load(const double& x) {
-    return std::atomic_ref<double>(const_cast<double&>(x)).load(std::memory_order_relaxed);
+  static double load(const Weight& x) {
+    return std::atomic_ref<Weight>(const_cast<Weight&>(x)).load(std::memory_order_relaxed);
   }
-  static void add(double& x, double d) {
-    std::atomic_ref<double> r(x);
-    r.store(r.load(std::memory_order_relaxed) + d, std::memory_order_relaxed);
+  static void add(Weight& x, double d) {
+    std::atomic_ref<Weight> r(x);
+    r.store(static_cast<Weight>(r.load(std::memory_order_relaxed) + d), std::memory_order_relaxed);
   }
 };
 
@@ -106,8 +109,12 @@ class TraceQueue {
   // g = (critic, thrust, thrust, rcs, rcs) steps.
   template <class Access>
   void apply(ParamRow* table, double g_critic, double g_thrust, double g_rcs) const;
+  // The plain order (entry by entry, feature by feature): the oracle apply() matches to round-off.
+  template <class Access>
+  void apply_reference(ParamRow* table, double g_critic, double g_thrust, double g_rcs) const;
 
  private:
+  void coefficients(double g_critic, double g_thrust, double g_rcs, double (*c)[kParamCount]) const;
   const fw::Layout* layout_;
   const fw::FamilyWeights* weights_;
   std::uint32_t active_;
@@ -141,10 +148,12 @@ class Agent {
 
  private:
   struct Draw {
+    std::array<double, kParamCount> values;  // the five outputs at the state, when drawn
     ActorState thrust, rcs;
     double a_thrust, a_rcs;
   };
   Draw draw(const std::uint32_t* indices);
+  void prefetch(const std::uint32_t* indices) const;
 
   const TileCoder& coder_;
   ParamRow* table_;
