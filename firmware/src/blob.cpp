@@ -85,7 +85,9 @@ BlobError parse(const std::uint8_t* data, std::size_t size, PolicyView& out) {
   if (validate(c) != ConfigError::ok) return BlobError::bad_config;
   out.fingerprint = load<std::uint64_t>(data + kFingerprint);
   if (out.fingerprint != config_fingerprint(c)) return BlobError::bad_config;
-  const Layout layout = make_layout(c);
+  // Counts only: a Layout (8 KiB) and the exact trace capacity (a 10 KiB bigint) would not fit the
+  // stack of a small target, and the controller needs neither here.
+  const CoderSize layout = coder_size(c);
   if (!layout.ok()) return BlobError::bad_config;
 
   out.flags = data[kFlags];

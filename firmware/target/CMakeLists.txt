@@ -118,6 +118,76 @@ set(expect_exception "undefined reference to `__wrap_(__cxa_|_ZSt[0-9]+__throw_)
 foreach(probe malloc new exception)
   add_test(NAME target_heap_guard_${probe} COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${CMAKE_BINARY_DIR}
     -DTARGET=target_heap_probe_${probe} "-DEXPECT=${expect_${probe}}"
-    -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/expect_link_failure.cmake)
+    -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/expect_build_failure.cmake)
   set_tests_properties(target_heap_guard_${probe} PROPERTIES RESOURCE_LOCK lander_build_tree TIMEOUT 120)
+endforeach()
+
+# ---------------------------------------------------------------------------------------------
+# The frozen controller on the target. Its inputs come from the host tools (the release build's
+# `lander`): policies as `lander export --cpp` sources, and controller-in-the-loop streams recorded
+# on the host with `lander record`.
+include(${PROJECT_SOURCE_DIR}/firmware/cmake/lander_embed.cmake)
+set(LANDER_HOST_LANDER "${PROJECT_SOURCE_DIR}/build/release/learner/lander" CACHE FILEPATH
+  "The host build's lander tool, for the policies and streams the controller images embed")
+if(NOT EXISTS "${LANDER_HOST_LANDER}")
+  message(WARNING "No host lander at ${LANDER_HOST_LANDER}: the controller PIL and timing images are not built. "
+    "Build the release preset first (./test.sh does), or set LANDER_HOST_LANDER.")
+  return()
+endif()
+enable_language(ASM)
+set(lander_gen ${CMAKE_CURRENT_BINARY_DIR}/generated)
+
+# Processor-in-the-loop, bit for bit: the committed small policy (tests/golden, hash bits 15) in
+# f32 and i16, greedy; 20 recorded episodes plus clipped, wrapped and non-finite inputs.
+set(pil_blob_f32 ${PROJECT_SOURCE_DIR}/tests/golden/policy_h15.llpb)
+set(pil_blob_i16 ${PROJECT_SOURCE_DIR}/tests/golden/policy_h15_i16.llpb)
+foreach(dtype f32 i16)
+  set(stream ${lander_gen}/pil_${dtype}.stream)
+  add_custom_command(OUTPUT ${stream}
+    COMMAND ${LANDER_HOST_LANDER} record ${pil_blob_${dtype}} --episodes 20 --seed 7 --out ${stream}
+    DEPENDS ${pil_blob_${dtype}} ${LANDER_HOST_LANDER}
+    COMMENT "Recording the host controller-in-the-loop stream (${dtype})" VERBATIM)
+  lander_target_test(target_pil_${dtype} pil/controller_pil.cpp)
+  lander_embed_policy(TARGET target_pil_${dtype} BLOB ${pil_blob_${dtype}} NAMESPACE lander_policy OUTPUT policy_src)
+  target_compile_definitions(target_pil_${dtype} PRIVATE LANDER_POLICY_SOURCE="${policy_src}")
+  lander_embed_file(TARGET target_pil_${dtype} FILE ${stream} SYMBOL lander_stream)
+endforeach()
+
+# A policy exported for another configuration must not compile into a controller of this one.
+add_library(target_config_mismatch_probe OBJECT EXCLUDE_FROM_ALL pil/config_mismatch_probe.cpp)
+target_link_libraries(target_config_mismatch_probe PRIVATE lander_fw lander_flags lander_embedded_flags)
+lander_embed_policy(TARGET target_config_mismatch_probe BLOB ${pil_blob_f32} NAMESPACE lander_policy OUTPUT probe_src)
+target_compile_definitions(target_config_mismatch_probe PRIVATE LANDER_POLICY_SOURCE="${probe_src}"
+  LANDER_CONTROLLER_CONFIG=lander::fw::PaperConfig)
+add_test(NAME target_config_mismatch COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${CMAKE_BINARY_DIR}
+  -DTARGET=target_config_mismatch_probe "-DEXPECT=exported for another tile-coder configuration"
+  -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/expect_build_failure.cmake)
+set_tests_properties(target_config_mismatch PROPERTIES RESOURCE_LOCK lander_build_tree TIMEOUT 120)
+
+# Timing of the paper configuration's control step. The weights do not change the instruction
+# path, so an untrained policy (one episode) serves; f32 and i16 tables.
+add_custom_command(OUTPUT ${lander_gen}/paper_f32.llpb ${lander_gen}/paper_i16.llpb
+  COMMAND ${LANDER_HOST_LANDER} train --episodes 1 --seed 1 --out ${lander_gen}/paper-run --force --quiet
+  COMMAND ${LANDER_HOST_LANDER} export ${lander_gen}/paper-run --out ${lander_gen}/paper_f32.llpb
+  COMMAND ${LANDER_HOST_LANDER} export ${lander_gen}/paper-run --out ${lander_gen}/paper_i16.llpb --dtype i16
+  DEPENDS ${LANDER_HOST_LANDER}
+  COMMENT "Exporting an untrained paper-configuration policy (f32, i16)" VERBATIM)
+foreach(dtype f32 i16)
+  set(image target_timing_${dtype}_image)
+  lander_target_image(${image} pil/controller_timing.cpp)
+  lander_embed_policy(TARGET ${image} BLOB ${lander_gen}/paper_${dtype}.llpb NAMESPACE lander_policy OUTPUT policy_src)
+  target_compile_definitions(${image} PRIVATE LANDER_POLICY_SOURCE="${policy_src}")
+  # A stack of 8 KiB is plenty (the measured peak is reported); the default 64 KiB would count as RAM.
+  target_link_options(${image} PRIVATE LINKER:--defsym=__stack_size=8192)
+  set(test target_timing)
+  if(dtype STREQUAL "i16")
+    set(test target_timing_i16)
+  endif()
+  add_test(NAME ${test} COMMAND ${CMAKE_COMMAND} -DRUNNER=${lander_runner} -DBOARD=${LANDER_TARGET_BOARD}
+    -DIMAGE=$<TARGET_FILE:${image}> -DMAP=${CMAKE_CURRENT_BINARY_DIR}/${image}.map
+    -DMAP_SCRIPT=${CMAKE_CURRENT_SOURCE_DIR}/cmake/map_usage.cmake
+    -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/timing_report.cmake)
+  add_test(NAME ${test}_symbols COMMAND ${CMAKE_COMMAND} -DNM=${CMAKE_NM} -DELF=$<TARGET_FILE:${image}>
+    -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/check_symbols.cmake)
+  set_tests_properties(${test} PROPERTIES TIMEOUT 120)
 endforeach()

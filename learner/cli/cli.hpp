@@ -34,5 +34,6 @@ void register_export(CLI::App& app);
 void register_inspect(CLI::App& app);
 void register_fly(CLI::App& app);
 void register_replay(CLI::App& app);
+void register_record(CLI::App& app);
 
 }  // namespace lander::cli

@@ -5,6 +5,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <sstream>
 
 #include "cli.hpp"
@@ -68,37 +69,56 @@ void register_export(CLI::App& app) {
   };
   auto a = std::make_shared<Args>();
   CLI::App* cmd = app.add_subcommand("export", "Export a trained run's policy as a blob (and optionally C++)");
-  cmd->add_option("run", a->run, "Run directory of `lander train`")->required();
-  cmd->add_option("--out", a->out, "Blob file to write (.llpb)")->required();
+  cmd->add_option("run", a->run, "Run directory of `lander train` (or a .llpb blob, to write its C++ with --cpp)")->required();
+  cmd->add_option("--out", a->out, "Blob file to write (.llpb)");
   cmd->add_option("--dtype", a->dtype, "Weight type: f32 or i16 (per-table scale)")
       ->check(CLI::IsMember({"f32", "i16"}))->capture_default_str();
   cmd->add_flag("--with-sigma", a->with_sigma, "Include the sigma tables (the controller's stochastic mode)");
   cmd->add_option("--cpp", a->cpp, "Also write a C++ source embedding the blob and its configuration");
   cmd->add_option("--namespace", a->ns, "Namespace of the generated C++")->capture_default_str();
-  cmd->callback([a] {
-    learn::TrainOptions options;
-    try {
-      options = learn::load_run_options(a->run);
-    } catch (const std::exception& e) {
-      throw UsageError(std::string("export: ") + e.what());
-    }
-    if (!fs::exists(fs::path(a->run) / "checkpoint")) throw UsageError("export: '" + a->run + "' has no checkpoint yet");
-    if (!fs::exists(fs::path(a->run) / "summary.json")) {
-      std::fprintf(stderr, "lander: export: the run in '%s' is not finished; exporting its last checkpoint\n", a->run.c_str());
-    }
-    learn::Trainer trainer(options);
-    const learn::CheckpointInfo info = learn::read_checkpoint(fs::path(a->run) / "checkpoint", trainer);
-    const fw::TileCoderConfig config = learn::make_config(options.coder);
-    learn::ExportOptions eo;
-    eo.dtype = a->dtype == "i16" ? learn::Dtype::i16 : learn::Dtype::f32;
-    eo.with_sigma = a->with_sigma;
-    const std::vector<std::uint8_t> blob = learn::make_blob(config, trainer.table(), options.agent.truncated, eo);
-    learn::write_file_atomically(a->out, std::string_view(reinterpret_cast<const char*>(blob.data()), blob.size()));
-    if (!a->cpp.empty()) learn::write_file_atomically(a->cpp, learn::make_cpp_source(blob, config, a->ns));
+  cmd->callback([a, cmd] {
+    if (a->out.empty() && a->cpp.empty()) throw UsageError("export: give --out, --cpp or both");
+    std::vector<std::uint8_t> blob;
+    fw::TileCoderConfig config;
     learn::JsonLine j;
-    j.add("out", a->out).add("bytes", static_cast<std::uint64_t>(blob.size())).add("dtype", a->dtype)
-        .add("with_sigma", a->with_sigma).add("episodes", info.episodes).add("fingerprint", hex64(fw::config_fingerprint(config)));
-    if (!a->cpp.empty()) j.add("cpp", a->cpp);
+    if (fs::is_regular_file(a->run)) {
+      // An existing blob: validated, then written again (--out) and/or as C++ (--cpp) unchanged.
+      if (cmd->count("--dtype") || a->with_sigma) throw UsageError("export: --dtype and --with-sigma need a run directory");
+      blob = read_bytes(a->run);
+      fw::PolicyView v;
+      const fw::BlobError e = fw::read_blob(blob.data(), blob.size(), v);
+      if (e != fw::BlobError::ok) throw std::runtime_error("'" + a->run + "' is not a valid policy: " + fw::to_string(e));
+      config = v.config;
+      j.add("source", a->run);
+    } else {
+      learn::TrainOptions options;
+      try {
+        options = learn::load_run_options(a->run);
+      } catch (const std::exception& e) {
+        throw UsageError(std::string("export: ") + e.what());
+      }
+      if (!fs::exists(fs::path(a->run) / "checkpoint")) throw UsageError("export: '" + a->run + "' has no checkpoint yet");
+      if (!fs::exists(fs::path(a->run) / "summary.json")) {
+        std::fprintf(stderr, "lander: export: the run in '%s' is not finished; exporting its last checkpoint\n", a->run.c_str());
+      }
+      learn::Trainer trainer(options);
+      const learn::CheckpointInfo info = learn::read_checkpoint(fs::path(a->run) / "checkpoint", trainer);
+      config = learn::make_config(options.coder);
+      learn::ExportOptions eo;
+      eo.dtype = a->dtype == "i16" ? learn::Dtype::i16 : learn::Dtype::f32;
+      eo.with_sigma = a->with_sigma;
+      blob = learn::make_blob(config, trainer.table(), options.agent.truncated, eo);
+      j.add("episodes", info.episodes).add("dtype", a->dtype).add("with_sigma", a->with_sigma);
+    }
+    if (!a->out.empty()) {
+      learn::write_file_atomically(a->out, std::string_view(reinterpret_cast<const char*>(blob.data()), blob.size()));
+      j.add("out", a->out);
+    }
+    if (!a->cpp.empty()) {
+      learn::write_file_atomically(a->cpp, learn::make_cpp_source(blob, config, a->ns));
+      j.add("cpp", a->cpp);
+    }
+    j.add("bytes", static_cast<std::uint64_t>(blob.size())).add("fingerprint", hex64(fw::config_fingerprint(config)));
     std::printf("%s\n", j.str().c_str());
   });
 }
@@ -180,6 +200,64 @@ void register_fly(CLI::App& app) {
       fo.trace = &trace;
     }
     print_summary(learn::fly(policy.as_flight_controller(), fo));
+  });
+}
+
+// The observation/command stream of a controller-in-the-loop run (docs/target.md), for
+// processor-in-the-loop replay on the target: little-endian, "LLOS", version 1, the record count,
+// then per decision the world observation (6 f64), the command (thrust, rcs: f64) and its status.
+void register_record(CLI::App& app) {
+  struct Args {
+    std::string policy, out, variant = "original";
+    int episodes = 20;
+    std::uint64_t seed = 1;
+  };
+  auto a = std::make_shared<Args>();
+  CLI::App* cmd = app.add_subcommand("record", "Record a controller-in-the-loop stream (observations and commands) for PIL replay");
+  cmd->add_option("policy", a->policy, "Blob file (.llpb)")->required();
+  cmd->add_option("--episodes", a->episodes, "Episodes flown")->check(CLI::Range(1, 100000))->capture_default_str();
+  cmd->add_option("--seed", a->seed, "Seed of the initial states")->capture_default_str();
+  cmd->add_option("--out", a->out, "Stream file to write")->required();
+  add_variant_option(*cmd, a->variant);
+  cmd->callback([a] {
+    LoadedPolicy policy(a->policy);
+    struct Record {
+      double obs[6], thrust, rcs;
+      std::uint8_t status, pad[7];
+    };
+    static_assert(sizeof(Record) == 72);
+    std::vector<Record> records;
+    auto note = [&](const sim::Observation& o) {
+      const fw::Command c = policy.controller.step(o);
+      Record r{};
+      std::copy(o.begin(), o.end(), r.obs);
+      r.thrust = c.thrust;
+      r.rcs = c.rcs;
+      r.status = c.status;
+      records.push_back(r);
+      return sim::Action{c.thrust, c.rcs};
+    };
+    for (int e = 0; e < a->episodes; ++e) {
+      learn::fly_episode(note, parse_variant_option(a->variant), fw::derive_seed(a->seed, static_cast<std::uint64_t>(e)), e);
+    }
+    // Then inputs no flight produces: clipped, wrapped, mirrored at the boundary, non-finite.
+    const double inf = std::numeric_limits<double>::infinity(), nan = std::numeric_limits<double>::quiet_NaN();
+    const sim::Observation extra[] = {
+        {45, 25, 12, -12, 0.1, 3},   {-45, -3, -12, 12, -0.1, -3}, {-0.0, 5, 0.5, -1, -0.0, 0.0},
+        {3, 5, 0.5, -1, 7.5, 0.2},   {3, 5, 0.5, -1, -1e6, 0.2},   {3, 5, 0.5, -1, 0x1.0p31 * 3.2, 0.2},
+        {nan, 5, 0.5, -1, 0.1, 0.2}, {3, inf, 0.5, -1, 0.1, 0.2},  {3, 5, 0.5, -1, -inf, 0.2},
+        {1e300, 1e300, -1e300, 1e300, 1e300, -1e300}, {5e-324, -5e-324, 0, -0.0, 5e-324, 0}};
+    for (const sim::Observation& o : extra) note(o);
+    std::string bytes = "LLOS";
+    auto u32 = [&bytes](std::uint32_t v) { bytes.append(reinterpret_cast<const char*>(&v), 4); };
+    u32(1);
+    u32(static_cast<std::uint32_t>(records.size()));
+    u32(0);
+    bytes.append(reinterpret_cast<const char*>(records.data()), records.size() * sizeof(Record));
+    learn::write_file_atomically(a->out, bytes);
+    learn::JsonLine j;
+    j.add("out", a->out).add("records", static_cast<std::uint64_t>(records.size())).add("episodes", a->episodes);
+    std::printf("%s\n", j.str().c_str());
   });
 }
 

@@ -63,6 +63,7 @@ int main(int argc, char** argv) {
   register_inspect(app);
   register_fly(app);
   register_replay(app);
+  register_record(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

@@ -34,7 +34,8 @@ struct Command {
 
 // Before any valid command, a fault yields this: zero torque, and lunar gravity's worth of thrust
 // (a level lander hovers). Afterwards a fault holds the last valid command (zero-order hold, as if
-// the faulty sample had not arrived). Both are finite and inside the action bounds.
+// the faulty sample had not arrived). Both are finite and inside the action bounds (a loaded
+// controller clamps the fallback into its blob's bounds).
 inline constexpr Command kInitialFallback{1.622, 0.0, kControlOk};
 
 // Where a controller's tile-coder layout comes from. Static: a compile-time configuration type
@@ -99,7 +100,9 @@ class BasicController {
     weights_ = family_weights(source_.layout());
     mode_ = mode;
     rng_.reseed(seed);
-    last_ = fallback_;
+    // Clamped into this blob's bounds: 1.622 and 0 lie inside the paper's, not necessarily another's.
+    last_ = Command{clamp(fallback_.thrust, view_.thrust.a_min, view_.thrust.a_max),
+                    clamp(fallback_.rcs, view_.rcs.a_min, view_.rcs.a_max), kControlOk};
     loaded_ = true;
     return BlobError::ok;
   }
@@ -149,6 +152,7 @@ class BasicController {
       const FamilyLayout& f = L.families[static_cast<std::size_t>(fi)];
       const std::uint32_t* idx = indices_ + f.first_feature;
       Accumulator acc[2] = {0, 0};
+#pragma GCC unroll 4
       for (std::uint32_t t = 0; t < f.tilings; ++t) {
         acc[0] += ta.i16(idx[t]);
         acc[1] += tb.i16(idx[t]);

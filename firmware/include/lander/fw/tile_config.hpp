@@ -16,6 +16,9 @@ inline constexpr int kMaxOffsets = 32;
 inline constexpr std::int32_t kMaxTiles = 1 << 16;
 inline constexpr std::int32_t kMaxHashBits = 30;
 inline constexpr std::uint32_t kHashMultiplier = 2654435761u;  // Knuth's multiplicative hash
+// A clamped variable's range must lie within this many tile widths of 0, so that the encoder's
+// floor(c / width) is a finite number that fits an int32 (a tiny width made it infinite: UB).
+inline constexpr double kMaxClampTurns = 0x1.0p30;
 // An episode has at most 1,200 ordinary decisions plus the timeout update, so a queue this long
 // already holds the whole episode: it is the exact accumulating trace (used when gamma*lambda = 1).
 inline constexpr std::int32_t kMaxTraceCapacity = 1201;
@@ -86,7 +89,7 @@ constexpr const char* to_string(ConfigError e) {
     case ConfigError::bad_width: return "tile width must be finite and positive";
     case ConfigError::bad_tiles: return "tile count must be in [1, 65536]";
     case ConfigError::bad_offsets: return "offset count must be in [1, 32]";
-    case ConfigError::bad_range: return "clamp range must be finite with lo <= hi";
+    case ConfigError::bad_range: return "clamp range must be finite with lo <= hi, within 2^30 tile widths of 0";
     case ConfigError::bad_subsets: return "subset sizes must be a non-empty set of 0..6";
     case ConfigError::bad_exponent: return "weighting exponent must be finite and in [-8, 8]";
     case ConfigError::bad_hash_bits: return "hash bits must be in [1, 30]";
@@ -238,6 +241,9 @@ constexpr ConfigError validate(const TileCoderConfig& c) {
     if (v.offsets < 1 || v.offsets > kMaxOffsets) return ConfigError::bad_offsets;
     if (!v.wraps && (!math::is_finite(v.lo) || !math::is_finite(v.hi) || !(v.lo <= v.hi)))
       return ConfigError::bad_range;
+    // Scaling by a power of two is exact (or overflows to +inf, which bounds nothing).
+    if (!v.wraps && !(math::abs(v.lo) <= kMaxClampTurns * v.width && math::abs(v.hi) <= kMaxClampTurns * v.width))
+      return ConfigError::bad_range;
   }
   if (c.subset_sizes == 0 || c.subset_sizes >= (1u << (kVariables + 1))) return ConfigError::bad_subsets;
   if (!math::is_finite(c.exponent) || c.exponent < -8.0 || c.exponent > 8.0) return ConfigError::bad_exponent;
@@ -248,60 +254,99 @@ constexpr ConfigError validate(const TileCoderConfig& c) {
   return ConfigError::ok;
 }
 
-constexpr Layout make_layout(const TileCoderConfig& c) {
-  Layout L;
-  L.config = c;
-  L.error = validate(c);
-  if (!L.ok()) return L;
-  for (const VariableSpec& v : c.variables) L.max_offsets = v.offsets > L.max_offsets ? v.offsets : L.max_offsets;
-
-  // Families: subsets by size ascending, each size in lexicographic order of variable indices.
+// Calls fn(vars, size) for every family: subsets by size ascending, each size in lexicographic order
+// of variable indices (SPEC 3). Stops early when fn returns false.
+template <class Fn>
+constexpr void for_each_family(const TileCoderConfig& c, Fn&& fn) {
   for (int size = 0; size <= kVariables; ++size) {
     if ((c.subset_sizes & (1u << size)) == 0) continue;
     std::array<int, kVariables> pick{};
     for (int i = 0; i < size; ++i) pick[static_cast<std::size_t>(i)] = i;
     while (true) {
-      FamilyLayout& f = L.families[static_cast<std::size_t>(L.family_count++)];
-      f.var_count = size;
-      f.tilings = 1;
-      std::uint64_t tiles = 1;
-      for (int i = 0; i < size; ++i) {
-        const VariableSpec& v = c.variables[static_cast<std::size_t>(pick[static_cast<std::size_t>(i)])];
-        f.vars[static_cast<std::size_t>(i)] = pick[static_cast<std::size_t>(i)];
-        f.tilings *= static_cast<std::uint32_t>(v.offsets);
-        tiles *= static_cast<std::uint64_t>(v.tiles);
-      }
-      if (tiles > 0xFFFFFFFFULL) {
-        L.error = ConfigError::too_many_tiles;
-        return L;
-      }
-      f.tiles_per_tiling = static_cast<std::uint32_t>(tiles);
-      std::uint32_t tile_stride = 1;
-      std::uint32_t tiling_stride = 1;
-      for (int i = size - 1; i >= 0; --i) {
-        const VariableSpec& v = c.variables[static_cast<std::size_t>(f.vars[static_cast<std::size_t>(i)])];
-        f.tile_stride[static_cast<std::size_t>(i)] = tile_stride;
-        f.tiling_stride[static_cast<std::size_t>(i)] = tiling_stride;
-        tile_stride *= static_cast<std::uint32_t>(v.tiles);
-        tiling_stride *= static_cast<std::uint32_t>(v.offsets);
-      }
-      f.first_feature = L.active;
-      f.raw_base = L.raw_total;
-      L.active += f.tilings;
-      L.raw_total += static_cast<std::uint64_t>(f.tilings) * f.tiles_per_tiling;
-      // Next combination in lexicographic order.
-      int i = size - 1;
+      if (!fn(pick, size)) return;
+      int i = size - 1;  // next combination in lexicographic order
       while (i >= 0 && pick[static_cast<std::size_t>(i)] == kVariables - size + i) --i;
       if (i < 0) break;
       ++pick[static_cast<std::size_t>(i)];
       for (int j = i + 1; j < size; ++j) pick[static_cast<std::size_t>(j)] = pick[static_cast<std::size_t>(j - 1)] + 1;
     }
   }
+}
 
+// The counts of a configuration without its family table (a few words instead of a Layout's
+// 8 KiB): what a blob reader on a small stack needs.
+struct CoderSize {
+  ConfigError error = ConfigError::ok;
+  std::int32_t family_count = 0;
+  std::uint32_t active = 0;
+  std::uint64_t raw_total = 0;
+  bool hashed = false;
+  std::uint32_t table_size = 0;
+  constexpr bool ok() const { return error == ConfigError::ok; }
+};
+
+constexpr CoderSize coder_size(const TileCoderConfig& c) {
+  CoderSize z;
+  z.error = validate(c);
+  if (!z.ok()) return z;
+  for_each_family(c, [&](const std::array<int, kVariables>& vars, int size) {
+    std::uint64_t tilings = 1, tiles = 1;
+    for (int i = 0; i < size; ++i) {
+      const VariableSpec& v = c.variables[static_cast<std::size_t>(vars[static_cast<std::size_t>(i)])];
+      tilings *= static_cast<std::uint64_t>(v.offsets);
+      tiles *= static_cast<std::uint64_t>(v.tiles);
+    }
+    if (tiles > 0xFFFFFFFFULL) {
+      z.error = ConfigError::too_many_tiles;
+      return false;
+    }
+    ++z.family_count;
+    z.active += static_cast<std::uint32_t>(tilings);
+    z.raw_total += tilings * tiles;
+    return true;
+  });
   const std::uint64_t table = 1ULL << c.hash_bits;
-  L.hashed = table < L.raw_total;
-  L.table_size = static_cast<std::uint32_t>(L.hashed ? table : L.raw_total);
-  L.index_mask = L.hashed ? static_cast<std::uint32_t>(table - 1) : 0xFFFFFFFFu;
+  z.hashed = table < z.raw_total;
+  z.table_size = static_cast<std::uint32_t>(z.hashed ? table : z.raw_total);
+  return z;
+}
+
+constexpr Layout make_layout(const TileCoderConfig& c) {
+  Layout L;
+  L.config = c;
+  const CoderSize size = coder_size(c);
+  L.error = size.error;
+  if (!L.ok()) return L;
+  for (const VariableSpec& v : c.variables) L.max_offsets = v.offsets > L.max_offsets ? v.offsets : L.max_offsets;
+  for_each_family(c, [&L, &c](const std::array<int, kVariables>& vars, int count) {
+    FamilyLayout& f = L.families[static_cast<std::size_t>(L.family_count++)];
+    f.var_count = count;
+    f.tilings = 1;
+    f.tiles_per_tiling = 1;
+    for (int i = 0; i < count; ++i) {
+      const VariableSpec& v = c.variables[static_cast<std::size_t>(vars[static_cast<std::size_t>(i)])];
+      f.vars[static_cast<std::size_t>(i)] = vars[static_cast<std::size_t>(i)];
+      f.tilings *= static_cast<std::uint32_t>(v.offsets);
+      f.tiles_per_tiling *= static_cast<std::uint32_t>(v.tiles);
+    }
+    std::uint32_t tile_stride = 1;
+    std::uint32_t tiling_stride = 1;
+    for (int i = count - 1; i >= 0; --i) {
+      const VariableSpec& v = c.variables[static_cast<std::size_t>(f.vars[static_cast<std::size_t>(i)])];
+      f.tile_stride[static_cast<std::size_t>(i)] = tile_stride;
+      f.tiling_stride[static_cast<std::size_t>(i)] = tiling_stride;
+      tile_stride *= static_cast<std::uint32_t>(v.tiles);
+      tiling_stride *= static_cast<std::uint32_t>(v.offsets);
+    }
+    f.first_feature = L.active;
+    f.raw_base = L.raw_total;
+    L.active += f.tilings;
+    L.raw_total += static_cast<std::uint64_t>(f.tilings) * f.tiles_per_tiling;
+    return true;
+  });
+  L.hashed = size.hashed;
+  L.table_size = size.table_size;
+  L.index_mask = L.hashed ? static_cast<std::uint32_t>((1ULL << c.hash_bits) - 1) : 0xFFFFFFFFu;
   const std::uint32_t mult = L.hashed ? kHashMultiplier : 1u;
   for (int fi = 0; fi < L.family_count; ++fi) {
     FamilyLayout& f = L.families[static_cast<std::size_t>(fi)];

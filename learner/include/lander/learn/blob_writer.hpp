@@ -27,7 +27,7 @@ double i16_scale(const ParamRow* rows, std::uint32_t count, int param);
 // A C++ source holding the blob as an aligned const array, and its configuration as a constant
 // expression, in namespace `ns`:
 //   struct Config { static constexpr lander::fw::TileCoderConfig value; };
-//   extern const unsigned char blob[]; extern const std::size_t blob_size;
+//   extern const unsigned char* const blob; extern const std::size_t blob_size;
 // and a check that fails to compile when built for a controller of another configuration
 // (define LANDER_CONTROLLER_CONFIG to that configuration's type).
 std::string make_cpp_source(const std::vector<std::uint8_t>& blob, const fw::TileCoderConfig& config,
