@@ -213,6 +213,16 @@ TEST_CASE("the queue update equals a dense accumulating trace truncated at L") {
     for (int o = 0; o < kParamCount; ++o) worst = std::max(worst, std::abs(table[i].p[o] - dense[i][static_cast<std::size_t>(o)]));
   CHECK(worst < 1e-12);
   CHECK(queue.size() == L);
+  // The run-merging order against the plain entry-by-entry order, on the same queue.
+  std::vector<ParamRow> a(n), b(n);
+  for (std::uint32_t i = 0; i < n; ++i)
+    for (int o = 0; o < kParamCount; ++o) a[i].p[o] = b[i].p[o] = 0.01 * o;
+  queue.apply<PlainAccess>(a.data(), 0.3, -0.2, 0.1);
+  queue.apply_reference<PlainAccess>(b.data(), 0.3, -0.2, 0.1);
+  double diff = 0;
+  for (std::uint32_t i = 0; i < n; ++i)
+    for (int o = 0; o < kParamCount; ++o) diff = std::max(diff, std::abs(a[i].p[o] - b[i].p[o]));
+  CHECK(diff < 1e-14);
 }
 
 TEST_CASE("one worker: the same seed gives a bit-identical log, and it learns") {

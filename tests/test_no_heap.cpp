@@ -7,7 +7,10 @@
 #include <new>
 #include <vector>
 
+#include "lander/fw/controller.hpp"
 #include "lander/fw/tile_coder.hpp"
+#include "lander/learn/blob_writer.hpp"
+#include <cmath>
 #include "lander/sim/episode.hpp"
 
 // This file replaces the global allocator: new/delete pair with malloc/free by design.
@@ -97,4 +100,23 @@ TEST_CASE("encoding an observation touches no heap") {
   }
   CHECK(c.count() == 0);
   CHECK(w.sum > 24.0);
+}
+
+TEST_CASE("the controller touches no heap from the first step on") {
+  // Blob and controller are built before counting (loading may not allocate either: it only reads).
+  lander::learn::TileCoder coder(lander::fw::kPaperConfig);
+  lander::learn::ParameterTable table(coder.layout().table_size, coder.weights().sum, {});
+  const std::vector<std::uint8_t> blob = lander::learn::make_blob(lander::fw::kPaperConfig, table, true, {});
+  static lander::fw::Controller<lander::fw::PaperConfig>::Workspace ws;
+  lander::fw::Controller<lander::fw::PaperConfig> ctrl(ws);
+  Counting c;
+  REQUIRE(ctrl.load(blob.data(), blob.size()) == lander::fw::BlobError::ok);
+  lander::fw::Schedule<lander::fw::Controller<lander::fw::PaperConfig>> schedule(ctrl);
+  double sum = 0;
+  for (int tick = 0; tick < 2000; ++tick) {
+    const lander::fw::Command cmd = schedule.tick({0.1 * tick - 50, 10, 0.5, -1, 0.01 * tick, 0.2});
+    sum += cmd.thrust;
+  }
+  CHECK(c.count() == 0);
+  CHECK(std::isfinite(sum));
 }

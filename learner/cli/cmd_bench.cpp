@@ -2,12 +2,21 @@
 // of several repeats (these machines are shared and noisy).
 #include <algorithm>
 #include <chrono>
+#include <cmath>
+#include <limits>
 #include <cstdio>
 #include <vector>
 
 #include "cli.hpp"
+#include "lander/fw/controller.hpp"
+#include "lander/learn/blob_writer.hpp"
 #include "lander/learn/json_line.hpp"
 #include "lander/learn/trainer.hpp"
+
+#if defined(__x86_64__)
+#include <immintrin.h>
+#endif
+#include <fstream>
 
 namespace lander::cli {
 
@@ -73,6 +82,88 @@ void bench_learner(int repeat, std::uint64_t episodes, int workers, std::uint64_
   std::printf("%s\n", j.str().c_str());
 }
 
+// Latency of one controller step (paper configuration) over `steps` varied observations: warm,
+// and with every cache line the previous step touched (its table entries, the index workspace)
+// flushed first, so each step starts cold. Nanoseconds from steady_clock around each step; the
+// clock's own cost (an empty interval) is reported too.
+void bench_controller(std::uint64_t steps, const std::string& policy_path, const std::string& dtype) {
+  std::vector<std::uint8_t> blob;
+  if (policy_path.empty()) {
+    learn::TileCoder coder(fw::kPaperConfig);
+    learn::ParameterTable table(coder.layout().table_size, coder.weights().sum, {});
+    fw::Rng rng(17);  // varied weights, so that outputs vary and clamp both ways
+    for (std::uint32_t i = 0; i < table.size(); ++i)
+      for (int o = 0; o < learn::kParamCount; ++o) table.data()[i].p[o] = rng.uniform(-0.3, 0.6);
+    blob = learn::make_blob(fw::kPaperConfig, table, true, {dtype == "i16" ? learn::Dtype::i16 : learn::Dtype::f32, false});
+  } else {
+    std::ifstream in(policy_path, std::ios::binary);
+    if (!in) throw UsageError("--policy: cannot read '" + policy_path + "'");
+    blob.assign(std::istreambuf_iterator<char>(in), {});
+  }
+  static fw::Controller<fw::PaperConfig>::Workspace ws;
+  fw::Controller<fw::PaperConfig> ctrl(ws);
+  const fw::BlobError e = ctrl.load(blob.data(), blob.size());
+  if (e != fw::BlobError::ok) throw std::runtime_error(std::string("policy: ") + fw::to_string(e));
+  const fw::PolicyView& view = ctrl.policy();
+
+  // Observations from the whole envelope, with clipped, mirrored, wrapped and non-finite ones mixed in.
+  fw::Rng rng(5);
+  std::vector<fw::Observation> obs(1 << 16);
+  for (std::size_t i = 0; i < obs.size(); ++i) {
+    obs[i] = {rng.uniform(-40, 40), rng.uniform(-2, 25), rng.uniform(-10, 10), rng.uniform(-10, 10), rng.uniform(-20, 20),
+              rng.uniform(-2, 2)};
+    if (i % 97 == 0) obs[i][i % 6] = i % 2 ? std::numeric_limits<double>::quiet_NaN() : std::numeric_limits<double>::infinity();
+  }
+  auto flush_previous = [&] {
+#if defined(__x86_64__)
+    for (std::uint32_t j = 0; j < fw::kPaperLayout.active; ++j) {
+      const std::uint32_t h = ws.indices[j];
+      for (int t = 0; t < 2; ++t) {
+        const fw::TableView& tv = view.tables[t];
+        _mm_clflush(tv.data + (tv.type == fw::TableType::f32 ? 4u : 2u) * h);
+      }
+    }
+    for (std::size_t b = 0; b < sizeof ws.indices; b += 64) _mm_clflush(reinterpret_cast<const char*>(ws.indices) + b);
+    _mm_mfence();
+#endif
+  };
+  auto run = [&](bool flushed) {
+    std::vector<double> ns(steps);
+    double sink = 0.0;
+    for (std::uint64_t i = 0; i < steps; ++i) {
+      if (flushed) flush_previous();
+      const fw::Observation& o = obs[i & (obs.size() - 1)];
+      const auto t0 = Clock::now();
+      const fw::Command c = ctrl.step(o);
+      const auto t1 = Clock::now();
+      sink += c.thrust;
+      ns[i] = std::chrono::duration<double, std::nano>(t1 - t0).count();
+    }
+    if (!std::isfinite(sink)) throw std::runtime_error("bench controller: a non-finite command");
+    std::sort(ns.begin(), ns.end());
+    auto q = [&](double p) { return ns[static_cast<std::size_t>(p * static_cast<double>(ns.size() - 1))]; };
+    learn::JsonLine j;
+    j.add("min_ns", ns.front()).add("median_ns", q(0.5)).add("p99_ns", q(0.99)).add("p999_ns", q(0.999)).add("max_ns", ns.back());
+    return j.str();
+  };
+  std::vector<double> empty(100000);
+  for (double& v : empty) {
+    const auto t0 = Clock::now();
+    const auto t1 = Clock::now();
+    v = std::chrono::duration<double, std::nano>(t1 - t0).count();
+  }
+  std::sort(empty.begin(), empty.end());
+  const std::string warm = run(false);
+  const std::string flushed = run(true);
+  learn::JsonLine j;
+  j.add("bench", "controller").add("steps", steps).add("dtype", view.tables[0].type == fw::TableType::f32 ? "f32" : "i16")
+      .add_raw("warm", warm).add_raw("flushed", flushed).add("clock_overhead_median_ns", empty[empty.size() / 2]);
+#if !defined(__x86_64__)
+  j.add("flushed_is_warm", true);  // no portable cache flush here
+#endif
+  std::printf("%s\n", j.str().c_str());
+}
+
 }  // namespace
 
 void register_bench(CLI::App& app) {
@@ -82,10 +173,15 @@ void register_bench(CLI::App& app) {
     std::uint64_t episodes = 3000;
     int workers = 1;
     std::uint64_t seed = 1;
+    std::uint64_t steps = 1000000;
+    std::string policy, dtype = "f32";
   };
   auto a = std::make_shared<Args>();
-  CLI::App* cmd = app.add_subcommand("bench", "Time a fixed workload: sim, learner");
-  cmd->add_option("kind", a->kind, "sim or learner")->required()->check(CLI::IsMember({"sim", "learner"}));
+  CLI::App* cmd = app.add_subcommand("bench", "Time a fixed workload: sim, learner, controller");
+  cmd->add_option("kind", a->kind, "sim, learner or controller")->required()->check(CLI::IsMember({"sim", "learner", "controller"}));
+  cmd->add_option("--steps", a->steps, "controller: steps per mode")->check(CLI::Range(100, 100000000))->capture_default_str();
+  cmd->add_option("--policy", a->policy, "controller: a paper-configuration blob (default: random weights)");
+  cmd->add_option("--dtype", a->dtype, "controller: f32 or i16 for the default policy")->check(CLI::IsMember({"f32", "i16"}))->capture_default_str();
   cmd->add_option("--repeat", a->repeat, "Repeats (the median is reported)")->check(CLI::Range(1, 1000))->capture_default_str();
   cmd->add_option("--episodes", a->episodes, "learner: episodes of the workload")->check(CLI::Range(1, 1000000))->capture_default_str();
   cmd->add_option("--workers", a->workers, "learner: workers")->check(CLI::Range(1, 64))->capture_default_str();
@@ -93,6 +189,7 @@ void register_bench(CLI::App& app) {
   cmd->callback([a] {
     if (a->kind == "sim") bench_sim(a->repeat);
     if (a->kind == "learner") bench_learner(a->repeat, a->episodes, a->workers, a->seed);
+    if (a->kind == "controller") bench_controller(a->steps, a->policy, a->dtype);
   });
 }
 
