@@ -8,6 +8,10 @@ add_library(lander_learn STATIC
   src/files.cpp
   src/trainer.cpp
   src/blob_writer.cpp
+  src/experiment.cpp
+  src/stats.cpp
+  src/sweep.cpp
+  src/report.cpp
 )
 target_include_directories(lander_learn PUBLIC include)
 target_link_libraries(lander_learn PUBLIC lander_flags lander_fw lander_sim PRIVATE nlohmann_json::nlohmann_json Threads::Threads)
@@ -22,6 +26,7 @@ add_executable(lander
   cli/cmd_bench.cpp
   cli/cmd_policy.cpp
   cli/cmd_baseline.cpp
+  cli/cmd_sweep.cpp
 )
 target_link_libraries(lander PRIVATE lander_learn CLI11::CLI11)
 target_compile_definitions(lander PRIVATE LANDER_VERSION="${PROJECT_VERSION}")

@@ -47,3 +47,12 @@ if(LANDER_SANITIZE)
   target_compile_definitions(test_no_heap PRIVATE LANDER_NO_MALLOC_HOOK=1)
 endif()
 add_subdirectory(bench)
+# Experiments, sweeps and reports (docs/reproducing-the-paper.md). The engine tests run the `lander`
+# executable, GNU parallel and a private Slurm; a test that cannot run here prints "lander-test-skip:".
+add_executable(test_sweep test_sweep.cpp)
+target_link_libraries(test_sweep PRIVATE lander_catch_main lander_learn)
+target_compile_definitions(test_sweep PRIVATE LANDER_EXE="$<TARGET_FILE:lander>"
+  LANDER_TESTS_DIR="${CMAKE_CURRENT_SOURCE_DIR}" LANDER_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+add_dependencies(test_sweep lander)
+catch_discover_tests(test_sweep TEST_PREFIX "test_sweep: " PROPERTIES TIMEOUT 600
+  SKIP_REGULAR_EXPRESSION "lander-test-skip:")

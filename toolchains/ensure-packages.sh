@@ -21,6 +21,8 @@ ensure_packages() {
 
 # What every build needs.
 LANDER_BUILD_PACKAGES=(cmake ninja-build g++ libeigen3-dev libcli11-dev nlohmann-json3-dev catch2 gnuplot-nox)
+# The sweep engines of the tests (GNU parallel, a private single-node Slurm with munge).
+LANDER_SWEEP_PACKAGES=(parallel slurm-wlm munge)
 # Cortex-M cross builds and their processor-in-the-loop tests under QEMU (presets cortex-m7, cortex-m4f).
 LANDER_TARGET_PACKAGES=(gcc-arm-none-eabi binutils-arm-none-eabi libnewlib-arm-none-eabi
   libstdc++-arm-none-eabi-newlib qemu-system-arm)

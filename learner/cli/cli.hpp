@@ -34,6 +34,8 @@ void register_export(CLI::App& app);
 void register_inspect(CLI::App& app);
 void register_fly(CLI::App& app);
 void register_replay(CLI::App& app);
+void register_sweep(CLI::App& app);
+void register_report(CLI::App& app);
 void register_record(CLI::App& app);
 
 }  // namespace lander::cli

@@ -63,6 +63,8 @@ int main(int argc, char** argv) {
   register_inspect(app);
   register_fly(app);
   register_replay(app);
+  register_sweep(app);
+  register_report(app);
   register_record(app);
   try {
     app.parse(argc, argv);

@@ -1,0 +1,150 @@
+// `lander sweep` (every run of an experiment, locally or emitted for Slurm / GNU parallel) and
+// `lander report` (curves, figures and tests of a sweep); see docs/reproducing-the-paper.md.
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <filesystem>
+
+#include "cli.hpp"
+#include "lander/learn/experiment.hpp"
+#include "lander/learn/files.hpp"
+#include "lander/learn/json_line.hpp"
+#include "lander/learn/report.hpp"
+#include "lander/learn/sweep.hpp"
+
+namespace lander::cli {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+struct SweepArgs {
+  std::string experiment, out, emit, seeds, lander;
+  std::uint64_t episodes = 0;
+  int jobs = 1;
+  bool quiet = false;
+};
+
+// The executable every run uses: the one running now, so that all runs of a sweep share one build.
+std::string this_executable() {
+  std::error_code ec;
+  std::string exe = fs::read_symlink("/proc/self/exe", ec).string();
+  if (ec || exe.empty()) throw std::runtime_error("cannot find the running executable (/proc/self/exe): give --lander");
+  const std::string deleted = " (deleted)";
+  if (exe.size() > deleted.size() && exe.compare(exe.size() - deleted.size(), deleted.size(), deleted) == 0) {
+    throw std::runtime_error("the running lander executable was replaced on disk; run the new one");
+  }
+  return exe;
+}
+
+learn::Experiment load_experiment(const SweepArgs& a, const CLI::App& cmd) {
+  std::string text;
+  try {
+    text = learn::read_text_file(a.experiment);
+  } catch (const std::exception& e) {
+    throw UsageError(e.what());
+  }
+  learn::Experiment ex;
+  try {
+    ex = learn::parse_experiment(text);
+    if (cmd.count("--episodes")) learn::override_episodes(ex, a.episodes);
+    if (cmd.count("--seeds")) learn::override_seeds(ex, learn::parse_seed_list(a.seeds));
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(a.experiment + ": " + e.what());
+  }
+  return ex;
+}
+
+}  // namespace
+
+void register_sweep(CLI::App& app) {
+  auto a = std::make_shared<SweepArgs>();
+  CLI::App* cmd = app.add_subcommand("sweep", "Run every (variant, seed) of an experiment file, resumably");
+  cmd->add_option("experiment", a->experiment, "Experiment file (JSON), e.g. learner/experiments/fig2-truncation.json")
+      ->required();
+  cmd->add_option("--out", a->out, "Sweep directory (experiment.json, runs/<variant>/seed-<S>/, commands.txt)")->required();
+  cmd->add_option("--jobs", a->jobs, "Runs at a time (local); with --emit slurm: array tasks at a time")
+      ->check(CLI::Range(1, 1024))
+      ->capture_default_str();
+  cmd->add_option("--episodes", a->episodes, "Episodes per run (overrides the file)");
+  cmd->add_option("--seeds", a->seeds, "Seeds of every variant, e.g. 1-10 or 1,2,5 (overrides the file)");
+  cmd->add_option("--emit", a->emit, "Write the sweep for another engine instead of running it")
+      ->check(CLI::IsMember({"slurm", "parallel"}));
+  cmd->add_option("--lander", a->lander, "Executable the runs use (default: this one)");
+  cmd->add_flag("--quiet", a->quiet, "No progress lines");
+  cmd->callback([a, cmd] {
+    const learn::Experiment ex = load_experiment(*a, *cmd);
+    const std::string lander = a->lander.empty() ? this_executable() : fs::absolute(a->lander).lexically_normal().string();
+    if (!a->lander.empty() && a->emit.empty() && ::access(lander.c_str(), X_OK) != 0) {
+      throw UsageError("--lander: '" + lander + "' is not an executable");
+    }
+    const fs::path dir = fs::absolute(a->out).lexically_normal();
+    learn::prepare_sweep(ex, dir, lander);
+    const std::size_t runs = learn::sweep_runs(ex).size();
+    if (a->emit == "slurm") {
+      const fs::path script = dir / "sweep.sbatch";
+      learn::write_file_atomically(script, learn::slurm_script(ex, dir, lander, cmd->count("--jobs") ? a->jobs : 0));
+      ::chmod(script.c_str(), 0755);
+      learn::JsonLine j;
+      j.add("emitted", "slurm").add("file", script.string()).add("runs", static_cast<std::uint64_t>(runs));
+      j.add("submit", "sbatch " + learn::shell_quote(script.string()));
+      std::printf("%s\n", j.str().c_str());
+      return;
+    }
+    if (a->emit == "parallel") {
+      const fs::path jobs = dir / "jobs.txt";
+      learn::write_file_atomically(jobs, learn::parallel_jobs(ex, dir, lander));
+      learn::JsonLine j;
+      j.add("emitted", "parallel").add("file", jobs.string()).add("runs", static_cast<std::uint64_t>(runs));
+      j.add("run", "parallel --will-cite -j " + std::to_string(a->jobs) + " < " + learn::shell_quote(jobs.string()));
+      std::printf("%s\n", j.str().c_str());
+      return;
+    }
+    learn::SweepOptions o;
+    o.lander = lander;
+    o.jobs = a->jobs;
+    o.quiet = a->quiet;
+    const learn::SweepResult r = learn::run_sweep(ex, dir, o);
+    std::printf("%s\n", r.json().c_str());
+    std::fflush(stdout);
+    if (r.interrupted) std::exit(130);
+    if (r.failed > 0) {
+      std::fprintf(stderr, "lander: error: %zu of %zu runs failed (logs under %s/logs)\n", r.failed, r.runs, dir.c_str());
+      std::exit(1);
+    }
+  });
+}
+
+void register_report(CLI::App& app) {
+  auto dir = std::make_shared<std::string>();
+  auto out = std::make_shared<std::string>();
+  auto opt = std::make_shared<learn::ReportOptions>();
+  auto no_figures = std::make_shared<bool>(false);
+  CLI::App* cmd = app.add_subcommand("report", "Curves, figures and Welch tests of a sweep directory");
+  cmd->add_option("dir", *dir, "Sweep directory (reads runs/*/seed-*/episodes.csv)")->required();
+  cmd->add_option("--out", *out, "Report directory (default: DIR/report)");
+  cmd->add_option("--window", opt->window, "Episodes of the rolling landing-rate and return curves")
+      ->check(CLI::Range(std::uint64_t{1}, std::uint64_t{1'000'000}))
+      ->capture_default_str();
+  cmd->add_option("--late", opt->late, "Episodes at the end whose mean return is compared")
+      ->check(CLI::Range(std::uint64_t{1}, std::uint64_t{1'000'000'000}))
+      ->capture_default_str();
+  cmd->add_flag("--no-figures", *no_figures, "Only the tables (no gnuplot)");
+  cmd->callback([dir, out, opt, no_figures] {
+    opt->figures = !*no_figures;
+    const fs::path report_dir = out->empty() ? fs::path(*dir) / "report" : fs::path(*out);
+    if (!fs::is_directory(*dir)) throw UsageError("'" + *dir + "' is not a directory");
+    learn::Report r;
+    try {
+      r = learn::build_report(*dir, *opt);
+    } catch (const std::invalid_argument& e) {
+      throw UsageError(e.what());
+    }
+    for (const std::string& w : r.warnings) std::fprintf(stderr, "lander report: warning: %s\n", w.c_str());
+    learn::write_report(r, report_dir, *opt);
+    std::printf("%s\n", learn::report_summary_json(r, report_dir).c_str());
+  });
+}
+
+}  // namespace lander::cli

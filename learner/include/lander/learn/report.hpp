@@ -1,0 +1,52 @@
+// `lander report`: the paper-style results of a sweep directory (SPEC 5). Reads every finished run
+// (summary.json present) under DIR/runs/<variant>/seed-<S>/episodes.csv and writes
+//   curves.csv    variant,episode,n,mean,se,lower,upper   mean cumulative return, lower/upper = mean -+ 2 SE
+//   landing.csv   variant,episode,n,rate,se               landing rate over the `window` episodes ending here
+//   returns.csv   variant,episode,n,mean,se               mean return over the same rolling window
+//   report.json   per variant: final cumulative return (mean, SE, n), late mean return and landing rate;
+//                 pairwise Welch t-tests (t, dof, p) of both
+//   table.md      the same as Markdown tables
+//   cumulative|landing|returns .gp/.png/.svg   the figures (gnuplot; each .gp is self-contained)
+// SE = standard deviation over runs with ddof = 0, divided by sqrt(n), per episode index. The output
+// depends only on the runs' episode logs, not on which engine ran them or where.
+#pragma once
+#include <cstdint>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+namespace lander::learn {
+
+struct ReportOptions {
+  std::uint64_t window = 200;  // rolling window of the landing-rate and return curves
+  std::uint64_t late = 2000;   // the final episodes whose mean return and landing rate are compared
+  bool figures = true;
+  std::string gnuplot = "gnuplot";
+};
+
+struct ReportVariant {
+  std::string name, label;
+  std::vector<std::uint64_t> seeds;               // runs used, ascending
+  std::vector<std::vector<double>> returns;       // [run][episode], the first `episodes` of each run
+  std::vector<std::vector<std::uint8_t>> landed;  // [run][episode]
+};
+
+struct Report {
+  std::string title;
+  std::uint64_t episodes = 0;  // common to every run used
+  std::vector<ReportVariant> variants;
+  std::size_t unfinished = 0;  // run directories without summary.json, left out
+  std::vector<std::string> warnings;
+};
+
+// Throws std::invalid_argument when DIR holds no finished run, std::runtime_error for a file that
+// cannot be read or is malformed.
+Report build_report(const std::filesystem::path& sweep_dir, const ReportOptions& options);
+// Creates `out` and writes every file listed above (figures only if options.figures). Throws
+// std::runtime_error, e.g. when gnuplot fails.
+void write_report(const Report& report, const std::filesystem::path& out, const ReportOptions& options);
+std::string report_json(const Report& report, const ReportOptions& options);
+// One line for stdout: where the report is and what it covers.
+std::string report_summary_json(const Report& report, const std::filesystem::path& out);
+
+}  // namespace lander::learn

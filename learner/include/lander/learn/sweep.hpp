@@ -1,0 +1,51 @@
+// `lander sweep`: every (variant, seed) run of an experiment as an independent `lander train` run in
+// its own directory, locally (K subprocesses at a time) or emitted for Slurm or GNU parallel. All
+// three run the same command line per run (train_command()); a finished run (summary.json) is
+// skipped, one with a checkpoint is continued with --resume, any other is started with --force.
+#pragma once
+#include <cstdint>
+#include <filesystem>
+#include <string>
+
+#include "lander/learn/experiment.hpp"
+
+namespace lander::learn {
+
+enum class RunState { finished, resumable, fresh };
+RunState run_state(const std::filesystem::path& run_dir);
+
+// Makes DIR a sweep of `experiment`: DIR/experiment.json, DIR/commands.txt, DIR/runs/, DIR/logs/.
+// DIR may already hold a compatible sweep (see incompatibility(): e.g. the same experiment with more
+// seeds); anything else throws std::runtime_error. `lander` is the executable every command runs.
+void prepare_sweep(const Experiment& experiment, const std::filesystem::path& dir, const std::string& lander);
+
+struct SweepOptions {
+  std::string lander;  // executable of every run (absolute)
+  int jobs = 1;        // runs at a time
+  bool quiet = false;  // no progress lines on stderr
+};
+
+struct SweepResult {
+  std::size_t runs = 0;
+  std::size_t skipped = 0;  // finished before this sweep started
+  std::size_t resumed = 0;
+  std::size_t started = 0;
+  std::size_t failed = 0;
+  bool interrupted = false;  // SIGINT/SIGTERM: running runs were stopped at a checkpoint
+  double seconds = 0.0;
+  std::string json() const;
+};
+
+// Runs every unfinished run locally, options.jobs at a time, after prepare_sweep(). Throws
+// std::runtime_error if DIR is locked by another sweep or if a finished run is not the run asked for.
+SweepResult run_sweep(const Experiment& experiment, const std::filesystem::path& dir, const SweepOptions& options);
+
+// The same runs for other engines (after prepare_sweep()); they run nothing themselves.
+// An sbatch job array, one task per run; max_parallel > 0 throttles it (--array=0-N%K).
+std::string slurm_script(const Experiment& experiment, const std::filesystem::path& dir, const std::string& lander,
+                         int max_parallel);
+// One POSIX shell command per line, for `parallel --will-cite -j K < jobs.txt` (add --sshlogin to
+// spread them over hosts that share DIR and the executable's path).
+std::string parallel_jobs(const Experiment& experiment, const std::filesystem::path& dir, const std::string& lander);
+
+}  // namespace lander::learn

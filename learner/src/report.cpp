@@ -1,0 +1,493 @@
+#include "lander/learn/report.hpp"
+
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <array>
+#include <charconv>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <functional>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <stdexcept>
+
+#include "lander/learn/experiment.hpp"
+#include "lander/learn/files.hpp"
+#include "lander/learn/json_line.hpp"
+#include "lander/learn/stats.hpp"
+#include "lander/learn/trainer.hpp"
+
+namespace lander::learn {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+struct RunLog {
+  std::vector<double> returns;
+  std::vector<std::uint8_t> landed;
+};
+
+// Streams the two columns the report needs out of an episode log (the trainer's format).
+RunLog read_episodes(const fs::path& path) {
+  const std::string text = read_text_file(path);
+  const std::string_view header(kEpisodesHeader);
+  if (text.compare(0, header.size(), header) != 0) throw std::runtime_error(path.string() + ": not an episode log (bad header)");
+  RunLog log;
+  std::size_t pos = header.size();
+  std::uint64_t line = 1;
+  while (pos < text.size()) {
+    ++line;
+    std::size_t end = text.find('\n', pos);
+    if (end == std::string::npos) break;  // a row cut short by a crash is not an episode
+    const char* p = text.data() + pos;
+    const char* e = text.data() + end;
+    pos = end + 1;
+    auto bad = [&](const char* what) {
+      return std::runtime_error(path.string() + ": line " + std::to_string(line) + ": " + what);
+    };
+    std::uint64_t number = 0;
+    auto r1 = std::from_chars(p, e, number);
+    if (r1.ec != std::errc() || r1.ptr == e || *r1.ptr != ',') throw bad("bad episode number");
+    if (number != log.returns.size() + 1) throw bad("episodes out of order");
+    double ret = 0.0;
+    auto r2 = std::from_chars(r1.ptr + 1, e, ret);
+    if (r2.ec != std::errc() || r2.ptr == e || *r2.ptr != ',' || !std::isfinite(ret)) throw bad("bad return");
+    const char* o = r2.ptr + 1;
+    const char* comma = std::find(o, e, ',');
+    const std::string_view outcome(o, static_cast<std::size_t>(comma - o));
+    if (outcome != "landed" && outcome != "crashed" && outcome != "timeout" && outcome != "flying") throw bad("bad outcome");
+    log.returns.push_back(ret);
+    log.landed.push_back(outcome == "landed");
+  }
+  return log;
+}
+
+bool parse_seed_dir(const std::string& name, std::uint64_t& seed) {
+  if (name.rfind("seed-", 0) != 0 || name.size() == 5) return false;
+  const char* b = name.data() + 5;
+  const char* e = name.data() + name.size();
+  const auto r = std::from_chars(b, e, seed);
+  return r.ec == std::errc() && r.ptr == e;
+}
+
+std::string fmt(const char* f, double v) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, f, v);
+  return buf;
+}
+std::string num(double v) { return JsonLine::number(v); }  // 17 digits, exact
+
+struct Stat {
+  const char* key;
+  std::vector<double> (*values)(const ReportVariant&, std::uint64_t episodes, std::uint64_t late);
+};
+
+std::vector<double> final_cumulative(const ReportVariant& v, std::uint64_t episodes, std::uint64_t) {
+  std::vector<double> out;
+  for (const auto& r : v.returns) {
+    double sum = 0.0;  // in episode order, as the trainer's summary.json sums
+    for (std::uint64_t i = 0; i < episodes; ++i) sum += r[i];
+    out.push_back(sum);
+  }
+  return out;
+}
+std::vector<double> late_return(const ReportVariant& v, std::uint64_t episodes, std::uint64_t late) {
+  std::vector<double> out;
+  for (const auto& r : v.returns) {
+    double sum = 0.0;
+    for (std::uint64_t i = episodes - late; i < episodes; ++i) sum += r[i];
+    out.push_back(sum / static_cast<double>(late));
+  }
+  return out;
+}
+std::vector<double> late_landing(const ReportVariant& v, std::uint64_t episodes, std::uint64_t late) {
+  std::vector<double> out;
+  for (const auto& r : v.landed) {
+    std::uint64_t n = 0;
+    for (std::uint64_t i = episodes - late; i < episodes; ++i) n += r[i];
+    out.push_back(static_cast<double>(n) / static_cast<double>(late));
+  }
+  return out;
+}
+constexpr Stat kStats[] = {{"final_cumulative_return", final_cumulative},
+                           {"late_mean_return", late_return},
+                           {"late_landing_rate", late_landing}};
+
+std::uint64_t effective(std::uint64_t want, std::uint64_t episodes) { return std::min(want, episodes); }
+
+// Per episode index: mean and SE over runs of f(run, episode).
+template <class F>
+void per_episode(const ReportVariant& v, std::uint64_t from, std::uint64_t to, F f,
+                 const std::function<void(std::uint64_t, const MeanSe&)>& emit) {
+  std::vector<double> x(v.returns.size());
+  for (std::uint64_t e = from; e < to; ++e) {
+    for (std::size_t r = 0; r < x.size(); ++r) x[r] = f(r, e);
+    emit(e, mean_se(x));
+  }
+}
+
+// Prefix sums per run: cumulative return and landings up to and including each episode.
+struct Prefix {
+  std::vector<std::vector<double>> ret;
+  std::vector<std::vector<std::uint32_t>> land;
+};
+Prefix prefix(const ReportVariant& v, std::uint64_t episodes) {
+  Prefix p;
+  for (std::size_t r = 0; r < v.returns.size(); ++r) {
+    std::vector<double> c(episodes);
+    std::vector<std::uint32_t> l(episodes);
+    double sum = 0.0;
+    std::uint32_t n = 0;
+    for (std::uint64_t i = 0; i < episodes; ++i) {
+      sum += v.returns[r][i];
+      n += v.landed[r][i];
+      c[i] = sum;
+      l[i] = n;
+    }
+    p.ret.push_back(std::move(c));
+    p.land.push_back(std::move(l));
+  }
+  return p;
+}
+
+// ---- figures
+
+const char* const kColours[] = {"#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f"};
+
+// A gnuplot single-quoted string: '' stands for one quote, nothing else is special.
+std::string gp_quote(const std::string& s) {
+  std::string out = "'";
+  for (char c : s) {
+    if (c == '\'') out += "''";
+    else out += c;
+  }
+  return out + "'";
+}
+
+struct Series {
+  std::string label, colour;
+  std::vector<std::array<double, 4>> points;  // x, y, lower, upper
+};
+
+std::string gnuplot_script(const std::string& name, const std::string& title, const std::string& ylabel,
+                           const std::string& key, const std::vector<Series>& series) {
+  std::string s = "# " + name + ": written by `lander report`; `gnuplot " + name + ".gp` redraws " + name +
+                  ".png and " + name + ".svg.\nset encoding utf8\n";
+  for (std::size_t i = 0; i < series.size(); ++i) {
+    s += "$v" + std::to_string(i) + " << EOD\n";
+    for (const auto& p : series[i].points) {
+      char buf[128];
+      std::snprintf(buf, sizeof buf, "%.9g %.9g %.9g %.9g\n", p[0], p[1], p[2], p[3]);
+      s += buf;
+    }
+    s += "EOD\n";
+  }
+  s += "set title " + gp_quote(title) + " noenhanced\nset xlabel 'episode'\nset ylabel " + gp_quote(ylabel) +
+       "\nset key " + key + " noenhanced\nset grid\nset format x '%.0f'\nset style fill transparent solid 0.22 noborder\n";
+  if (!series.empty() && series[0].points.size() == 1) {  // one full window only: give the axis a width
+    const double x = series[0].points[0][0];
+    s += "set xrange [" + std::to_string(x - 1) + ":" + std::to_string(x + 1) + "]\nset xtics 1\n";
+  }
+  const std::string style =
+      !series.empty() && series[0].points.size() == 1 ? "with points pt 7 ps 1.5" : "with lines lw 2";
+  std::string plot = "plot ";
+  for (std::size_t i = 0; i < series.size(); ++i) {
+    const std::string v = "$v" + std::to_string(i);
+    const std::string c = gp_quote(series[i].colour);
+    if (i) plot += ", \\\n     ";
+    plot += v + " using 1:3:4 with filledcurves lc rgb " + c + " notitle, \\\n     " + v +
+            " using 1:2 " + style + " lc rgb " + c + " title " + gp_quote(series[i].label);
+  }
+  s += "set terminal pngcairo size 960,600 noenhanced font ',11'\nset output '" + name + ".png'\n" + plot + "\n";
+  s += "set terminal svg size 960,600 noenhanced font ',11'\nset output '" + name + ".svg'\nreplot\nunset output\n";
+  return s;
+}
+
+void run_gnuplot(const std::string& gnuplot, const fs::path& dir, const std::string& script) {
+  const pid_t pid = ::fork();
+  if (pid < 0) throw std::runtime_error(std::string("cannot start gnuplot: ") + std::strerror(errno));
+  if (pid == 0) {
+    // Relative output names keep the .gp files free of this machine's paths.
+    if (::chdir(dir.c_str()) != 0) ::_exit(126);
+    ::execlp(gnuplot.c_str(), gnuplot.c_str(), script.c_str(), static_cast<char*>(nullptr));
+    ::_exit(127);
+  }
+  int status = 0;
+  while (::waitpid(pid, &status, 0) < 0) {
+    if (errno != EINTR) throw std::runtime_error(std::string("waiting for gnuplot: ") + std::strerror(errno));
+  }
+  if (WIFEXITED(status) && WEXITSTATUS(status) == 127) {
+    throw std::runtime_error("cannot run '" + gnuplot + "' (is gnuplot installed? --no-figures skips the figures)");
+  }
+  if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
+    throw std::runtime_error("gnuplot failed on " + (dir / script).string());
+  }
+}
+
+// Every `stride`-th point and the last: a figure needs no more than about 1,000 points a curve.
+template <class F>
+std::vector<std::array<double, 4>> thin(std::uint64_t from, std::uint64_t to, F point) {
+  std::vector<std::array<double, 4>> out;
+  const std::uint64_t stride = std::max<std::uint64_t>(1, (to - from + 999) / 1000);
+  for (std::uint64_t e = from; e < to; e += stride) out.push_back(point(e));
+  if (out.empty() || out.back()[0] != static_cast<double>(to)) out.push_back(point(to - 1));
+  return out;
+}
+
+}  // namespace
+
+Report build_report(const fs::path& dir, const ReportOptions& options) {
+  if (options.window < 1 || options.late < 1) throw std::invalid_argument("--window and --late must be at least 1");
+  Report rep;
+  rep.title = dir.filename().string();
+  if (rep.title.empty()) rep.title = fs::absolute(dir).parent_path().filename().string();
+  std::vector<std::pair<std::string, std::string>> order;  // name, label from experiment.json
+  const fs::path ex_file = dir / "experiment.json";
+  if (fs::exists(ex_file)) {
+    try {
+      const Experiment ex = parse_experiment(read_text_file(ex_file));
+      rep.title = ex.title.empty() ? ex.name : ex.title;
+      for (const ExperimentVariant& v : ex.variants) order.emplace_back(v.name, v.label);
+    } catch (const std::exception& e) {
+      rep.warnings.push_back(ex_file.string() + " ignored: " + e.what());
+    }
+  }
+  const fs::path runs = dir / "runs";
+  if (!fs::is_directory(runs)) throw std::invalid_argument("'" + dir.string() + "' holds no runs/ directory");
+  std::vector<std::string> names;
+  for (const auto& entry : fs::directory_iterator(runs)) {
+    if (entry.is_directory()) names.push_back(entry.path().filename().string());
+  }
+  std::sort(names.begin(), names.end());
+  // The experiment's order first, then any other variant found on disk.
+  std::vector<std::pair<std::string, std::string>> variants;
+  for (const auto& [n, l] : order) {
+    if (std::find(names.begin(), names.end(), n) != names.end()) variants.emplace_back(n, l);
+  }
+  for (const std::string& n : names) {
+    if (std::none_of(variants.begin(), variants.end(), [&](const auto& v) { return v.first == n; })) {
+      variants.emplace_back(n, n);
+    }
+  }
+  std::uint64_t shortest = UINT64_MAX, longest = 0;
+  for (const auto& [name, label] : variants) {
+    ReportVariant v;
+    v.name = name;
+    v.label = label;
+    std::vector<std::uint64_t> seeds;
+    for (const auto& entry : fs::directory_iterator(runs / name)) {
+      std::uint64_t seed = 0;
+      if (entry.is_directory() && parse_seed_dir(entry.path().filename().string(), seed)) seeds.push_back(seed);
+    }
+    std::sort(seeds.begin(), seeds.end());
+    for (std::uint64_t seed : seeds) {
+      const fs::path run = runs / name / ("seed-" + std::to_string(seed));
+      if (!fs::exists(run / "summary.json")) {
+        ++rep.unfinished;
+        continue;
+      }
+      RunLog log = read_episodes(run / "episodes.csv");
+      if (log.returns.empty()) throw std::runtime_error((run / "episodes.csv").string() + ": no episodes");
+      shortest = std::min<std::uint64_t>(shortest, log.returns.size());
+      longest = std::max<std::uint64_t>(longest, log.returns.size());
+      v.seeds.push_back(seed);
+      v.returns.push_back(std::move(log.returns));
+      v.landed.push_back(std::move(log.landed));
+    }
+    if (v.seeds.empty()) {
+      rep.warnings.push_back("variant '" + name + "' has no finished run: left out");
+      continue;
+    }
+    rep.variants.push_back(std::move(v));
+  }
+  if (rep.variants.empty()) {
+    throw std::invalid_argument("no finished runs under '" + runs.string() +
+                                "' (a run is finished when its directory holds summary.json)");
+  }
+  if (rep.unfinished > 0) {
+    rep.warnings.push_back(std::to_string(rep.unfinished) + " unfinished runs (no summary.json) left out");
+  }
+  if (shortest != longest) {
+    rep.warnings.push_back("runs have " + std::to_string(shortest) + " to " + std::to_string(longest) +
+                           " episodes: the report uses the first " + std::to_string(shortest) + " of each");
+  }
+  rep.episodes = shortest;
+  return rep;
+}
+
+std::string report_json(const Report& rep, const ReportOptions& options) {
+  const std::uint64_t late = effective(options.late, rep.episodes);
+  nlohmann::ordered_json j;
+  j["title"] = rep.title;
+  j["episodes"] = rep.episodes;
+  j["window"] = effective(options.window, rep.episodes);
+  j["late"] = late;
+  j["se"] = "standard deviation over runs (ddof 0) / sqrt(n)";
+  j["welch"] = "two-sided Welch t-test, ddof 1 variances, Welch-Satterthwaite dof";
+  j["unfinished_runs_left_out"] = rep.unfinished;
+  std::map<std::string, std::vector<std::vector<double>>> values;  // stat -> [variant] -> runs
+  nlohmann::ordered_json vars = nlohmann::ordered_json::array();
+  for (const ReportVariant& v : rep.variants) {
+    nlohmann::ordered_json jv;
+    jv["name"] = v.name;
+    jv["label"] = v.label;
+    jv["n"] = v.seeds.size();
+    jv["seeds"] = v.seeds;
+    for (const Stat& s : kStats) {
+      const std::vector<double> x = s.values(v, rep.episodes, late);
+      const MeanSe m = mean_se(x);
+      nlohmann::ordered_json js;
+      js["mean"] = m.mean;
+      js["se"] = m.se;
+      js["sd"] = m.sd;
+      js["n"] = m.n;
+      js["min"] = *std::min_element(x.begin(), x.end());
+      js["max"] = *std::max_element(x.begin(), x.end());
+      jv[s.key] = js;
+      values[s.key].push_back(x);
+    }
+    vars.push_back(jv);
+  }
+  j["variants"] = vars;
+  nlohmann::ordered_json tests = nlohmann::ordered_json::array();
+  for (const Stat& s : kStats) {
+    for (std::size_t a = 0; a < rep.variants.size(); ++a) {
+      for (std::size_t b = a + 1; b < rep.variants.size(); ++b) {
+        const Welch w = welch_t_test(values[s.key][a], values[s.key][b]);
+        nlohmann::ordered_json jt;
+        jt["statistic"] = s.key;
+        jt["a"] = rep.variants[a].name;
+        jt["b"] = rep.variants[b].name;
+        auto finite = [](double x) { return std::isfinite(x) ? nlohmann::ordered_json(x) : nlohmann::ordered_json(); };
+        jt["difference"] = finite(w.difference);
+        jt["t"] = std::isnan(w.t) ? nlohmann::ordered_json() : std::isinf(w.t) ? nlohmann::ordered_json(w.t > 0 ? "inf" : "-inf")
+                                                                            : nlohmann::ordered_json(w.t);
+        jt["dof"] = finite(w.dof);
+        jt["p"] = finite(w.p);
+        tests.push_back(jt);
+      }
+    }
+  }
+  j["tests"] = tests;
+  j["warnings"] = rep.warnings;
+  return j.dump(2) + "\n";
+}
+
+void write_report(const Report& rep, const fs::path& out, const ReportOptions& options) {
+  fs::create_directories(out);
+  const std::uint64_t E = rep.episodes;
+  const std::uint64_t W = effective(options.window, E);
+  const std::uint64_t late = effective(options.late, E);
+  std::string curves = "variant,episode,n,mean,se,lower,upper\n";
+  std::string landing = "variant,episode,n,rate,se\n";
+  std::string returns = "variant,episode,n,mean,se\n";
+  std::vector<Series> cum_series, land_series, ret_series;
+  for (std::size_t vi = 0; vi < rep.variants.size(); ++vi) {
+    const ReportVariant& v = rep.variants[vi];
+    const Prefix p = prefix(v, E);
+    const std::string n = std::to_string(v.seeds.size());
+    std::vector<MeanSe> cum(E), land(E), ret(E);
+    auto window_land = [&](std::size_t r, std::uint64_t e) {
+      const std::uint32_t before = e >= W ? p.land[r][e - W] : 0;
+      return static_cast<double>(p.land[r][e] - before) / static_cast<double>(W);
+    };
+    auto window_ret = [&](std::size_t r, std::uint64_t e) {
+      return (p.ret[r][e] - (e >= W ? p.ret[r][e - W] : 0.0)) / static_cast<double>(W);
+    };
+    per_episode(v, 0, E, [&](std::size_t r, std::uint64_t e) { return p.ret[r][e]; },
+                [&](std::uint64_t e, const MeanSe& m) {
+                  cum[e] = m;
+                  curves += v.name + "," + std::to_string(e + 1) + "," + n + "," + num(m.mean) + "," + num(m.se) + "," +
+                            num(m.mean - 2 * m.se) + "," + num(m.mean + 2 * m.se) + "\n";
+                });
+    // Full windows only: the first W - 1 episodes have none.
+    per_episode(v, W - 1, E, window_land, [&](std::uint64_t e, const MeanSe& m) {
+      land[e] = m;
+      landing += v.name + "," + std::to_string(e + 1) + "," + n + "," + num(m.mean) + "," + num(m.se) + "\n";
+    });
+    per_episode(v, W - 1, E, window_ret, [&](std::uint64_t e, const MeanSe& m) {
+      ret[e] = m;
+      returns += v.name + "," + std::to_string(e + 1) + "," + n + "," + num(m.mean) + "," + num(m.se) + "\n";
+    });
+    const std::string label = v.label + " (n = " + n + ")";
+    const std::string colour = kColours[vi % std::size(kColours)];
+    auto band = [](const std::vector<MeanSe>& m, double scale) {
+      return [&m, scale](std::uint64_t e) {
+        return std::array<double, 4>{static_cast<double>(e + 1), scale * m[e].mean, scale * (m[e].mean - 2 * m[e].se),
+                                     scale * (m[e].mean + 2 * m[e].se)};
+      };
+    };
+    cum_series.push_back({label, colour, thin(0, E, band(cum, 1.0))});
+    land_series.push_back({label, colour, thin(W - 1, E, band(land, 100.0))});
+    ret_series.push_back({label, colour, thin(W - 1, E, band(ret, 1.0))});
+  }
+  write_file_atomically(out / "curves.csv", curves);
+  write_file_atomically(out / "landing.csv", landing);
+  write_file_atomically(out / "returns.csv", returns);
+  write_file_atomically(out / "report.json", report_json(rep, options));
+
+  // table.md: the same numbers for people.
+  const std::string json_text = report_json(rep, options);
+  const auto j = nlohmann::json::parse(json_text);
+  std::string md = "### " + rep.title + "\n\n";
+  md += "After " + std::to_string(E) + " episodes; mean ± SE over n runs (SE: ddof 0); late = the last " +
+        std::to_string(late) + " episodes.\n\n";
+  md += "| variant | n | final cumulative return | ± 2 SE | mean return, late | landing rate, late |\n";
+  md += "|---|---:|---:|---:|---:|---:|\n";
+  for (const auto& v : j["variants"]) {
+    const auto& c = v["final_cumulative_return"];
+    const auto& r = v["late_mean_return"];
+    const auto& l = v["late_landing_rate"];
+    md += "| " + v["label"].get<std::string>() + " | " + std::to_string(v["n"].get<std::size_t>()) + " | " +
+          fmt("%.1f", c["mean"].get<double>()) + " | " + fmt("%.1f", 2 * c["se"].get<double>()) + " | " +
+          fmt("%.4f", r["mean"].get<double>()) + " ± " + fmt("%.4f", r["se"].get<double>()) + " | " +
+          fmt("%.1f", 100 * l["mean"].get<double>()) + " ± " + fmt("%.1f", 100 * l["se"].get<double>()) + " % |\n";
+  }
+  if (rep.variants.size() > 1) {
+    md += "\nWelch's t-test (two-sided):\n\n| statistic | a | b | a − b | t | dof | p |\n|---|---|---|---:|---:|---:|---:|\n";
+    for (const auto& t : j["tests"]) {
+      auto cell = [](const nlohmann::json& x, const char* f) {
+        return x.is_number() ? fmt(f, x.get<double>()) : x.is_string() ? x.get<std::string>() : std::string("—");
+      };
+      const bool returns_stat = t["statistic"] != "final_cumulative_return";
+      md += "| " + t["statistic"].get<std::string>() + " | " + t["a"].get<std::string>() + " | " +
+            t["b"].get<std::string>() + " | " + cell(t["difference"], returns_stat ? "%.4f" : "%.1f") + " | " +
+            cell(t["t"], "%.2f") + " | " + cell(t["dof"], "%.1f") + " | " + cell(t["p"], "%.2g") + " |\n";
+    }
+  }
+  for (const std::string& w : rep.warnings) md += "\nWarning: " + w + "\n";
+  write_file_atomically(out / "table.md", md);
+
+  if (!options.figures) return;
+  const std::string title = rep.title;
+  // Legends below the plot: the curves cross every corner of it at some point.
+  const std::string figs[3][3] = {{"cumulative", "cumulative return", "outside below"},
+                                  {"landing", "landing rate (%), last " + std::to_string(W) + " episodes", "outside below"},
+                                  {"returns", "mean return, last " + std::to_string(W) + " episodes", "outside below"}};
+  const std::vector<Series>* series[3] = {&cum_series, &land_series, &ret_series};
+  for (int i = 0; i < 3; ++i) {
+    const std::string script = figs[i][0] + ".gp";
+    write_file_atomically(out / script, gnuplot_script(figs[i][0], title, figs[i][1], figs[i][2], *series[i]));
+    run_gnuplot(options.gnuplot, out, script);
+  }
+}
+
+std::string report_summary_json(const Report& rep, const fs::path& out) {
+  std::size_t runs = 0;
+  for (const ReportVariant& v : rep.variants) runs += v.seeds.size();
+  JsonLine j;
+  j.add("report", out.string())
+      .add("title", rep.title)
+      .add("variants", static_cast<std::uint64_t>(rep.variants.size()))
+      .add("runs", static_cast<std::uint64_t>(runs))
+      .add("episodes", rep.episodes)
+      .add("unfinished", static_cast<std::uint64_t>(rep.unfinished))
+      .add("warnings", static_cast<std::uint64_t>(rep.warnings.size()));
+  return j.str();
+}
+
+}  // namespace lander::learn

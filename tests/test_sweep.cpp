@@ -1,0 +1,710 @@
+// Experiments, sweeps and reports (SPEC 5): the experiment parser, the statistics, the report on
+// synthetic runs with known means and variances, and one tiny sweep run three ways (locally, through
+// GNU parallel, through a private single-node Slurm) with identical runs and reports.
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <catch2/catch.hpp>
+#include <cmath>
+#include <cstring>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <nlohmann/json.hpp>
+#include <numbers>
+#include <random>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "lander/learn/experiment.hpp"
+#include "lander/learn/files.hpp"
+#include "lander/learn/report.hpp"
+#include "lander/learn/stats.hpp"
+#include "lander/learn/sweep.hpp"
+#include "lander/learn/trainer.hpp"
+
+using namespace lander;
+using namespace lander::learn;
+namespace fs = std::filesystem;
+
+namespace {
+
+const std::string kLander = LANDER_EXE;
+const fs::path kTests = LANDER_TESTS_DIR;
+const fs::path kExperiments = fs::path(LANDER_SOURCE_DIR) / "learner" / "experiments";
+
+struct TempDir {
+  fs::path path;
+  explicit TempDir(const std::string& name)
+      : path(fs::temp_directory_path() / ("lander-test-sweep-" + name + "-" + std::to_string(::getpid()))) {
+    fs::remove_all(path);
+    fs::create_directories(path);
+  }
+  ~TempDir() {
+    std::error_code ec;
+    fs::remove_all(path, ec);
+  }
+  TempDir(const TempDir&) = delete;
+  TempDir& operator=(const TempDir&) = delete;
+};
+
+struct Ran {
+  int status = -1;
+  std::string out, err;
+};
+
+// Runs a shell command line, capturing its stdout and stderr.
+Ran sh(const std::string& command, const fs::path& scratch) {
+  const fs::path out = scratch / "cmd.out", err = scratch / "cmd.err";
+  const std::string line = "(" + command + ") >" + shell_quote(out.string()) + " 2>" + shell_quote(err.string()) + " </dev/null";
+  const int raw = std::system(line.c_str());
+  Ran r;
+  r.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : 128 + WTERMSIG(raw);
+  r.out = read_text_file(out);
+  r.err = read_text_file(err);
+  return r;
+}
+
+std::string lander_cmd(const std::string& args) { return shell_quote(kLander) + " " + args; }
+
+std::string file(const fs::path& p) { return read_text_file(p); }
+
+Experiment tiny() { return parse_experiment(file(kTests / "sweep" / "tiny.json")); }
+
+// Everything a run leaves that must not depend on the engine: summary.json minus its timings.
+std::string summary_without_timings(const fs::path& run) {
+  auto j = nlohmann::json::parse(file(run / "summary.json"));
+  j.erase("seconds");
+  j.erase("decisions_per_second");
+  return j.dump();
+}
+
+void require_same_runs(const fs::path& a, const fs::path& b) {
+  for (const SweepRun& r : sweep_runs(tiny())) {
+    INFO("run " << r.relative.string());
+    for (const char* f : {"episodes.csv", "config.json", "checkpoint"}) {
+      INFO(f);
+      REQUIRE(file(a / r.relative / f) == file(b / r.relative / f));
+    }
+    REQUIRE(summary_without_timings(a / r.relative) == summary_without_timings(b / r.relative));
+  }
+}
+
+const char* const kReportFiles[] = {"curves.csv", "landing.csv", "returns.csv", "report.json",
+                                    "table.md",   "cumulative.gp", "landing.gp", "returns.gp"};
+
+void require_same_reports(const fs::path& a, const fs::path& b) {
+  for (const char* f : kReportFiles) {
+    INFO(f);
+    REQUIRE(file(a / f) == file(b / f));
+  }
+}
+
+// The reference: the tiny sweep run by `lander sweep` itself, and its report.
+void local_sweep(const fs::path& dir, const fs::path& scratch) {
+  const Ran r = sh(lander_cmd("sweep " + shell_quote((kTests / "sweep" / "tiny.json").string()) + " --out " +
+                          shell_quote(dir.string()) + " --jobs 2 --quiet"),
+                   scratch);
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  const auto j = nlohmann::json::parse(r.out);
+  REQUIRE(j["runs"] == 4);
+  REQUIRE(j["failed"] == 0);
+}
+
+void report(const fs::path& dir, const fs::path& out, const fs::path& scratch) {
+  const Ran r = sh(lander_cmd("report " + shell_quote(dir.string()) + " --out " + shell_quote(out.string()) + " --window 50 --late 100"),
+                   scratch);
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+}
+
+// Numerical integral of the t density from 0 to t (Simpson), an independent check of the cdf.
+double t_cdf_by_quadrature(double t, double dof) {
+  const double c = std::exp(std::lgamma((dof + 1) / 2) - std::lgamma(dof / 2)) / std::sqrt(dof * std::numbers::pi);
+  auto pdf = [&](double x) { return c * std::pow(1 + x * x / dof, -(dof + 1) / 2); };
+  const int n = 200000;
+  const double h = t / n;
+  double s = pdf(0) + pdf(t);
+  for (int i = 1; i < n; ++i) s += (i % 2 ? 4 : 2) * pdf(i * h);
+  return 0.5 + s * h / 3;
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------------------
+// The experiment model
+
+TEST_CASE("the shipped experiments are the paper's (SPEC 5)") {
+  auto load = [](const char* name) { return parse_experiment(file(kExperiments / name)); };
+  const Experiment fig2 = load("fig2-truncation.json");
+  const Experiment fig3 = load("fig3-weighting.json");
+  const Experiment fig4 = load("fig4-lambda.json");
+  for (const Experiment* ex : {&fig2, &fig3, &fig4}) {
+    REQUIRE(ex->episodes == 20000);
+    for (const ExperimentVariant& v : ex->variants) {
+      INFO(ex->name << " " << v.name);
+      CHECK(v.options.agent.alpha_v == 0.1);
+      CHECK(v.options.agent.alpha_u == 0.1);
+      CHECK(v.options.variant == sim::Variant::original);
+      CHECK(v.options.workers == 1);
+      CHECK(v.options.coder.hash_bits == 20);
+      if (ex != &fig4) {
+        CHECK(v.options.coder.lambda == 0.75);
+        CHECK(v.seeds.size() == 30);
+      }
+    }
+  }
+  REQUIRE(fig2.variants.size() == 2);
+  CHECK(fig2.variants[0].options.agent.truncated);
+  CHECK_FALSE(fig2.variants[1].options.agent.truncated);
+  REQUIRE(fig3.variants.size() == 3);
+  CHECK(fig3.variants[0].options.coder.subsets == "1,2,6");
+  CHECK(fig3.variants[0].options.coder.exponent == 0.5);
+  CHECK(fig3.variants[1].options.coder.subsets == "1,2,6");
+  CHECK(fig3.variants[1].options.coder.exponent == 0.0);
+  CHECK(fig3.variants[2].options.coder.subsets == "6");
+  REQUIRE(fig4.variants.size() == 4);
+  const double lambdas[] = {0.0, 0.5, 0.75, 0.9};
+  for (int i = 0; i < 4; ++i) {
+    CHECK(fig4.variants[i].options.coder.lambda == lambdas[i]);
+    CHECK(fig4.variants[i].seeds.size() == (i == 0 ? 30u : 57u));
+    CHECK(fig4.variants[i].options.agent.truncated);
+  }
+}
+
+TEST_CASE("an experiment resolves, writes and reads back") {
+  Experiment ex = parse_experiment(R"({"name":"x","episodes":300,"seeds":"3-4,9",
+    "options":{"lambda":0.5,"hash_bits":12},
+    "variants":[{"name":"a"},{"name":"b","label":"B!","seeds":[7],"options":{"lambda":0.9,"truncation":false,
+      "subsets":"6,1","exponent":0,"variant":"strict","alpha_v":0.2,"alpha_u":0.05,"threshold":0.01,"checkpoint_every":50}}]})");
+  REQUIRE(ex.variants.size() == 2);
+  const ExperimentVariant& a = ex.variants[0];
+  const ExperimentVariant& b = ex.variants[1];
+  CHECK(a.label == "a");
+  CHECK(a.seeds == std::vector<std::uint64_t>{3, 4, 9});
+  CHECK(a.options.coder.lambda == 0.5);
+  CHECK(a.options.coder.hash_bits == 12);
+  CHECK(a.options.episodes == 300);
+  CHECK(b.label == "B!");
+  CHECK(b.seeds == std::vector<std::uint64_t>{7});
+  CHECK(b.options.coder.lambda == 0.9);
+  CHECK(b.options.coder.subsets == "1,6");  // canonical
+  CHECK_FALSE(b.options.agent.truncated);
+  CHECK(b.options.variant == sim::Variant::strict);
+  CHECK(b.options.coder.hash_bits == 12);  // from the experiment's options
+
+  const Experiment back = parse_experiment(experiment_json(ex));
+  CHECK(experiment_json(back) == experiment_json(ex));
+  CHECK(incompatibility(ex, back).empty());
+
+  const std::vector<SweepRun> runs = sweep_runs(ex);
+  REQUIRE(runs.size() == 4);  // seed-major: a3, b7, a4, a9
+  CHECK(runs[0].relative == fs::path("runs/a/seed-3"));
+  CHECK(runs[1].relative == fs::path("runs/b/seed-7"));
+  CHECK(runs[2].relative == fs::path("runs/a/seed-4"));
+  CHECK(runs[3].relative == fs::path("runs/a/seed-9"));
+  CHECK(runs[1].options.seed == 7);
+
+  override_episodes(ex, 50);
+  override_seeds(ex, parse_seed_list("1-3"));
+  CHECK(ex.variants[1].seeds == std::vector<std::uint64_t>{1, 2, 3});
+  CHECK(sweep_runs(ex)[0].options.episodes == 50);
+  CHECK_FALSE(incompatibility(back, ex).empty());  // other episodes
+  Experiment more_seeds = back;
+  override_seeds(more_seeds, parse_seed_list("1-20"));
+  CHECK(incompatibility(back, more_seeds).empty());  // seeds may grow
+  Experiment other = back;
+  other.variants[0].options.coder.lambda = 0.25;
+  CHECK(incompatibility(back, other).find("variant 'a'") != std::string::npos);
+}
+
+TEST_CASE("seed lists") {
+  CHECK(parse_seed_list("1-3") == std::vector<std::uint64_t>{1, 2, 3});
+  CHECK(parse_seed_list("5") == std::vector<std::uint64_t>{5});
+  CHECK(parse_seed_list("1-2, 7 ,10-11") == std::vector<std::uint64_t>{1, 2, 7, 10, 11});
+  CHECK(parse_seed_list("18446744073709551615") == std::vector<std::uint64_t>{UINT64_MAX});
+  for (const char* bad : {"", ",", "1,", "a", "-1", "3-1", "1-2-3", "1,1", "1-3,2", "0-18446744073709551615",
+                          "18446744073709551616", "1-10001", "1.5"}) {
+    INFO(bad);
+    CHECK_THROWS_AS(parse_seed_list(bad), std::invalid_argument);
+  }
+}
+
+TEST_CASE("parse_experiment rejects malformed experiments with a clear message") {
+  const std::string ok_variants = R"("variants":[{"name":"a"}])";
+  struct Bad {
+    std::string text, message;
+  };
+  const Bad bad[] = {
+      {"", "not valid JSON"},
+      {"{", "not valid JSON"},
+      {"[]", "expected an object"},
+      {R"({"name":"x","seeds":"1",)" + ok_variants + R"(,"extra":1})", "unknown key 'extra'"},
+      {R"({"name":"x","name":"y","seeds":"1",)" + ok_variants + "}", "given twice"},
+      {R"({"seeds":"1",)" + ok_variants + "}", "missing \"name\""},
+      {R"({"name":"x","seeds":"1"})", "missing \"variants\""},
+      {R"({"name":"x","seeds":"1","variants":[]})", "none given"},
+      {R"({"name":"x","seeds":"1","variants":{}})", "expected an array"},
+      {R"({"name":"a/b","seeds":"1",)" + ok_variants + "}", "name"},
+      {R"({"name":"x","seeds":"1","variants":[{"name":".."}]})", "must be 1-64"},
+      {R"({"name":"x","seeds":"1","variants":[{"name":"a"},{"name":"a"}]})", "used twice"},
+      {R"({"name":"x",)" + ok_variants + "}", "no seeds"},
+      {R"({"name":"x","seeds":[],)" + ok_variants + "}", "no seeds"},
+      {R"({"name":"x","seeds":"",)" + ok_variants + "}", "empty seed list"},
+      {R"({"name":"x","seeds":[1,1],)" + ok_variants + "}", "given twice"},
+      {R"({"name":"x","seeds":[-1],)" + ok_variants + "}", "must be in"},
+      {R"({"name":"x","seeds":[1.5],)" + ok_variants + "}", "expected an integer"},
+      {R"({"name":"x","seeds":"1","episodes":0,)" + ok_variants + "}", "episodes: must be in"},
+      {R"({"name":"x","seeds":"1","episodes":"5",)" + ok_variants + "}", "expected an integer"},
+      {R"({"name":"x","seeds":"1","episodes":2e4,)" + ok_variants + "}", "expected an integer"},
+      {R"({"name":"x","seeds":"1","options":{"lambda":2},)" + ok_variants + "}", "lambda: must be in [0, 1]"},
+      {R"({"name":"x","seeds":"1","options":{"lambda":"0.5"},)" + ok_variants + "}", "expected a number"},
+      {R"({"name":"x","seeds":"1","options":{"alpha_v":0},)" + ok_variants + "}", "alpha_v: must be > 0"},
+      {R"({"name":"x","seeds":"1","options":{"truncation":1},)" + ok_variants + "}", "expected true or false"},
+      {R"({"name":"x","seeds":"1","options":{"subsets":"1,7"},)" + ok_variants + "}", "subsets"},
+      {R"({"name":"x","seeds":"1","options":{"hash_bits":40},)" + ok_variants + "}", "hash_bits: must be in"},
+      {R"({"name":"x","seeds":"1","options":{"threshold":1},)" + ok_variants + "}", "threshold"},
+      {R"({"name":"x","seeds":"1","options":{"variant":"lax"},)" + ok_variants + "}", "not one of original, strict"},
+      {R"({"name":"x","seeds":"1","options":{"workers":2},)" + ok_variants + "}", "unknown key 'workers'"},
+      {R"({"name":"x","seeds":"1","options":{"seed":2},)" + ok_variants + "}", "unknown key 'seed'"},
+      {R"({"name":"x","seeds":"1","variants":[{"name":"a","options":{"lambda":-0.1}}]})", "variant 'a'"},
+      {R"({"name":"x","seeds":"1","variants":[{"name":"a","label":"a\nb"}]})", "control characters"},
+      {R"({"name":"x","seeds":"1","variants":[{"name":"a","colour":"red"}]})", "unknown key 'colour'"},
+      {R"({"name":"x","seeds":"1","variants":[{"name":"a","options":{"lambda":1e999}}]})", "overflow"},
+      {std::string(20, '[') + std::string(20, ']'), "nested deeper"},
+      {"{\"name\":\"\xff\"}", "not valid JSON"},
+  };
+  for (const Bad& b : bad) {
+    INFO(b.text);
+    try {
+      parse_experiment(b.text);
+      FAIL("accepted");
+    } catch (const std::invalid_argument& e) {
+      const std::string m = e.what();
+      INFO(m);
+      CHECK(m.find(b.message) != std::string::npos);
+      CHECK(m.find('\n') == std::string::npos);  // one line
+    }
+  }
+  CHECK_THROWS_AS(parse_experiment(std::string(kMaxExperimentBytes + 1, ' ')), std::invalid_argument);
+}
+
+TEST_CASE("parse_experiment never fails other than by std::invalid_argument on arbitrary bytes") {
+  const std::string valid = file(kExperiments / "fig4-lambda.json");
+  std::mt19937_64 rng(7);
+  auto byte = [&] { return static_cast<char>(rng() & 0xff); };
+  const char* tokens[] = {"{", "}", "[", "]", ",", ":", "\"", "0", "-1", "1e400", "null", "true", "\"seeds\"",
+                          "\"options\"", "\"lambda\"", "\\u0000", "\xc3", "18446744073709551616"};
+  int accepted = 0;
+  for (int i = 0; i < 3000; ++i) {
+    std::string s = valid;
+    const int edits = 1 + static_cast<int>(rng() % 8);
+    for (int e = 0; e < edits && !s.empty(); ++e) {
+      const std::size_t at = rng() % s.size();
+      switch (rng() % 4) {
+        case 0: s[at] = byte(); break;
+        case 1: s.erase(at, 1 + rng() % 20); break;
+        case 2: s.insert(at, tokens[rng() % std::size(tokens)]); break;
+        default: s.insert(at, s.substr(rng() % s.size(), rng() % 40)); break;
+      }
+    }
+    if (i % 10 == 0) {  // and pure noise
+      s.resize(rng() % 200);
+      for (char& c : s) c = byte();
+    }
+    try {
+      const Experiment ex = parse_experiment(s);
+      ++accepted;
+      parse_experiment(experiment_json(ex));  // whatever it accepts it can write back
+    } catch (const std::invalid_argument&) {
+    }
+  }
+  CHECK(accepted >= 0);
+}
+
+TEST_CASE("train_command spells out every option, numbers exactly as lander train reads them") {
+  TrainOptions o;
+  o.seed = 42;
+  o.episodes = 123;
+  o.coder.lambda = 0.1 + 0.2;  // 0.30000000000000004
+  o.coder.exponent = -0.5;
+  o.agent.alpha_v = 1.0 / 3.0;
+  o.agent.truncated = false;
+  o.coder.hash_bits = 12;
+  const std::vector<std::string> argv = train_command("/x/lander", o, "/d/run dir");
+  const std::string line = shell_command(argv);
+  CHECK(line.find("/x/lander train --episodes=123 --seed=42 --workers=1 ") == 0);
+  CHECK(line.find("--exponent=-0.5") != std::string::npos);
+  CHECK(line.find("--no-truncation") != std::string::npos);
+  CHECK(line.find("'--out=/d/run dir'") != std::string::npos);
+  for (const std::string& arg : argv) {
+    for (const char* key : {"--lambda=", "--alpha-v=", "--exponent="}) {
+      if (arg.rfind(key, 0) != 0) continue;
+      const double back = static_cast<double>(std::strtold(arg.c_str() + std::strlen(key), nullptr));
+      const double want = std::string(key) == "--lambda=" ? o.coder.lambda : std::string(key) == "--alpha-v=" ? o.agent.alpha_v : o.coder.exponent;
+      CHECK(back == want);
+    }
+  }
+  CHECK(shell_quote("it's") == "'it'\\''s'");
+  CHECK(shell_quote("") == "''");
+}
+
+// ---------------------------------------------------------------------------------------------
+// Statistics
+
+TEST_CASE("mean and standard error use ddof 0 (SPEC 5)") {
+  const std::vector<double> x = {1, 2, 3, 4};
+  const MeanSe m = mean_se(x);
+  CHECK(m.n == 4);
+  CHECK(m.mean == 2.5);
+  CHECK(m.sd == Approx(std::sqrt(1.25)).epsilon(1e-15));
+  CHECK(m.se == Approx(std::sqrt(1.25) / 2).epsilon(1e-15));
+  CHECK(sample_variance(x) == Approx(5.0 / 3.0).epsilon(1e-15));
+  const std::vector<double> big = {1e12 + 1, 1e12 + 2, 1e12 + 3};  // no cancellation
+  CHECK(mean_se(big).sd == Approx(std::sqrt(2.0 / 3.0)).epsilon(1e-6));
+  CHECK(std::isnan(mean_se(std::vector<double>{}).mean));
+  CHECK(mean_se(std::vector<double>{5}).se == 0.0);
+}
+
+TEST_CASE("the Student t distribution matches closed forms, tables and quadrature") {
+  for (double t : {-30.0, -3.0, -0.5, 0.0, 0.7, 2.0, 12.0}) {
+    INFO(t);
+    CHECK(student_t_cdf(t, 1) == Approx(0.5 + std::atan(t) / std::numbers::pi).margin(1e-13));                   // Cauchy
+    CHECK(student_t_cdf(t, 2) == Approx(0.5 + t / (2 * std::sqrt(2 + t * t))).margin(1e-13));        // closed form
+    CHECK(student_t_cdf(t, 3) == Approx(0.5 + (t / (std::sqrt(3.0) * (1 + t * t / 3)) + std::atan(t / std::sqrt(3.0))) / std::numbers::pi)
+                                     .margin(1e-13));
+    CHECK(student_t_cdf(t, 1e7) == Approx(0.5 * std::erfc(-t / std::sqrt(2.0))).margin(1e-6));  // the normal limit
+  }
+  // Two-sided critical values of the classic tables.
+  CHECK(student_t_two_sided_p(12.706204736174707, 1) == Approx(0.05).epsilon(1e-9));
+  CHECK(student_t_two_sided_p(2.2281388519649385, 10) == Approx(0.05).epsilon(1e-9));
+  CHECK(student_t_two_sided_p(4.032142983557536, 5) == Approx(0.01).epsilon(1e-9));
+  CHECK(student_t_two_sided_p(2.0422724563012373, 30) == Approx(0.05).epsilon(1e-9));
+  // Fractional degrees of freedom (what Welch's test produces) against numerical integration.
+  for (double dof : {1.3, 4.7, 24.98, 57.5, 300.25}) {
+    for (double t : {0.3, 1.1, 2.46, 5.0}) {
+      INFO(dof << " " << t);
+      CHECK(student_t_cdf(t, dof) == Approx(t_cdf_by_quadrature(t, dof)).margin(1e-10));
+    }
+  }
+  CHECK(student_t_two_sided_p(40.0, 50) < 1e-30);
+  CHECK(student_t_two_sided_p(40.0, 50) > 0.0);
+  CHECK(std::isnan(student_t_cdf(1.0, 0.0)));
+  CHECK(regularized_incomplete_beta(2, 3, 0.4) == Approx(0.5248).margin(1e-12));  // polynomial: 1 - (1-x)^4 - 4x(1-x)^3
+  CHECK(std::isnan(regularized_incomplete_beta(-1, 1, 0.5)));
+}
+
+TEST_CASE("Welch's t-test reproduces a published example") {
+  // Welch's t-test, Wikipedia, example 1: t = -2.46, dof = 25.0, p = 0.021.
+  const std::vector<double> a = {27.5, 21.0, 19.0, 23.6, 17.0, 17.9, 16.9, 20.1, 21.9, 22.6, 23.1, 19.6, 19.0, 21.7, 21.4};
+  const std::vector<double> b = {27.1, 22.0, 20.8, 23.4, 23.4, 23.5, 25.8, 22.0, 24.8, 20.2, 21.9, 22.1, 22.9, 20.5, 24.4};
+  const Welch w = welch_t_test(a, b);
+  CHECK(w.t == Approx(-2.46).margin(0.005));
+  CHECK(w.dof == Approx(24.98).margin(0.01));
+  CHECK(w.p == Approx(0.021).margin(0.0005));
+  CHECK(w.p == Approx(2 * t_cdf_by_quadrature(w.t, w.dof)).margin(1e-10));
+  const Welch reversed = welch_t_test(b, a);
+  CHECK(reversed.t == -w.t);
+  CHECK(reversed.p == w.p);
+  // Degenerate samples.
+  CHECK(std::isnan(welch_t_test(std::vector<double>{1}, b).t));
+  const Welch same = welch_t_test(std::vector<double>{2, 2}, std::vector<double>{2, 2, 2});
+  CHECK(same.t == 0.0);
+  CHECK(same.p == 1.0);
+  const Welch apart = welch_t_test(std::vector<double>{2, 2}, std::vector<double>{3, 3});
+  CHECK(std::isinf(apart.t));
+  CHECK(apart.p == 0.0);
+}
+
+// ---------------------------------------------------------------------------------------------
+// The report on synthetic runs
+
+TEST_CASE("the report's statistics on synthetic runs with known means and variances") {
+  TempDir tmp("synthetic");
+  const fs::path dir = tmp.path / "sweep";
+  const std::uint64_t E = 300;
+  // Run i of a variant returns c[i] every episode (quarters: every sum is exact), so the cumulative
+  // return at episode e is e * c[i]: mean e * mean(c), SE e * sd0(c) / sqrt(n).
+  const std::vector<double> ca = {-1.0, 0.0, 1.0, 2.0};
+  const std::vector<double> cb = {1.0, 1.0, 2.0, 2.25, 4.0};
+  auto write_run = [&](const std::string& variant, std::uint64_t seed, double c, int land_mode, bool finished) {
+    const fs::path run = dir / "runs" / variant / ("seed-" + std::to_string(seed));
+    fs::create_directories(run);
+    std::string csv = kEpisodesHeader;
+    for (std::uint64_t e = 1; e <= E; ++e) {
+      EpisodeRecord r;
+      r.ret = c;
+      // a: every 4th episode lands (rate 1/4 in every window of 100); b: always or never.
+      const bool landed = land_mode == 0 ? e % 4 == 0 : land_mode == 1;
+      r.outcome = landed ? sim::Outcome::landed : sim::Outcome::crashed;
+      r.decisions = 10;
+      csv += episode_row(e, r);
+    }
+    write_file_atomically(run / "episodes.csv", csv);
+    if (finished) write_file_atomically(run / "summary.json", "{}\n");
+  };
+  for (std::size_t i = 0; i < ca.size(); ++i) write_run("a", 10 + i, ca[i], 0, true);
+  for (std::size_t i = 0; i < cb.size(); ++i) write_run("b", i + 1, cb[i], i < 2 ? 1 : 2, true);
+  write_run("b", 99, 1000.0, 1, false);  // unfinished: left out
+  fs::create_directories(dir / "runs" / "empty");  // a variant without runs: left out
+
+  ReportOptions opt;
+  opt.window = 100;
+  opt.late = 100;
+  const Report rep = build_report(dir, opt);
+  REQUIRE(rep.variants.size() == 2);
+  CHECK(rep.unfinished == 1);
+  CHECK(rep.episodes == E);
+  CHECK(rep.variants[0].seeds == std::vector<std::uint64_t>{10, 11, 12, 13});
+
+  const fs::path out = tmp.path / "report";
+  const Ran r = sh(lander_cmd("report " + shell_quote(dir.string()) + " --out " + shell_quote(out.string()) +
+                          " --window 100 --late 100"),
+                   tmp.path);
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  const auto j = nlohmann::json::parse(file(out / "report.json"));
+  const MeanSe ma = mean_se(ca), mb = mean_se(cb);
+  const auto& va = j["variants"][0];
+  const auto& vb = j["variants"][1];
+  REQUIRE(va["name"] == "a");
+  REQUIRE(vb["n"] == 5);
+  CHECK(va["final_cumulative_return"]["mean"].get<double>() == Approx(E * ma.mean).epsilon(1e-14));
+  CHECK(va["final_cumulative_return"]["se"].get<double>() == Approx(E * ma.sd / 2).epsilon(1e-12));
+  CHECK(vb["final_cumulative_return"]["mean"].get<double>() == Approx(E * mb.mean).epsilon(1e-14));
+  CHECK(vb["final_cumulative_return"]["se"].get<double>() == Approx(E * mb.sd / std::sqrt(5.0)).epsilon(1e-12));
+  CHECK(vb["final_cumulative_return"]["sd"].get<double>() == Approx(E * 1.1).epsilon(1e-12));
+  CHECK(va["late_mean_return"]["mean"].get<double>() == Approx(0.5).epsilon(1e-14));
+  CHECK(va["late_landing_rate"]["mean"].get<double>() == 0.25);
+  CHECK(va["late_landing_rate"]["se"].get<double>() == 0.0);
+  CHECK(vb["late_landing_rate"]["mean"].get<double>() == Approx(0.4).epsilon(1e-15));
+  CHECK(vb["late_landing_rate"]["se"].get<double>() == Approx(std::sqrt(0.24 / 5)).epsilon(1e-12));
+
+  // Welch on the final cumulative returns, from the textbook formula.
+  const double qa = E * E * sample_variance(ca) / 4, qb = E * E * sample_variance(cb) / 5;
+  const double t = E * (ma.mean - mb.mean) / std::sqrt(qa + qb);
+  const double dof = (qa + qb) * (qa + qb) / (qa * qa / 3 + qb * qb / 4);
+  const auto& test = j["tests"][0];
+  REQUIRE(test["statistic"] == "final_cumulative_return");
+  CHECK(test["a"] == "a");
+  CHECK(test["t"].get<double>() == Approx(t).epsilon(1e-12));
+  CHECK(test["dof"].get<double>() == Approx(dof).epsilon(1e-12));
+  CHECK(test["p"].get<double>() == Approx(2 * t_cdf_by_quadrature(t, dof)).margin(1e-9));
+
+  // The per-episode curve: episode 150 of variant a.
+  std::istringstream curves(file(out / "curves.csv"));
+  std::string line;
+  std::getline(curves, line);
+  REQUIRE(line == "variant,episode,n,mean,se,lower,upper");
+  bool seen = false;
+  while (std::getline(curves, line)) {
+    if (line.rfind("a,150,", 0) != 0) continue;
+    seen = true;
+    double mean = 0, se = 0, lo = 0, hi = 0;
+    unsigned n = 0;
+    REQUIRE(std::sscanf(line.c_str(), "a,150,%u,%lf,%lf,%lf,%lf", &n, &mean, &se, &lo, &hi) == 5);
+    CHECK(n == 4);
+    CHECK(mean == Approx(75.0).epsilon(1e-14));
+    CHECK(se == Approx(150 * std::sqrt(1.25) / 2).epsilon(1e-12));
+    CHECK(lo == Approx(mean - 2 * se).epsilon(1e-14));
+    CHECK(hi == Approx(mean + 2 * se).epsilon(1e-14));
+  }
+  CHECK(seen);
+  // Landing rate: full windows only, episodes 100..300.
+  const std::string landing = file(out / "landing.csv");
+  CHECK(landing.find("a,99,") == std::string::npos);
+  CHECK(landing.find("a,100,4,0.25,0\n") != std::string::npos);
+  CHECK(landing.find("a,300,4,0.25,0\n") != std::string::npos);
+  for (const char* f : {"cumulative.png", "cumulative.svg", "landing.png", "landing.svg", "returns.png", "table.md"}) {
+    INFO(f);
+    CHECK(fs::file_size(out / f) > 100);
+  }
+  CHECK(file(out / "table.md").find("| a | 4 | 150.0 |") != std::string::npos);
+}
+
+TEST_CASE("lander report refuses a directory without finished runs, in one line") {
+  TempDir tmp("report-errors");
+  fs::create_directories(tmp.path / "s" / "runs" / "a" / "seed-1");
+  Ran r = sh(lander_cmd("report " + shell_quote((tmp.path / "s").string())), tmp.path);
+  CHECK(r.status == 2);
+  CHECK(r.err.find("no finished runs") != std::string::npos);
+  CHECK(std::count(r.err.begin(), r.err.end(), '\n') == 1);
+  r = sh(lander_cmd("report " + shell_quote((tmp.path / "missing").string())), tmp.path);
+  CHECK(r.status == 2);
+  r = sh(lander_cmd("report --help"), tmp.path);
+  CHECK(r.status == 0);
+  CHECK(r.out.find("--window") != std::string::npos);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Sweeps
+
+TEST_CASE("lander sweep: bad arguments fail in one line") {
+  TempDir tmp("sweep-errors");
+  write_file_atomically(tmp.path / "bad.json", R"({"name":"x","seeds":"1","variants":[{"name":"a","options":{"lambda":3}}]})");
+  const std::string tiny_json = shell_quote((kTests / "sweep" / "tiny.json").string());
+  const std::string out = " --out " + shell_quote((tmp.path / "out").string());
+  const std::string cases[] = {
+      "sweep " + shell_quote((tmp.path / "bad.json").string()) + out,
+      "sweep " + shell_quote((tmp.path / "missing.json").string()) + out,
+      "sweep " + tiny_json,  // no --out
+      "sweep " + tiny_json + out + " --seeds 3-1",
+      "sweep " + tiny_json + out + " --episodes 0",
+      "sweep " + tiny_json + out + " --jobs 0",
+      "sweep " + tiny_json + out + " --emit pbs",
+  };
+  for (const std::string& c : cases) {
+    INFO(c);
+    const Ran r = sh(lander_cmd(c), tmp.path);
+    INFO(r.err);
+    CHECK(r.status == 2);
+    CHECK(std::count(r.err.begin(), r.err.end(), '\n') == 1);
+    CHECK(r.err.rfind("lander: error: ", 0) == 0);
+  }
+  CHECK_FALSE(fs::exists(tmp.path / "out"));
+  const Ran help = sh(lander_cmd("sweep --help"), tmp.path);
+  CHECK(help.status == 0);
+  CHECK(help.out.find("--emit") != std::string::npos);
+}
+
+TEST_CASE("a sweep is resumable: finished runs are skipped, half-written ones redone") {
+  TempDir tmp("resume");
+  const fs::path ref = tmp.path / "ref", dir = tmp.path / "sweep";
+  local_sweep(ref, tmp.path);
+  local_sweep(dir, tmp.path);
+  require_same_runs(ref, dir);
+
+  // Run again: nothing to do.
+  const std::string again = lander_cmd("sweep " + shell_quote((kTests / "sweep" / "tiny.json").string()) + " --out " +
+                                   shell_quote(dir.string()) + " --quiet");
+  Ran r = sh(again, tmp.path);
+  REQUIRE(r.status == 0);
+  CHECK(nlohmann::json::parse(r.out)["skipped"] == 4);
+
+  const std::vector<SweepRun> runs = sweep_runs(tiny());
+  // Run 0 as an interruption leaves it: a checkpoint at 100 of its 200 episodes, a row cut short
+  // after it, no summary.
+  const fs::path r0 = dir / runs[0].relative;
+  fs::remove_all(r0);
+  TrainOptions half = runs[0].options;
+  half.episodes = 100;
+  std::vector<std::string> argv = train_command(kLander, half, r0);
+  argv.emplace_back("--quiet");
+  r = sh(shell_command(argv), tmp.path);
+  REQUIRE(r.status == 0);
+  fs::remove(r0 / "summary.json");
+  write_file_atomically(r0 / "config.json", config_json(runs[0].options));  // the run asked for 200
+  { std::ofstream(r0 / "episodes.csv", std::ios::app) << "101,-0.5,cra"; }
+  // Run 1 as a crash before its first checkpoint leaves it: config.json and part of a log.
+  const fs::path r1 = dir / runs[1].relative;
+  fs::remove(r1 / "summary.json");
+  fs::remove(r1 / "checkpoint");
+  fs::resize_file(r1 / "episodes.csv", 1000);
+
+  r = sh(again, tmp.path);
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  const auto j = nlohmann::json::parse(r.out);
+  CHECK(j["skipped"] == 2);
+  CHECK(j["resumed"] == 1);
+  CHECK(j["started"] == 1);
+  require_same_runs(ref, dir);
+
+  // The same directory with other episodes is another sweep: refused, in one line.
+  r = sh(again + " --episodes 300", tmp.path);
+  CHECK(r.status != 0);
+  CHECK(r.err.find("holds another sweep") != std::string::npos);
+  CHECK(std::count(r.err.begin(), r.err.end(), '\n') == 1);
+  // More seeds are the same sweep, grown.
+  r = sh(again + " --seeds 1-3", tmp.path);
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  CHECK(nlohmann::json::parse(r.out)["started"] == 2);
+}
+
+TEST_CASE("emitted engine files run the same command lines as the local sweep") {
+  TempDir tmp("emit");
+  const fs::path dir = tmp.path / "sweep";
+  const std::string base = lander_cmd("sweep " + shell_quote((kTests / "sweep" / "tiny.json").string()) + " --out " +
+                                  shell_quote(dir.string()));
+  Ran r = sh(base + " --emit slurm --jobs 3", tmp.path);
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  r = sh(base + " --emit parallel", tmp.path);
+  REQUIRE(r.status == 0);
+  CHECK_FALSE(fs::exists(dir / "runs" / "truncated" / "seed-1"));  // emitting runs nothing
+  const std::string sbatch = file(dir / "sweep.sbatch"), jobs = file(dir / "jobs.txt");
+  CHECK(sbatch.find("#SBATCH --array=0-3%3\n") != std::string::npos);
+  std::istringstream commands(file(dir / "commands.txt"));
+  std::string line;
+  int n = 0;
+  while (std::getline(commands, line)) {
+    if (line.empty() || line[0] == '#') continue;
+    ++n;
+    INFO(line);
+    CHECK(line.rfind(shell_quote(kLander) + " train ", 0) == 0);
+    CHECK(sbatch.find(line) != std::string::npos);
+    CHECK(jobs.find(line + " \"$m\"") != std::string::npos);
+  }
+  CHECK(n == 4);
+  CHECK(std::count(jobs.begin(), jobs.end(), '\n') == 4);
+}
+
+TEST_CASE("a tiny sweep through GNU parallel gives the local sweep's runs and report") {
+  TempDir tmp("parallel");
+  if (sh("command -v parallel", tmp.path).status != 0) {
+    std::cout << "lander-test-skip: GNU parallel is not installed (Debian package: parallel)" << std::endl;
+    WARN("GNU parallel is not installed: skipped");
+    return;
+  }
+  const fs::path local = tmp.path / "local", par = tmp.path / "parallel";
+  local_sweep(local, tmp.path);
+  Ran r = sh(lander_cmd("sweep " + shell_quote((kTests / "sweep" / "tiny.json").string()) + " --out " +
+                    shell_quote(par.string()) + " --emit parallel"),
+             tmp.path);
+  REQUIRE(r.status == 0);
+  r = sh("parallel --will-cite -j 2 < " + shell_quote((par / "jobs.txt").string()), tmp.path);
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  require_same_runs(local, par);
+  report(local, tmp.path / "report-local", tmp.path);
+  report(par, tmp.path / "report-parallel", tmp.path);
+  require_same_reports(tmp.path / "report-local", tmp.path / "report-parallel");
+  // A second pass finds everything finished and changes nothing.
+  const std::string before = file(par / "runs" / "truncated" / "seed-1" / "summary.json");
+  r = sh("parallel --will-cite -j 2 < " + shell_quote((par / "jobs.txt").string()), tmp.path);
+  REQUIRE(r.status == 0);
+  CHECK(file(par / "runs" / "truncated" / "seed-1" / "summary.json") == before);
+}
+
+TEST_CASE("a tiny sweep on a private single-node Slurm gives the local sweep's runs and report") {
+  TempDir tmp("slurm");
+  const fs::path local = tmp.path / "local", slurm = tmp.path / "slurm";
+  Ran r = sh(lander_cmd("sweep " + shell_quote((kTests / "sweep" / "tiny.json").string()) + " --out " +
+                    shell_quote(slurm.string()) + " --emit slurm"),
+             tmp.path);
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  // The helper starts munged, slurmctld and slurmd in its own directory and stops them by pid.
+  r = sh(shell_quote((kTests / "sweep" / "slurm_single_node.sh").string()) + " " +
+             shell_quote((tmp.path / "cluster").string()) + " timeout 300 sbatch --wait --quiet " +
+             shell_quote((slurm / "sweep.sbatch").string()),
+         tmp.path);
+  if (r.status == 77) {
+    std::cout << r.out << std::flush;  // the "lander-test-skip:" line marks the test skipped in ctest
+    WARN(r.out);
+    return;
+  }
+  INFO(r.out);
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  local_sweep(local, tmp.path);
+  require_same_runs(local, slurm);
+  report(local, tmp.path / "report-local", tmp.path);
+  report(slurm, tmp.path / "report-slurm", tmp.path);
+  require_same_reports(tmp.path / "report-local", tmp.path / "report-slurm");
+}
