@@ -24,6 +24,19 @@ if(LANDER_SANITIZE)
     -fno-omit-frame-pointer)
   target_link_options(lander_flags INTERFACE -fsanitize=address,undefined)
 endif()
+# libFuzzer builds (preset fuzz, tests/fuzz): every target gets coverage instrumentation and
+# ASan+UBSan, so the fuzzers see into the libraries; only the fuzz executables link libFuzzer.
+set(LANDER_FUZZ_ENABLED OFF)
+if(LANDER_FUZZ)
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    set(LANDER_FUZZ_ENABLED ON)
+    target_compile_options(lander_flags INTERFACE -fsanitize=fuzzer-no-link,address,undefined
+      -fno-sanitize-recover=all -fno-omit-frame-pointer)
+    target_link_options(lander_flags INTERFACE -fsanitize=address,undefined)
+  else()
+    message(WARNING "LANDER_FUZZ needs clang (toolchains/host-clang.cmake): no fuzz targets are built")
+  endif()
+endif()
 
 # Flags of code that runs on the target: no exceptions, no RTTI.
 add_library(lander_embedded_flags INTERFACE)
@@ -49,4 +62,6 @@ add_subdirectory(learner)
 include(CTest)
 if(BUILD_TESTING)
   add_subdirectory(tests)
+elseif(LANDER_FUZZ_ENABLED)
+  add_subdirectory(tests/fuzz)  # the fuzz preset builds the fuzzers alone
 endif()

@@ -1,12 +1,14 @@
 #!/usr/bin/env bash
 # Builds and runs every test with ctest: the release (gcc), clang and ASan+UBSan host builds, then the
-# Cortex-M7 and Cortex-M4F cross builds, whose images ctest runs under QEMU.
+# Cortex-M7 and Cortex-M4F cross builds, whose images ctest runs under QEMU; then valgrind memcheck
+# of the release build's tests and a bounded libFuzzer run of every fuzz target.
 # Installs missing Debian packages itself.
 set -euo pipefail
 cd "$(dirname "$0")"
 . toolchains/ensure-packages.sh
 ensure_packages "${LANDER_BUILD_PACKAGES[@]}" clang-14 libclang-rt-14-dev libbenchmark-dev \
-  "${LANDER_TARGET_PACKAGES[@]}"
+  "${LANDER_SWEEP_PACKAGES[@]}" \
+  "${LANDER_TARGET_PACKAGES[@]}" valgrind
 
 jobs=$(nproc 2>/dev/null || echo 2)
 for preset in release clang asan cortex-m7 cortex-m4f; do
@@ -15,4 +17,12 @@ for preset in release clang asan cortex-m7 cortex-m4f; do
   cmake --build --preset "$preset" -j "$jobs"
   ctest --preset "$preset" -j "$jobs"
 done
+# Hardening (docs/reliability.md): memcheck of the release build's tests, then each libFuzzer target
+# for a bounded time (LANDER_FUZZ_SECONDS, default 55; two at a time); a finding fails the run.
+echo "== valgrind: memcheck of the release build's unit and controller-in-the-loop tests"
+tests/valgrind.sh build/release
+echo "== fuzz: configure, build, run each fuzzer for ${LANDER_FUZZ_SECONDS:-55} s"
+cmake --preset fuzz >/dev/null
+cmake --build --preset fuzz -j "$jobs"
+tests/fuzz/run-fuzzers.sh build/fuzz "${LANDER_FUZZ_SECONDS:-55}" 2
 echo "== all test suites passed"

@@ -47,6 +47,14 @@ if(LANDER_SANITIZE)
   target_compile_definitions(test_no_heap PRIVATE LANDER_NO_MALLOC_HOOK=1)
 endif()
 add_subdirectory(bench)
+# Hostile input and crash safety (docs/reliability.md): the controller property test and the blob
+# corruption matrices; `lander train` killed, resumed and starved of disk space.
+lander_test(test_reliability test_reliability.cpp)
+lander_test(test_crash_safety test_crash_safety.cpp)
+target_compile_definitions(test_crash_safety PRIVATE LANDER_EXE="$<TARGET_FILE:lander>")
+add_dependencies(test_crash_safety lander)
+# Fuzz targets: libFuzzer executables in the fuzz preset, seed-corpus replays everywhere else.
+add_subdirectory(fuzz)
 # Experiments, sweeps and reports (docs/reproducing-the-paper.md). The engine tests run the `lander`
 # executable, GNU parallel and a private Slurm; a test that cannot run here prints "lander-test-skip:".
 add_executable(test_sweep test_sweep.cpp)

@@ -9,6 +9,7 @@
 #include <cstdio>
 #include <cstring>
 #include <fstream>
+#include <limits>
 #include <mutex>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -104,27 +105,54 @@ std::string config_json(const TrainOptions& o) {
   return j.dump(2) + "\n";
 }
 
+namespace {
+// nlohmann's get<int>() of a JSON float is an unchecked cast (undefined behaviour beyond int's range,
+// found by tests/fuzz/fuzz_config), and of an integer a silent truncation: integer options must be
+// JSON integers within their type's range.
+template <class T>
+T json_integer(const nlohmann::json& j, const char* key) {
+  const nlohmann::json& v = j.at(key);
+  bool fits = false;
+  if (v.is_number_unsigned()) {
+    fits = v.get<std::uint64_t>() <= static_cast<std::uint64_t>(std::numeric_limits<T>::max());
+  } else if (v.is_number_integer()) {
+    const std::int64_t i = v.get<std::int64_t>();
+    fits = i >= 0 ? static_cast<std::uint64_t>(i) <= static_cast<std::uint64_t>(std::numeric_limits<T>::max())
+                  : std::numeric_limits<T>::is_signed && i >= static_cast<std::int64_t>(std::numeric_limits<T>::min());
+  }
+  if (!fits) {
+    throw std::runtime_error(std::string("config.json is not a lander run configuration: '") + key +
+                             "' must be an integer in the range of its option");
+  }
+  return v.get<T>();
+}
+template <class T>
+T json_integer(const nlohmann::json& j, const char* key, T fallback) {
+  return j.contains(key) ? json_integer<T>(j, key) : fallback;
+}
+}  // namespace
+
 TrainOptions options_from_config_json(const std::string& text) {
   TrainOptions o;
   try {
     const auto j = nlohmann::json::parse(text);
-    o.episodes = j.at("episodes").get<std::uint64_t>();
-    o.seed = j.at("seed").get<std::uint64_t>();
-    o.workers = j.at("workers").get<int>();
+    o.episodes = json_integer<std::uint64_t>(j, "episodes");
+    o.seed = json_integer<std::uint64_t>(j, "seed");
+    o.workers = json_integer<int>(j, "workers");
     o.coder.lambda = j.at("lambda").get<double>();
     o.agent.alpha_v = j.at("alpha_v").get<double>();
     o.agent.alpha_u = j.at("alpha_u").get<double>();
     o.agent.truncated = j.at("truncation").get<bool>();
     o.coder.subsets = j.at("subsets").get<std::string>();
     o.coder.exponent = j.at("exponent").get<double>();
-    o.coder.hash_bits = j.at("hash_bits").get<int>();
+    o.coder.hash_bits = json_integer<int>(j, "hash_bits");
     o.coder.threshold = j.at("threshold").get<double>();
     o.coder.gamma = j.value("gamma", 1.0);
     o.agent.critic_v0 = j.value("critic_v0", 1.0);
     const auto v = sim::parse_variant(j.at("variant").get<std::string>());
     if (!v) throw std::runtime_error("unknown variant");
     o.variant = *v;
-    o.checkpoint_every = j.value("checkpoint_every", std::uint64_t{5000});
+    o.checkpoint_every = json_integer<std::uint64_t>(j, "checkpoint_every", 5000);
   } catch (const nlohmann::json::exception& e) {
     throw std::runtime_error(std::string("config.json is not a lander run configuration: ") + e.what());
   }

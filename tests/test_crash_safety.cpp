@@ -1,0 +1,369 @@
+// Crash safety of `lander train` (docs/reliability.md), run against the real executable: killed with
+// SIGKILL at random moments and resumed, a single-worker run ends byte for byte where an
+// uninterrupted one does, and no reader ever sees a half-written checkpoint; a full disk (a file-size
+// limit, or a tiny tmpfs when running as root) stops the run with a clear error and leaves the
+// previous checkpoint intact and resumable.
+#include <catch2/catch.hpp>
+#include <fcntl.h>
+#include <sys/mount.h>
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <csignal>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "lander/fw/rng.hpp"
+#include "lander/learn/files.hpp"
+#include "lander/learn/trainer.hpp"
+
+#ifndef LANDER_EXE
+#error "LANDER_EXE must name the lander executable"
+#endif
+
+using namespace lander;
+namespace fs = std::filesystem;
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+// A scratch directory per test case, removed at the end: run directories and the logs of every
+// lander invocation (stdout and stderr) go in it.
+struct Scratch {
+  fs::path root;
+  explicit Scratch(const std::string& name)
+      : root(fs::temp_directory_path() / ("lander-crash-" + name + "-" + std::to_string(::getpid()))) {
+    fs::remove_all(root);
+    fs::create_directories(root / "logs");
+  }
+  ~Scratch() {
+    std::error_code ignored;
+    fs::remove_all(root, ignored);
+  }
+  fs::path operator/(const std::string& name) const { return root / name; }
+  fs::path log(const std::string& name) const { return root / "logs" / name; }
+};
+
+std::string read_bytes(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
+
+// Starts LANDER_EXE with `args`, stdout and stderr to files, and optionally a file-size limit
+// (RLIMIT_FSIZE: writes beyond it fail with EFBIG, as on a full disk). Only async-signal-safe calls
+// between fork and exec: the test has a watcher thread running.
+pid_t spawn(const std::vector<std::string>& args, const fs::path& log, rlim_t fsize_limit = 0) {
+  std::vector<std::string> full = {LANDER_EXE};
+  full.insert(full.end(), args.begin(), args.end());
+  std::vector<char*> argv;
+  for (std::string& a : full) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  const std::string out = log.string() + ".out", err = log.string() + ".err";
+  const pid_t pid = ::fork();
+  REQUIRE(pid >= 0);
+  if (pid == 0) {
+    if (fsize_limit != 0) {
+      const rlimit rl{fsize_limit, fsize_limit};
+      if (::setrlimit(RLIMIT_FSIZE, &rl) != 0) ::_exit(126);
+    }
+    const int fo = ::open(out.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    const int fe = ::open(err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    if (fo < 0 || fe < 0) ::_exit(126);
+    ::dup2(fo, 1);
+    ::dup2(fe, 2);
+    ::execv(argv[0], argv.data());
+    ::_exit(127);
+  }
+  return pid;
+}
+
+// Waits for the child (at most two minutes, then kills it: a hang is a failure too).
+int wait_exit(pid_t pid) {
+  const auto deadline = Clock::now() + std::chrono::minutes(2);
+  int status = 0;
+  while (true) {
+    const pid_t r = ::waitpid(pid, &status, WNOHANG);
+    REQUIRE(r >= 0);
+    if (r == pid) break;
+    if (Clock::now() > deadline) {
+      ::kill(pid, SIGKILL);
+      ::waitpid(pid, &status, 0);
+      FAIL("lander did not finish within two minutes");
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+}
+
+struct Result {
+  int code;
+  std::string err;
+};
+Result run(const std::vector<std::string>& args, const fs::path& log, rlim_t fsize_limit = 0) {
+  const int code = wait_exit(spawn(args, log, fsize_limit));
+  return {code, read_bytes(log.string() + ".err")};
+}
+
+std::vector<std::string> train_args(const fs::path& dir, std::uint64_t episodes, int hash_bits, int every, int workers = 1) {
+  return {"train", "--out", dir.string(), "--episodes", std::to_string(episodes), "--seed", "5", "--hash-bits",
+          std::to_string(hash_bits), "--checkpoint-every", std::to_string(every), "--workers", std::to_string(workers),
+          "--quiet"};
+}
+std::vector<std::string> resume_args(const fs::path& dir) { return {"train", "--out", dir.string(), "--resume", "--quiet"}; }
+
+// A complete, self-consistent checkpoint of the run in `dir`: it loads (magic, version, options
+// fingerprint, sizes, CRC, no trailing bytes), and the episode log holds at least the rows it covers.
+learn::CheckpointInfo check_checkpoint(const fs::path& dir) {
+  learn::Trainer trainer(learn::load_run_options(dir));
+  const learn::CheckpointInfo info = learn::read_checkpoint(dir / "checkpoint", trainer);
+  const std::string csv = read_bytes(dir / "episodes.csv");
+  REQUIRE(csv.size() >= info.csv_bytes);
+  REQUIRE(learn::parse_episodes_csv(csv.substr(0, info.csv_bytes), info.episodes).size() == info.episodes);
+  return info;
+}
+
+// Reads the checkpoint over and over while runs go on, as a tool copying it at any moment would:
+// every read must find a whole checkpoint (the rename replaces it atomically; the old inode stays
+// readable). Counts the reads; keeps the first failure.
+class CheckpointWatcher {
+ public:
+  explicit CheckpointWatcher(fs::path dir) : dir_(std::move(dir)), thread_([this] { loop(); }) {}
+  ~CheckpointWatcher() { stop(); }
+  void stop() {
+    stop_ = true;
+    if (thread_.joinable()) thread_.join();
+  }
+  int reads() const { return reads_; }
+  const std::string& failure() const { return failure_; }
+
+ private:
+  void loop() {
+    std::unique_ptr<learn::Trainer> trainer;
+    while (!stop_) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(3));
+      if (!fs::exists(dir_ / "checkpoint")) continue;
+      try {
+        if (!trainer) trainer = std::make_unique<learn::Trainer>(learn::load_run_options(dir_));
+        learn::read_checkpoint(dir_ / "checkpoint", *trainer);
+        ++reads_;
+      } catch (const std::exception& e) {
+        if (failure_.empty()) failure_ = e.what();
+      }
+    }
+  }
+  fs::path dir_;
+  std::atomic<bool> stop_{false};
+  std::atomic<int> reads_{0};
+  std::string failure_;
+  std::thread thread_;
+};
+
+struct KillStats {
+  int kills = 0, with_checkpoint = 0, with_tmp = 0, finished_before_kill = 0;
+  std::uint64_t rows_dropped = 0;  // rows written after the last checkpoint, lost to the kill
+};
+
+// Starts the run, kills it `kills` times at random moments (seeded), checks what each kill left and
+// resumes; then lets the last resume finish.
+KillStats kill_and_resume(const Scratch& scratch, const fs::path& dir, const std::vector<std::string>& fresh, int kills,
+                          double typical_seconds, std::uint64_t seed) {
+  KillStats s;
+  fw::Rng rng(seed);
+  for (int k = 0; k < kills; ++k) {
+    // A fresh start until config.json exists (a kill before it leaves nothing to resume).
+    std::vector<std::string> args = fresh;
+    if (fs::exists(dir / "config.json")) {
+      args = resume_args(dir);
+    } else if (fs::exists(dir)) {
+      args.push_back("--force");
+    }
+    const pid_t pid = spawn(args, scratch.log("kill" + std::to_string(k)));
+    std::this_thread::sleep_for(std::chrono::duration<double>(rng.uniform(0.02, 0.12) * typical_seconds));
+    ::kill(pid, SIGKILL);
+    const int code = wait_exit(pid);
+    if (code != 128 + SIGKILL) {  // finished before the kill came
+      REQUIRE(code == 0);
+      ++s.finished_before_kill;
+      break;
+    }
+    ++s.kills;
+    s.with_tmp += fs::exists(dir / "checkpoint.tmp");
+    if (fs::exists(dir / "checkpoint")) {
+      ++s.with_checkpoint;
+      const learn::CheckpointInfo info = check_checkpoint(dir);
+      const std::string csv = read_bytes(dir / "episodes.csv");
+      s.rows_dropped += static_cast<std::uint64_t>(std::count(csv.begin() + static_cast<std::ptrdiff_t>(info.csv_bytes), csv.end(), '\n'));
+    }
+  }
+  const std::vector<std::string> last = fs::exists(dir / "config.json") ? resume_args(dir) : fresh;
+  const Result r = run(last, scratch.log("final"));
+  INFO(r.err);
+  REQUIRE(r.code == 0);
+  return s;
+}
+
+double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+}  // namespace
+
+TEST_CASE("SIGKILL at random moments: every resume continues the run, the result equals an uninterrupted one",
+          "[crash]") {
+  const Scratch scratch("kill");
+  const fs::path ref = scratch / "ref", dir = scratch / "killed";
+  constexpr std::uint64_t kEpisodes = 4000;
+  const auto t0 = Clock::now();
+  REQUIRE(run(train_args(ref, kEpisodes, 14, 100), scratch.log("ref")).code == 0);
+  const double reference_seconds = seconds_since(t0);
+
+  const auto t1 = Clock::now();
+  CheckpointWatcher watcher(dir);
+  const KillStats s = kill_and_resume(scratch, dir, train_args(dir, kEpisodes, 14, 100), 8, reference_seconds, 20240615);
+  watcher.stop();
+  std::printf("crash: uninterrupted %.2f s; %d SIGKILLs (%d after a checkpoint, %d during a checkpoint write, %llu "
+              "episode rows dropped and redone), %d finished first; %.2f s in all; %d checkpoint reads during the "
+              "runs, all whole\n",
+              reference_seconds, s.kills, s.with_checkpoint, s.with_tmp, static_cast<unsigned long long>(s.rows_dropped),
+              s.finished_before_kill, seconds_since(t1), watcher.reads());
+  INFO(watcher.failure());
+  CHECK(watcher.failure().empty());
+  CHECK(watcher.reads() > 0);
+  CHECK(s.kills >= 4);
+  CHECK(s.with_checkpoint >= 1);
+  // Single worker: bit-reproducible, so byte-identical files.
+  CHECK(read_bytes(dir / "episodes.csv") == read_bytes(ref / "episodes.csv"));
+  CHECK(read_bytes(dir / "checkpoint") == read_bytes(ref / "checkpoint"));
+  CHECK(read_bytes(dir / "config.json") == read_bytes(ref / "config.json"));
+  CHECK(fs::exists(dir / "summary.json"));
+  CHECK(!fs::exists(dir / "checkpoint.tmp"));
+}
+
+TEST_CASE("SIGINT and SIGTERM: a checkpoint, exit 130, and the resumed run equals an uninterrupted one", "[crash]") {
+  const Scratch scratch("term");
+  const fs::path ref = scratch / "ref", dir = scratch / "run";
+  constexpr std::uint64_t kEpisodes = 2000;
+  const auto t0 = Clock::now();
+  REQUIRE(run(train_args(ref, kEpisodes, 14, 100), scratch.log("ref")).code == 0);
+  const double reference_seconds = seconds_since(t0);
+  int stopped = 0;
+  for (const int sig : {SIGTERM, SIGINT}) {
+    const std::vector<std::string> args = fs::exists(dir / "config.json") ? resume_args(dir) : train_args(dir, kEpisodes, 14, 100);
+    const pid_t pid = spawn(args, scratch.log(std::string("signal") + std::to_string(sig)));
+    std::this_thread::sleep_for(std::chrono::duration<double>(0.3 * reference_seconds));
+    ::kill(pid, sig);
+    const int code = wait_exit(pid);
+    if (code == 0) break;  // finished before the signal
+    CHECK(code == 130);
+    ++stopped;
+    CHECK(!fs::exists(dir / "checkpoint.tmp"));
+    const learn::CheckpointInfo info = check_checkpoint(dir);
+    CHECK(info.csv_bytes == fs::file_size(dir / "episodes.csv"));  // the episodes in flight were logged
+    CHECK(info.episodes < kEpisodes);
+  }
+  CHECK(stopped >= 1);
+  REQUIRE(run(resume_args(dir), scratch.log("resumed")).code == 0);
+  CHECK(read_bytes(dir / "episodes.csv") == read_bytes(ref / "episodes.csv"));
+  CHECK(read_bytes(dir / "checkpoint") == read_bytes(ref / "checkpoint"));
+}
+
+TEST_CASE("SIGKILL with two Hogwild workers: resumes complete with every episode logged once", "[crash]") {
+  const Scratch scratch("hogwild");
+  const fs::path dir = scratch / "run";
+  constexpr std::uint64_t kEpisodes = 3000;
+  const KillStats s = kill_and_resume(scratch, dir, train_args(dir, kEpisodes, 14, 100, 2), 4, 3.0, 7);
+  CHECK(s.kills + s.finished_before_kill >= 1);
+  const learn::CheckpointInfo info = check_checkpoint(dir);  // parses rows 1..N in order
+  CHECK(info.episodes == kEpisodes);
+  CHECK(info.csv_bytes == fs::file_size(dir / "episodes.csv"));
+}
+
+TEST_CASE("a file-size limit on the checkpoint: a clear error, the previous checkpoint intact and resumable",
+          "[crash][full-disk]") {
+  const Scratch scratch("fsize");
+  const fs::path ref = scratch / "ref", dir = scratch / "run";
+  REQUIRE(run(train_args(ref, 1200, 14, 300), scratch.log("ref")).code == 0);
+  REQUIRE(run(train_args(dir, 600, 14, 300), scratch.log("first")).code == 0);
+  const std::string before = read_bytes(dir / "checkpoint");
+  REQUIRE(before.size() > 500000);  // 2^14 rows: larger than the limit below, unlike the episode log
+  // Resumed toward 1,200 episodes with files limited to 400,000 bytes: the next checkpoint cannot
+  // be written.
+  std::vector<std::string> more = resume_args(dir);
+  more.insert(more.end(), {"--episodes", "1200"});
+  const Result r = run(more, scratch.log("limited"), 400000);
+  INFO(r.err);
+  CHECK(r.code == 1);
+  CHECK(r.err.find("lander: error: cannot write '" + (dir / "checkpoint.tmp").string() + "': File too large") !=
+        std::string::npos);
+  CHECK(read_bytes(dir / "checkpoint") == before);
+  CHECK(!fs::exists(dir / "checkpoint.tmp"));
+  CHECK(check_checkpoint(dir).episodes == 600);
+  // The limit lifted, the run resumes from that checkpoint and ends where an uninterrupted one does.
+  const Result done = run(resume_args(dir), scratch.log("resumed"));
+  INFO(done.err);
+  REQUIRE(done.code == 0);
+  CHECK(read_bytes(dir / "episodes.csv") == read_bytes(ref / "episodes.csv"));
+  CHECK(read_bytes(dir / "checkpoint") == read_bytes(ref / "checkpoint"));
+}
+
+TEST_CASE("a file-size limit on the episode log: a clear error, the previous checkpoint intact and resumable",
+          "[crash][full-disk]") {
+  const Scratch scratch("csv");
+  const fs::path ref = scratch / "ref", dir = scratch / "run";
+  REQUIRE(run(train_args(ref, 600, 6, 50), scratch.log("ref")).code == 0);
+  // 2^6 rows: a checkpoint of a few KiB, so the episode log reaches 30,000 bytes first.
+  const Result r = run(train_args(dir, 600, 6, 50), scratch.log("limited"), 30000);
+  INFO(r.err);
+  CHECK(r.code == 1);
+  CHECK(r.err.find("lander: error: cannot write '" + (dir / "episodes.csv").string() + "': File too large") !=
+        std::string::npos);
+  const learn::CheckpointInfo info = check_checkpoint(dir);
+  CHECK(info.episodes > 0);
+  CHECK(info.episodes < 600);
+  CHECK(info.episodes % 50 == 0);
+  const Result done = run(resume_args(dir), scratch.log("resumed"));
+  INFO(done.err);
+  REQUIRE(done.code == 0);
+  CHECK(read_bytes(dir / "episodes.csv") == read_bytes(ref / "episodes.csv"));
+  CHECK(read_bytes(dir / "checkpoint") == read_bytes(ref / "checkpoint"));
+}
+
+TEST_CASE("a full tmpfs: a clear error, the previous checkpoint intact and resumable (root only)",
+          "[crash][full-disk]") {
+  const Scratch scratch("tmpfs");
+  const fs::path mnt = scratch / "mnt", ref = scratch / "ref", copy = scratch / "copy";
+  fs::create_directories(mnt);
+  // 1,200 KiB: room for one checkpoint of 2^14 rows (640 KiB) and the log, not for the next
+  // checkpoint's temporary file beside it.
+  if (::geteuid() != 0 || ::mount("tmpfs", mnt.c_str(), "tmpfs", 0, "size=1200k") != 0) {
+    WARN("skipped: mounting a tmpfs needs root (the file-size limit tests cover the same path)");
+    return;
+  }
+  struct Unmount {
+    fs::path p;
+    ~Unmount() { ::umount2(p.c_str(), MNT_DETACH); }
+  } unmount{mnt};
+  const fs::path dir = mnt / "run";
+  REQUIRE(run(train_args(ref, 1200, 14, 300), scratch.log("ref")).code == 0);
+  const Result r = run(train_args(dir, 1200, 14, 300), scratch.log("tmpfs"));
+  INFO(r.err);
+  CHECK(r.code == 1);
+  CHECK(r.err.find("lander: error: cannot write '" + (dir / "checkpoint.tmp").string() + "': No space left on device") !=
+        std::string::npos);
+  CHECK(!fs::exists(dir / "checkpoint.tmp"));
+  CHECK(check_checkpoint(dir).episodes == 300);
+  // Moved to a disk with room, the run resumes and ends where an uninterrupted one does.
+  fs::copy(dir, copy);
+  const Result done = run(resume_args(copy), scratch.log("resumed"));
+  INFO(done.err);
+  REQUIRE(done.code == 0);
+  CHECK(read_bytes(copy / "episodes.csv") == read_bytes(ref / "episodes.csv"));
+  CHECK(read_bytes(copy / "checkpoint") == read_bytes(ref / "checkpoint"));
+}

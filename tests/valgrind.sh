@@ -1,0 +1,60 @@
+#!/usr/bin/env bash
+# valgrind memcheck over a host build's unit tests, controller-in-the-loop tests and fuzz-corpus
+# replays (docs/reliability.md): any invalid access, use of uninitialised memory or leak fails it.
+#   tests/valgrind.sh [BUILD_DIR]   (default build/release; a gcc or clang build without sanitizers)
+# Skipped under valgrind, each covered natively and under ASan+UBSan instead:
+#   test_learner's three training runs (one worker, smoke run, two workers): 5-10 s each natively,
+#     many minutes under valgrind's ~50x slowdown;
+#   test_reliability's 10^6-observation property test: same reason (its corruption matrices run);
+#   test_crash_safety: it runs `lander` in child processes and kills them; valgrind would only see
+#     the parent's fork/exec and waits (the checkpoint I/O itself runs here in test_learner).
+set -uo pipefail
+build=${1:-build/release}
+tests="$build/tests"
+if ! command -v valgrind >/dev/null; then
+  echo "valgrind.sh: valgrind is not installed (Debian package valgrind)" >&2
+  exit 2
+fi
+corpus="$(cd "$(dirname "$0")" && pwd)/fuzz/corpus"
+# executable|Catch2 test specs, separated by ";" (all must hold; empty: every test case)|extra arguments
+cases=(
+  "test_sim||"
+  "test_episode||"
+  "test_tile_coder||"
+  "test_golden||"
+  "test_golden_O0||"
+  "test_controller||"
+  "test_baseline||"
+  "test_no_heap||"
+  "test_learner|~one worker*;~a smoke run learns*;~several workers share*|"
+  "test_reliability|~[heavy]|"
+  "fuzz/fuzz_blob_replay||$corpus/blob"
+  "fuzz/fuzz_config_replay||$corpus/config"
+  "fuzz/fuzz_observation_replay||$corpus/observation"
+)
+status=0
+start=$(date +%s)
+mkdir -p "$build/valgrind-logs"
+for entry in "${cases[@]}"; do
+  IFS='|' read -r exe spec extra <<<"$entry"
+  args=()
+  # One argument per spec: Catch2 ANDs separate arguments but ORs the parts of a comma list.
+  [ -n "$spec" ] && IFS=';' read -r -a specs <<<"$spec" && args+=("${specs[@]}")
+  [ -n "$extra" ] && args+=("$extra")
+  log="$build/valgrind-logs/$(basename "$exe").log"
+  t0=$EPOCHREALTIME
+  # nouserintercepts: test_no_heap and test_baseline replace operator new/malloc to count calls; valgrind
+  # must track the libc allocations underneath, not swap out the counting functions themselves.
+  valgrind -q --error-exitcode=1 --leak-check=full --soname-synonyms=somalloc=nouserintercepts "$tests/$exe" "${args[@]}" >"$log" 2>&1
+  rc=$?
+  t=$(awk -v a="$t0" -v b="$EPOCHREALTIME" 'BEGIN { printf "%.1f", b - a }')
+  if [ $rc -eq 0 ]; then
+    echo "valgrind: $exe ${spec:+($spec) }passed in ${t}s"
+  else
+    echo "valgrind: $exe FAILED (exit $rc) in ${t}s; log $log"
+    tail -40 "$log"
+    status=1
+  fi
+done
+echo "valgrind: $(($(date +%s) - start)) s in all"
+exit $status
