@@ -25,6 +25,7 @@
 #include "lander/learn/stats.hpp"
 #include "lander/learn/sweep.hpp"
 #include "lander/learn/trainer.hpp"
+#include "command_runner.hpp"
 
 using namespace lander;
 using namespace lander::learn;
@@ -36,37 +37,13 @@ const std::string kLander = LANDER_EXE;
 const fs::path kTests = LANDER_TESTS_DIR;
 const fs::path kExperiments = fs::path(LANDER_SOURCE_DIR) / "learner" / "experiments";
 
-struct TempDir {
-  fs::path path;
-  explicit TempDir(const std::string& name)
-      : path(fs::temp_directory_path() / ("lander-test-sweep-" + name + "-" + std::to_string(::getpid()))) {
-    fs::remove_all(path);
-    fs::create_directories(path);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    fs::remove_all(path, ec);
-  }
-  TempDir(const TempDir&) = delete;
-  TempDir& operator=(const TempDir&) = delete;
-};
+using test::Ran;
+using test::sh;
 
-struct Ran {
-  int status = -1;
-  std::string out, err;
+// Scratch directories named lander-test-sweep-NAME-PID.
+struct TempDir : test::TempDir {
+  explicit TempDir(const std::string& name) : test::TempDir("sweep-" + name) {}
 };
-
-// Runs a shell command line, capturing its stdout and stderr.
-Ran sh(const std::string& command, const fs::path& scratch) {
-  const fs::path out = scratch / "cmd.out", err = scratch / "cmd.err";
-  const std::string line = "(" + command + ") >" + shell_quote(out.string()) + " 2>" + shell_quote(err.string()) + " </dev/null";
-  const int raw = std::system(line.c_str());
-  Ran r;
-  r.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : 128 + WTERMSIG(raw);
-  r.out = read_text_file(out);
-  r.err = read_text_file(err);
-  return r;
-}
 
 std::string lander_cmd(const std::string& args) { return shell_quote(kLander) + " " + args; }
 

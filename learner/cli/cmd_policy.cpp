@@ -40,9 +40,18 @@ struct LoadedPolicy {
   std::vector<std::uint32_t> indices = std::vector<std::uint32_t>(fw::kMaxAdoptedActive);
   fw::AdoptingController controller{indices.data()};
 
-  explicit LoadedPolicy(const std::string& path) : bytes(read_bytes(path)) {
-    const fw::BlobError e = controller.load(bytes.data(), bytes.size());
-    if (e != fw::BlobError::ok) throw std::runtime_error("'" + path + "' is not a valid policy: " + fw::to_string(e));
+  explicit LoadedPolicy(const std::string& path, bool stochastic = false, std::uint64_t seed = 0)
+      : bytes(read_bytes(path)) {
+    const fw::BlobError e = controller.load(
+        bytes.data(), bytes.size(), stochastic ? fw::AdoptingController::Mode::stochastic : fw::AdoptingController::Mode::greedy,
+        seed);
+    if (e == fw::BlobError::ok) return;
+    // A valid greedy-only blob asked to sample: say what to do rather than name the missing table.
+    fw::PolicyView view;
+    if (stochastic && fw::read_blob(bytes.data(), bytes.size(), view) == fw::BlobError::ok && !view.has_sigma()) {
+      throw std::runtime_error("'" + path + "' has no sigma tables for the stochastic mode: export it with --with-sigma");
+    }
+    throw std::runtime_error("'" + path + "' is not a valid policy: " + fw::to_string(e));
   }
   learn::Controller as_flight_controller() {
     return [this](const sim::Observation& obs) {
@@ -179,6 +188,7 @@ void register_fly(CLI::App& app) {
     std::string policy, trace, variant = "original";
     int episodes = 200;
     std::uint64_t seed = 1;
+    bool stochastic = false;
   };
   auto a = std::make_shared<Args>();
   CLI::App* cmd = app.add_subcommand("fly", "Fly a policy blob in the loop: the firmware controller at 2 Hz in the 20 Hz simulator");
@@ -186,9 +196,11 @@ void register_fly(CLI::App& app) {
   cmd->add_option("--episodes", a->episodes, "Episodes")->check(CLI::Range(1, 100000000))->capture_default_str();
   cmd->add_option("--seed", a->seed, "Seed of the initial states")->capture_default_str();
   cmd->add_option("--trace", a->trace, "Write every decision to this CSV file");
+  cmd->add_flag("--stochastic", a->stochastic,
+                "Sample the policy (the controller's seeded stochastic mode; needs a blob exported --with-sigma)");
   add_variant_option(*cmd, a->variant);
   cmd->callback([a] {
-    LoadedPolicy policy(a->policy);
+    LoadedPolicy policy(a->policy, a->stochastic, a->seed);
     learn::FlightOptions fo;
     fo.episodes = a->episodes;
     fo.seed = a->seed;

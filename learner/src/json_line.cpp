@@ -7,6 +7,7 @@ namespace lander::learn {
 
 std::string JsonLine::number(double value) {
   if (!std::isfinite(value)) return "null";
+  if (value == 0.0) return "0";  // also -0, which is an artefact of the arithmetic, not information
   char buf[40];
   std::snprintf(buf, sizeof buf, "%.17g", value);
   return buf;

@@ -3,12 +3,7 @@
 # with a replay main instead, and ctest replays its seed corpus, so the targets compile with both
 # compilers and the corpus stays valid (under ASan+UBSan in the asan preset).
 set(LANDER_FUZZ_CORPUS ${CMAKE_CURRENT_SOURCE_DIR}/corpus)
-set(lander_fuzz_names blob config observation)
-# parse_experiment() is being written separately: its target is built once its header is there.
-if(EXISTS ${PROJECT_SOURCE_DIR}/learner/include/lander/learn/experiment.hpp
-   AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/fuzz_experiment.cpp)
-  list(APPEND lander_fuzz_names experiment)
-endif()
+set(lander_fuzz_names blob config experiment observation)
 
 # Regenerates the committed seeds: make_fuzz_corpus tests/fuzz/corpus
 add_executable(make_fuzz_corpus make_fuzz_corpus.cpp)

@@ -1,0 +1,171 @@
+// The `lander` command as its users call it: train → export → inspect → fly on a tiny run, the
+// committed policy flown and inspected, the JSON keys the issues spell out, and bad input (a corrupt
+// blob, a blob without σ tables asked to sample, out-of-range options, an existing run directory):
+// a one-line error and a non-zero exit, nothing written.
+#include <catch2/catch.hpp>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <set>
+#include <string>
+
+#include "command_runner.hpp"
+#include "lander/learn/experiment.hpp"
+#include "lander/learn/files.hpp"
+
+using namespace lander;
+using test::Ran;
+namespace fs = std::filesystem;
+
+namespace {
+
+const fs::path kGolden = fs::path(LANDER_TESTS_DIR) / "golden";
+
+Ran run_lander(const std::string& args, const test::TempDir& dir) {
+  return test::sh(learn::shell_quote(LANDER_EXE) + " " + args, dir.path);
+}
+
+std::string q(const fs::path& p) { return learn::shell_quote(p.string()); }
+
+// The last stdout line as JSON (every command ends with one).
+nlohmann::json last_json(const Ran& r) {
+  std::string out = r.out;
+  while (!out.empty() && out.back() == '\n') out.pop_back();
+  return nlohmann::json::parse(out.substr(out.rfind('\n') == std::string::npos ? 0 : out.rfind('\n') + 1));
+}
+
+std::set<std::string> keys(const nlohmann::json& j) {
+  std::set<std::string> k;
+  for (const auto& item : j.items()) k.insert(item.key());
+  return k;
+}
+
+// A clear error: non-zero exit, one line on stderr naming the problem, nothing on stdout.
+void require_one_line_error(const Ran& r, const std::string& fragment) {
+  INFO("stderr: " << r.err);
+  REQUIRE(r.status != 0);
+  REQUIRE(r.out.empty());
+  REQUIRE(r.err.find(fragment) != std::string::npos);
+  REQUIRE(r.err.find('\n') == r.err.size() - 1);
+}
+
+}  // namespace
+
+TEST_CASE("lander fly and baseline: the same summary keys, deterministic for a seed") {
+  const test::TempDir dir("cli-fly");
+  const std::string policy = q(kGolden / "policy_h15.llpb");
+  const Ran a = run_lander("fly " + policy + " --episodes 20 --seed 3", dir);
+  INFO(a.err);
+  REQUIRE(a.status == 0);
+  const nlohmann::json j = last_json(a);
+  const std::set<std::string> expected = {"episodes",   "landing_rate", "crash_rate", "timeout_rate",
+                                          "mean_abs_x", "mean_impact",  "mean_fuel",  "mean_return"};
+  CHECK(keys(j) == expected);
+  CHECK(j["episodes"] == 20);
+  CHECK(j["landing_rate"].get<double>() + j["crash_rate"].get<double>() + j["timeout_rate"].get<double>() ==
+        Approx(1.0));
+  CHECK(run_lander("fly " + policy + " --episodes 20 --seed 3", dir).out == a.out);
+  CHECK(run_lander("fly " + policy + " --episodes 20 --seed 4", dir).out != a.out);
+
+  const Ran b = run_lander("baseline --episodes 5", dir);
+  REQUIRE(b.status == 0);
+  CHECK(keys(last_json(b)) == expected);
+
+  // --trace writes one row per decision.
+  const fs::path trace = dir.path / "trace.csv";
+  REQUIRE(run_lander("fly " + policy + " --episodes 2 --trace " + q(trace), dir).status == 0);
+  CHECK(fs::file_size(trace) > 100);
+}
+
+TEST_CASE("train, export (f32, i16 with sigma, C++), inspect and fly a tiny run") {
+  const test::TempDir dir("cli-pipeline");
+  const fs::path run = dir.path / "run";
+  const Ran t = run_lander("train --episodes 30 --hash-bits 12 --seed 2 --quiet --out " + q(run), dir);
+  INFO(t.err);
+  REQUIRE(t.status == 0);
+  CHECK(last_json(t)["episodes"] == 30);
+
+  const fs::path f32 = dir.path / "p.llpb", i16 = dir.path / "q.llpb", cpp = dir.path / "q.cpp";
+  const Ran e1 = run_lander("export " + q(run) + " --out " + q(f32), dir);
+  REQUIRE(e1.status == 0);
+  CHECK(last_json(e1)["dtype"] == "f32");
+  const Ran e2 = run_lander("export " + q(run) + " --out " + q(i16) + " --dtype i16 --with-sigma --cpp " + q(cpp), dir);
+  REQUIRE(e2.status == 0);
+  CHECK(last_json(e2)["with_sigma"] == true);
+  CHECK(last_json(e2)["fingerprint"] == last_json(e1)["fingerprint"]);
+  const std::string source = learn::read_text_file(cpp);
+  CHECK(source.find("struct Config") != std::string::npos);
+  CHECK(source.find("alignas") != std::string::npos);
+
+  const Ran i = run_lander("inspect " + q(i16), dir);
+  REQUIRE(i.status == 0);
+  const nlohmann::json h = last_json(i);
+  CHECK(h["valid"] == true);
+  CHECK(h["hash_bits"] == 12);
+  CHECK(h["active_features"] == 2300);
+  CHECK(h["stochastic_mode"] == true);
+  CHECK(last_json(run_lander("inspect " + q(f32), dir))["stochastic_mode"] == false);
+
+  // The stochastic mode samples with its own seeded generator: reproducible for a seed.
+  const Ran s1 = run_lander("fly " + q(i16) + " --stochastic --episodes 4 --seed 9", dir);
+  REQUIRE(s1.status == 0);
+  CHECK(run_lander("fly " + q(i16) + " --stochastic --episodes 4 --seed 9", dir).out == s1.out);
+  require_one_line_error(run_lander("fly " + q(f32) + " --stochastic --episodes 4", dir), "export it with --with-sigma");
+}
+
+TEST_CASE("a corrupt or missing blob: inspect says why and exits 1, fly refuses it") {
+  const test::TempDir dir("cli-corrupt");
+  std::string bytes = learn::read_text_file(kGolden / "policy_h15.llpb");
+  const fs::path flipped = dir.path / "flipped.llpb", cut = dir.path / "cut.llpb";
+  {
+    std::string b = bytes;
+    b[b.size() / 2] = static_cast<char>(b[b.size() / 2] ^ 0x10);
+    std::ofstream(flipped, std::ios::binary) << b;
+    std::ofstream(cut, std::ios::binary) << bytes.substr(0, 100);
+  }
+  const Ran a = run_lander("inspect " + q(flipped), dir);
+  CHECK(a.status == 1);
+  CHECK(last_json(a)["valid"] == false);
+  CHECK(last_json(a)["error"].get<std::string>().find("CRC") != std::string::npos);
+  const Ran b = run_lander("inspect " + q(cut), dir);
+  CHECK(b.status == 1);
+  CHECK(last_json(b)["error"].get<std::string>().find("truncated") != std::string::npos);
+
+  require_one_line_error(run_lander("fly " + q(flipped), dir), "is not a valid policy: CRC");
+  require_one_line_error(run_lander("fly " + q(dir.path / "absent.llpb"), dir), "cannot read");
+}
+
+TEST_CASE("bad arguments: one line, a non-zero exit, and an existing run left alone") {
+  const test::TempDir dir("cli-args");
+  const fs::path run = dir.path / "run";
+  require_one_line_error(run_lander("train --lambda 2 --out " + q(run), dir), "--lambda");
+  CHECK(!fs::exists(run));
+  require_one_line_error(run_lander("train --alpha-v 0 --out " + q(run), dir), "--alpha-v");
+  require_one_line_error(run_lander("train --subsets 1,7 --out " + q(run), dir), "subset");
+  require_one_line_error(run_lander("fly " + q(kGolden / "policy_h15.llpb") + " --episodes 0", dir), "--episodes");
+  require_one_line_error(run_lander("drop", dir), "--speed");
+
+  REQUIRE(run_lander("train --episodes 5 --hash-bits 10 --quiet --out " + q(run), dir).status == 0);
+  const std::string log = learn::read_text_file(run / "episodes.csv");
+  require_one_line_error(run_lander("train --episodes 5 --hash-bits 10 --quiet --out " + q(run), dir), "--force");
+  CHECK(learn::read_text_file(run / "episodes.csv") == log);
+}
+
+TEST_CASE("drop and tiles print the JSON keys of their issue") {
+  const test::TempDir dir("cli-json");
+  const Ran d = run_lander("drop --speed 2", dir);
+  REQUIRE(d.status == 0);
+  CHECK(keys(last_json(d)) == std::set<std::string>{"peak_impact", "crashed", "landed", "settle_steps", "rest_height"});
+  const Ran t = run_lander("tiles", dir);
+  REQUIRE(t.status == 0);
+  const nlohmann::json j = last_json(t);
+  CHECK(j["families"] == 22);
+  CHECK(j["active"] == 2300);
+  CHECK(j["total"] == 162580216);
+  CHECK(j["hashed_size"] == 1048576);
+  CHECK(j["trace_capacity"] == 11);
+  const Ran e = run_lander("tiles --encode 10,20,0,-2,0.1,0", dir);
+  REQUIRE(e.status == 0);
+  CHECK(last_json(e)["indices"].size() == 2300);
+  CHECK(last_json(e)["weights"].size() == 2300);
+}
