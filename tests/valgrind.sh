@@ -30,6 +30,7 @@ cases=(
   "test_reliability|~[heavy]|"
   "fuzz/fuzz_blob_replay||$corpus/blob"
   "fuzz/fuzz_config_replay||$corpus/config"
+  "fuzz/fuzz_experiment_replay||$corpus/experiment"
   "fuzz/fuzz_observation_replay||$corpus/observation"
 )
 status=0
