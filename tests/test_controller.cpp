@@ -7,6 +7,7 @@
 
 #include "lander/fw/controller.hpp"
 #include "lander/fw/crc32.hpp"
+#include "blob_edit.hpp"
 #include "lander/learn/blob_writer.hpp"
 #include "lander/learn/flight.hpp"
 #include "lander/learn/trainer.hpp"
@@ -45,16 +46,8 @@ ParameterTable random_table(const TileCoder& coder, std::uint64_t seed, bool f32
   return t;
 }
 
-// Recomputes the CRC after a deliberate edit, so that the edit reaches the semantic checks.
-void reseal(std::vector<std::uint8_t>& b) {
-  const std::uint32_t crc = fw::crc32_update(0, b.data(), b.size() - 4);
-  std::memcpy(b.data() + b.size() - 4, &crc, 4);
-}
-
-BlobError check(const std::vector<std::uint8_t>& b) {
-  fw::PolicyView v;
-  return fw::read_blob(b.data(), b.size(), v);
-}
+using test::check;
+using test::reseal;
 
 template <class T>
 void poke(std::vector<std::uint8_t>& b, std::size_t at, T v) {

@@ -13,6 +13,7 @@
 
 #include "lander/fw/controller.hpp"
 #include "lander/fw/crc32.hpp"
+#include "blob_edit.hpp"
 #include "lander/learn/blob_writer.hpp"
 #include "lander/learn/trainer.hpp"
 
@@ -73,15 +74,8 @@ ParameterTable spread_table(const fw::TileCoderConfig& c, std::uint64_t seed) {
   return t;
 }
 
-void reseal(std::vector<std::uint8_t>& b) {
-  const std::uint32_t crc = fw::crc32_update(0, b.data(), b.size() - 4);
-  std::memcpy(b.data() + b.size() - 4, &crc, 4);
-}
-
-BlobError check(const std::vector<std::uint8_t>& b) {
-  fw::PolicyView v;
-  return fw::read_blob(b.data(), b.size(), v);
-}
+using test::check;
+using test::reseal;
 
 template <class T>
 T peek(const std::vector<std::uint8_t>& b, std::size_t at) {
