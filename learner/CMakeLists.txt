@@ -12,6 +12,7 @@ add_library(lander_learn STATIC
   src/stats.cpp
   src/sweep.cpp
   src/report.cpp
+  src/stop_signals.cpp
 )
 target_include_directories(lander_learn PUBLIC include)
 target_link_libraries(lander_learn PUBLIC lander_flags lander_fw lander_sim PRIVATE nlohmann_json::nlohmann_json Threads::Threads)

@@ -20,6 +20,7 @@
 
 #include "lander/learn/files.hpp"
 #include "lander/learn/json_line.hpp"
+#include "lander/learn/stop_signals.hpp"
 
 extern char** environ;
 
@@ -69,30 +70,6 @@ std::string last_line(const fs::path& path) {
   if (cr != std::string::npos) line = line.substr(cr + 1);
   return line.size() > 200 ? line.substr(0, 200) + "..." : line;
 }
-
-std::atomic<bool> g_stop{false};
-extern "C" void on_sweep_signal(int) { g_stop.store(true); }
-
-class SignalGuard {
- public:
-  SignalGuard() {
-    g_stop = false;
-    struct sigaction sa {};
-    sa.sa_handler = on_sweep_signal;
-    sigemptyset(&sa.sa_mask);
-    sigaction(SIGINT, &sa, &old_int_);
-    sigaction(SIGTERM, &sa, &old_term_);
-  }
-  ~SignalGuard() {
-    sigaction(SIGINT, &old_int_, nullptr);
-    sigaction(SIGTERM, &old_term_, nullptr);
-  }
-  SignalGuard(const SignalGuard&) = delete;
-  SignalGuard& operator=(const SignalGuard&) = delete;
-
- private:
-  struct sigaction old_int_ {}, old_term_ {};
-};
 
 // An exclusive lock on DIR/sweep.lock for the life of a local sweep: two sweeps in one directory
 // would run the same runs twice at once.
@@ -231,17 +208,17 @@ SweepResult run_sweep(const Experiment& ex, const fs::path& dir_in, const SweepO
     Clock::time_point start;
   };
   std::map<pid_t, Running> running;
-  const SignalGuard signals;
+  const StopSignals signals;
   bool forwarded = false;
   std::size_t done = 0;
   while (!todo.empty() || !running.empty()) {
-    if (g_stop.load() && !forwarded) {
+    if (signals.requested() && !forwarded) {
       // The runs stop at their next checkpoint-safe point and keep what they have (--resume).
       for (const auto& [pid, r] : running) ::kill(pid, SIGTERM);
       forwarded = true;
       result.interrupted = true;
     }
-    while (!g_stop.load() && !todo.empty() && running.size() < static_cast<std::size_t>(opt.jobs)) {
+    while (!signals.requested() && !todo.empty() && running.size() < static_cast<std::size_t>(opt.jobs)) {
       const Pending p = todo.front();
       todo.pop_front();
       std::vector<std::string> argv = train_command(opt.lander, p.run->options, dir / p.run->relative);
@@ -250,7 +227,7 @@ SweepResult run_sweep(const Experiment& ex, const fs::path& dir_in, const SweepO
       running[pid] = {p.run, Clock::now()};
       ++(p.state == RunState::resumable ? result.resumed : result.started);
     }
-    if (g_stop.load() && !todo.empty()) todo.clear();
+    if (signals.requested() && !todo.empty()) todo.clear();
     int status = 0;
     const pid_t pid = ::waitpid(-1, &status, WNOHANG);
     if (pid <= 0) {

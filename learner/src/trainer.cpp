@@ -20,6 +20,7 @@
 #include "lander/learn/files.hpp"
 #include "lander/learn/golden.hpp"
 #include "lander/learn/json_line.hpp"
+#include "lander/learn/stop_signals.hpp"
 
 #ifndef LANDER_VERSION
 #define LANDER_VERSION "0.1.0"
@@ -412,33 +413,6 @@ CheckpointInfo read_checkpoint(const fs::path& path, Trainer& trainer) {
 
 namespace {
 
-std::atomic<bool> g_stop_requested{false};
-extern "C" void on_stop_signal(int) { g_stop_requested.store(true); }
-
-// SIGINT/SIGTERM: finish the episodes in flight, checkpoint, exit. A file-size limit must give
-// EFBIG from write(), not kill the process.
-class SignalScope {
- public:
-  SignalScope() {
-    g_stop_requested = false;
-    struct sigaction sa {};
-    sa.sa_handler = on_stop_signal;
-    sigemptyset(&sa.sa_mask);
-    sigaction(SIGINT, &sa, &old_int_);
-    sigaction(SIGTERM, &sa, &old_term_);
-    old_xfsz_ = std::signal(SIGXFSZ, SIG_IGN);
-  }
-  ~SignalScope() {
-    sigaction(SIGINT, &old_int_, nullptr);
-    sigaction(SIGTERM, &old_term_, nullptr);
-    std::signal(SIGXFSZ, old_xfsz_);
-  }
-
- private:
-  struct sigaction old_int_ {}, old_term_ {};
-  void (*old_xfsz_)(int) = SIG_DFL;
-};
-
 class EpisodeLog {
  public:
   EpisodeLog(const fs::path& path, std::uint64_t keep_bytes, bool fresh) : path_(path) {
@@ -561,7 +535,9 @@ RunResult train_to_directory(const TrainOptions& options, const fs::path& dir, R
   EpisodeLog log(dir / "episodes.csv", csv_bytes, !resume);
   const std::uint64_t decisions_before = trainer.decisions();
   Progress progress(options.episodes, trainer.episodes_done(), quiet);
-  SignalScope signals;
+  // SIGINT/SIGTERM: finish the episodes in flight, checkpoint, exit. A file-size limit must give
+  // EFBIG from write(), not kill the process.
+  const StopSignals signals(/*ignore_file_size_signal=*/true);
   RunResult result;
   while (trainer.episodes_done() < options.episodes) {
     const std::uint64_t every = options.checkpoint_every;
@@ -572,9 +548,9 @@ RunResult train_to_directory(const TrainOptions& options, const fs::path& dir, R
           log.write(episode_row(n, r));
           progress.episode(n, r);
         },
-        &g_stop_requested);
+        &StopSignals::flag());
     write_checkpoint(checkpoint, trainer, log.sync());
-    if (g_stop_requested.load()) {
+    if (signals.requested()) {
       result.interrupted = true;
       break;
     }

@@ -1,0 +1,30 @@
+// SIGINT and SIGTERM as a request to stop, for the life of a scope: the process is not killed, a
+// flag is set that the long-running loop polls (training finishes its episodes in flight and
+// checkpoints; a sweep forwards the signal to its runs). The previous handlers are restored at the
+// end of the scope.
+#pragma once
+#include <signal.h>
+
+#include <atomic>
+
+namespace lander::learn {
+
+class StopSignals {
+ public:
+  // ignore_file_size_signal: also ignore SIGXFSZ, so that a file-size limit gives EFBIG from
+  // write() (a clear error) instead of killing the process.
+  explicit StopSignals(bool ignore_file_size_signal = false);
+  ~StopSignals();
+  StopSignals(const StopSignals&) = delete;
+  StopSignals& operator=(const StopSignals&) = delete;
+
+  bool requested() const { return flag().load(); }
+  // The flag itself, for loops that poll it (cleared when the scope starts).
+  static const std::atomic<bool>& flag();
+
+ private:
+  struct sigaction old_int_ {}, old_term_ {}, old_xfsz_ {};
+  bool xfsz_ = false;
+};
+
+}  // namespace lander::learn
