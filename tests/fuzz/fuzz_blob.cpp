@@ -6,6 +6,7 @@
 #include <cstring>
 #include <vector>
 
+#include "../blob_edit.hpp"
 #include "fuzz_support.hpp"
 
 namespace {
@@ -40,11 +41,6 @@ std::uint64_t header_fingerprint(const std::uint8_t* data) {
   c.gamma = load<double>(data + kGamma);
   c.threshold = load<double>(data + kThreshold);
   return fw::config_fingerprint(c);
-}
-
-void reseal_crc(std::vector<std::uint8_t>& b) {
-  const std::uint32_t crc = fw::crc32_update(0, b.data(), b.size() - 4);
-  std::memcpy(b.data() + b.size() - 4, &crc, 4);
 }
 
 // A validated view must point into the blob, with every table whole.
@@ -107,11 +103,11 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   // Resealed copies let mutations reach the checks behind the CRC and the fingerprint: first the
   // CRC trailer recomputed, then the fingerprint as well. Each copy is exactly `size` bytes.
   std::vector<std::uint8_t> b(data, data + size);
-  reseal_crc(b);
+  test::reseal(b);
   try_blob(b.data(), b.size());
   const std::uint64_t fp = header_fingerprint(b.data());
   std::memcpy(b.data() + kFingerprint, &fp, sizeof fp);
-  reseal_crc(b);
+  test::reseal(b);
   try_blob(b.data(), b.size());
   return 0;
 }
