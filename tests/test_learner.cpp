@@ -367,3 +367,54 @@ TEST_CASE("bad options and bad checkpoints give clear errors") {
   CHECK_THROWS_WITH(read_checkpoint(dir / "checkpoint", t3), Catch::Contains("truncated"));
   std::filesystem::remove_all(dir);
 }
+
+namespace {
+double table_difference(const ParameterTable& a, const ParameterTable& b) {
+  double worst = 0;
+  for (std::uint32_t i = 0; i < a.size(); ++i)
+    for (int o = 0; o < kParamCount; ++o) worst = std::max(worst, std::abs(a.data()[i].p[o] - b.data()[i].p[o]));
+  return worst;
+}
+}  // namespace
+
+TEST_CASE("deferred writes learn what the plain queue update learns, episode by episode") {
+  // Lockstep: before every episode the deferred agent gets the plain agent's table and random
+  // state, so round-off cannot grow into a different trajectory and every episode is a fresh
+  // comparison, late (long) ones included. The overlaps are checked against sorted dot products.
+  // The small table crowds many of the window's runs onto shared rows.
+  const int hash_bits = GENERATE(20, 16);
+  fw::TileCoderConfig cfg = fw::kPaperConfig;
+  cfg.hash_bits = hash_bits;
+  const TileCoder coder(cfg);
+  CHECK(DeferredTrace::suitable(coder.layout()) == (hash_bits == 20));
+  const AgentOptions opt;
+  ParameterTable ta(coder.layout().table_size, coder.weights().sum, opt);
+  ParameterTable tb(coder.layout().table_size, coder.weights().sum, opt);
+  Agent<PlainAccess> a(coder, ta.data(), opt, 3);
+  Agent<PlainAccess> b(coder, tb.data(), opt, 3);
+  a.set_scheme(Agent<PlainAccess>::Scheme::deferred);
+  b.set_scheme(Agent<PlainAccess>::Scheme::deferred);
+  sim::Episode ea, eb;
+  for (int i = 0; i < 2000; ++i) a.run_episode(ea);  // to where episodes are longer
+  a.set_scheme(Agent<PlainAccess>::Scheme::queue);
+  b.check_overlaps(true);
+  std::int64_t decisions = 0;
+  double worst_return = 0, worst_table = 0;
+  for (int i = 0; i < 40; ++i) {
+    std::memcpy(tb.data(), ta.data(), sizeof(ParamRow) * ta.size());
+    b.rng() = a.rng();
+    const EpisodeRecord ra = a.run_episode(ea);
+    const EpisodeRecord rb = b.run_episode(eb);
+    REQUIRE(ra.decisions == rb.decisions);
+    REQUIRE(ra.outcome == rb.outcome);
+    decisions += ra.decisions;
+    worst_return = std::max(worst_return, std::abs(ra.ret - rb.ret));
+    worst_table = std::max(worst_table, table_difference(ta, tb));
+  }
+  INFO("decisions " << decisions << " return " << worst_return << " table " << worst_table << " overlap "
+                    << b.max_overlap_error());
+  CHECK(decisions > 300);
+  CHECK(worst_return < 1e-9);
+  CHECK(worst_table < 1e-9);
+  CHECK(b.max_overlap_error() < 1e-9);
+}

@@ -9,6 +9,7 @@
 
 #include "lander/fw/controller.hpp"
 #include "lander/fw/tile_coder.hpp"
+#include "lander/learn/actor_critic.hpp"
 #include "lander/learn/blob_writer.hpp"
 #include <cmath>
 #include "lander/sim/episode.hpp"
@@ -88,6 +89,23 @@ TEST_CASE("a sim step and an episode decision touch no heap") {
   l.initialise({0, 0, 0.5, -1.0, 0.2, 0.1});
   for (int i = 0; i < 100; ++i) l.step(0.0, 0.0);
   CHECK(c.count() == 0);
+}
+
+TEST_CASE("learning episodes touch no heap after start-up, with either trace scheme") {
+  using Agent = lander::learn::Agent<lander::learn::PlainAccess>;
+  const lander::learn::TileCoder coder(lander::fw::kPaperConfig);
+  const lander::learn::AgentOptions options;
+  lander::learn::ParameterTable table(coder.layout().table_size, coder.weights().sum, options);
+  for (const Agent::Scheme scheme : {Agent::Scheme::deferred, Agent::Scheme::queue}) {
+    Agent agent(coder, table.data(), options, 5);
+    agent.set_scheme(scheme);
+    lander::sim::Episode env;
+    agent.run_episode(env);  // warm up statics
+    Counting c;
+    for (int i = 0; i < 300; ++i) agent.run_episode(env);
+    CHECK(c.count() == 0);
+    CHECK(agent.decisions() > 1000);
+  }
 }
 
 TEST_CASE("encoding an observation touches no heap") {

@@ -48,17 +48,21 @@ namespace {
 // every access misses the TLB. Ask for transparent huge pages (2 MiB), where the kernel allows.
 constexpr std::size_t kHugePage = std::size_t{2} << 20;
 ParamRow* allocate_rows(std::uint32_t size) {
-  const std::size_t bytes = (static_cast<std::size_t>(size) * sizeof(ParamRow) + kHugePage - 1) / kHugePage * kHugePage;
+  return static_cast<ParamRow*>(allocate_huge(static_cast<std::size_t>(size) * sizeof(ParamRow)));
+}
+}  // namespace
+
+void* allocate_huge(std::size_t bytes) {
+  bytes = (bytes + kHugePage - 1) / kHugePage * kHugePage;
   void* p = std::aligned_alloc(kHugePage, bytes);
   if (p == nullptr) throw std::bad_alloc();
 #ifdef MADV_HUGEPAGE
   madvise(p, bytes, MADV_HUGEPAGE);
 #endif
-  return static_cast<ParamRow*>(p);
+  return p;
 }
-}  // namespace
 
-void ParameterTable::Free::operator()(ParamRow* p) const { std::free(p); }
+void HugeFree::operator()(void* p) const { std::free(p); }
 
 ParameterTable::ParameterTable(std::uint32_t size, double weight_sum, const AgentOptions& options)
     : rows_(allocate_rows(size)), size_(size) {
@@ -179,6 +183,279 @@ template void TraceQueue::apply<PlainAccess>(ParamRow*, double, double, double) 
 template void TraceQueue::apply<SharedAccess>(ParamRow*, double, double, double) const;
 template void TraceQueue::apply_reference<PlainAccess>(ParamRow*, double, double, double) const;
 
+DeferredTrace::DeferredTrace(const fw::Layout& layout, const fw::FamilyWeights& weights)
+    : layout_(&layout),
+      weights_(&weights),
+      active_(layout.active),
+      capacity_(static_cast<std::uint32_t>(layout.trace_capacity)),
+      slots_(capacity_ + 1),
+      position_weight_(active_),
+      decay_power_(capacity_),
+      states_(static_cast<std::size_t>(slots_) * active_),
+      scales_(slots_),
+      coefficient_(slots_),
+      overlap_(slots_),
+      changed_(active_) {
+  for (std::int32_t fi = 0; fi < layout.family_count; ++fi) {
+    const fw::FamilyLayout& f = layout.families[static_cast<std::size_t>(fi)];
+    for (std::uint32_t t = 0; t < f.tilings; ++t) position_weight_[f.first_feature + t] = weights.weight[static_cast<std::size_t>(fi)];
+  }
+  const double decay = layout.config.gamma * layout.config.lambda;
+  double p = 1.0;
+  for (double& d : decay_power_) {
+    d = p;
+    p *= decay;
+  }
+}
+
+bool DeferredTrace::suitable(const fw::Layout& layout) {
+  const std::uint64_t window = (static_cast<std::uint64_t>(layout.trace_capacity) + 1) * layout.active;
+  return static_cast<std::uint64_t>(layout.table_size) >= 4 * window;
+}
+
+void DeferredTrace::place_run_counts(ParamRow* table, bool in_table) {
+  if (owner_base_ != nullptr) return;
+  if (in_table) {
+    owner_base_ = reinterpret_cast<unsigned char*>(&table[0].run);
+    owner_stride_ = sizeof(ParamRow);
+  } else {
+    // Scattered like the table's rows: on huge pages for the same reason.
+    own_counts_.reset(static_cast<RunOwner*>(allocate_huge(sizeof(RunOwner) * layout_->table_size)));
+    std::fill(own_counts_.get(), own_counts_.get() + layout_->table_size, RunOwner{});
+    owner_base_ = reinterpret_cast<unsigned char*>(own_counts_.get());
+    owner_stride_ = sizeof(RunOwner);
+  }
+  // Every (row, position) pair in the list has a run in the window, and the window holds at most
+  // one run per position and state: the list never outgrows this.
+  shared_.reserve(static_cast<std::size_t>(slots_) * active_);
+}
+
+void DeferredTrace::clear() {
+  // Every run's row appears at the run's last state: resetting those rows empties the counts.
+  for (std::uint32_t seq = first_; seq < entered_; ++seq) {
+    const std::uint32_t* x = state(seq);
+    if (seq + 1 == entered_) {
+      for (std::uint32_t j = 0; j < active_; ++j) owner(x[j]) = RunOwner{};
+    } else {
+      const std::uint32_t* after = state(seq + 1);
+      for (std::uint32_t j = 0; j < active_; ++j)
+        if (x[j] != after[j]) owner(x[j]) = RunOwner{};
+    }
+  }
+  shared_.clear();
+  first_ = entered_ = queued_ = 0;
+}
+
+void DeferredTrace::add_run(std::uint32_t row, std::uint32_t position) {
+  RunOwner& o = owner(row);
+  if (o.runs++ == 0) {
+    o.position = position;
+    return;
+  }
+  if (o.position == position) return;
+  const auto insert = [this, row](std::uint32_t pos) {
+    const std::pair<std::uint32_t, std::uint32_t> key{row, pos};
+    const auto at = std::lower_bound(shared_.begin(), shared_.end(), key);
+    if (at == shared_.end() || *at != key) shared_.insert(at, key);
+  };
+  if (o.position != kShared) {
+    insert(o.position);
+    o.position = kShared;
+  }
+  insert(position);
+}
+
+void DeferredTrace::remove_run(std::uint32_t row, std::uint32_t position) {
+  RunOwner& o = owner(row);
+  const bool shared = o.position == kShared;
+  if (--o.runs == 0) {
+    o.position = kNone;
+    if (shared) {
+      const auto lo = std::lower_bound(shared_.begin(), shared_.end(), std::pair<std::uint32_t, std::uint32_t>{row, 0});
+      auto hi = lo;
+      while (hi != shared_.end() && hi->first == row) ++hi;
+      shared_.erase(lo, hi);
+    }
+    return;
+  }
+  if (!shared) return;
+  // The pair stays while the position has another run on the row in the window.
+  for (std::uint32_t seq = first_; seq < entered_; ++seq)
+    if (state(seq)[position] == row) return;
+  const auto at = std::lower_bound(shared_.begin(), shared_.end(), std::pair<std::uint32_t, std::uint32_t>{row, position});
+  shared_.erase(at);
+}
+
+std::uint32_t DeferredTrace::changed_positions(const std::uint32_t* x, const std::uint32_t* other) {
+  std::uint32_t n = 0;
+  if (other == nullptr) {
+    for (std::uint32_t j = 0; j < active_; ++j) changed_[j] = j;
+    return active_;
+  }
+  for (std::uint32_t j = 0; j < active_; ++j) {  // branch-free: about 30 % change, unpredictably
+    changed_[n] = j;
+    n += x[j] != other[j] ? 1u : 0u;
+  }
+  return n;
+}
+
+void DeferredTrace::enter(const ParamRow* table) {
+  const std::uint32_t seq = entered_;
+  const std::uint32_t* x = state(seq);
+  // Runs start where the row differs from the previous state (everywhere in the first).
+  const std::uint32_t n = changed_positions(x, seq == first_ ? nullptr : state(seq - 1));
+  // Only those rows are cold: the others were read for the previous state. Their misses overlap
+  // the bookkeeping below.
+  for (std::uint32_t i = 0; i < n; ++i) __builtin_prefetch(table + x[changed_[i]]);
+  for (std::uint32_t i = 0; i < n; ++i) {
+    if (i + kOwnerAhead < n) __builtin_prefetch(&owner(x[changed_[i + kOwnerAhead]]), 1);
+    add_run(x[changed_[i]], changed_[i]);
+  }
+  ++entered_;
+  // phi_k . phi by position: per family, the number of tilings on the same row times w_f^2.
+  const fw::Layout& L = *layout_;
+  for (std::uint32_t k = first_; k < seq; ++k) {
+    const std::uint32_t* y = state(k);
+    double dot = 0.0;
+    for (std::int32_t fi = 0; fi < L.family_count; ++fi) {
+      const fw::FamilyLayout& f = L.families[static_cast<std::size_t>(fi)];
+      std::uint32_t same = 0;
+      for (std::uint32_t t = f.first_feature; t < f.first_feature + f.tilings; ++t) same += x[t] == y[t] ? 1u : 0u;
+      const double w = weights_->weight[static_cast<std::size_t>(fi)];
+      dot += w * w * static_cast<double>(same);
+    }
+    overlap_[k % slots_] = dot;
+  }
+  // Rows that several positions share: every pairing of a position of phi with another of phi_k.
+  for (std::size_t i = 0; i < shared_.size();) {
+    const std::uint32_t row = shared_[i].first;
+    std::size_t end = i;
+    double here = 0.0;
+    for (; end < shared_.size() && shared_[end].first == row; ++end)
+      if (x[shared_[end].second] == row) here += position_weight_[shared_[end].second];
+    if (here != 0.0) {
+      for (std::uint32_t k = first_; k < seq; ++k) {
+        const std::uint32_t* y = state(k);
+        double there = 0.0, same = 0.0;
+        for (std::size_t e = i; e < end; ++e) {
+          const std::uint32_t pos = shared_[e].second;
+          if (y[pos] != row) continue;
+          const double w = position_weight_[pos];
+          there += w;
+          if (x[pos] == row) same += w * w;  // counted by position above
+        }
+        overlap_[k % slots_] += here * there - same;
+      }
+    }
+    i = end;
+  }
+}
+
+template <class Access>
+void DeferredTrace::write(ParamRow* table, std::uint32_t seq) const {
+  const fw::Layout& L = *layout_;
+  const std::uint32_t* idx = state(seq);
+  const std::array<double, kParamCount>& c = coefficient_[seq % slots_];
+  for (std::int32_t fi = 0; fi < L.family_count; ++fi) {
+    const fw::FamilyLayout& f = L.families[static_cast<std::size_t>(fi)];
+    const double w = weights_->weight[static_cast<std::size_t>(fi)];
+    const double cw[kParamCount] = {c[0] * w, c[1] * w, c[2] * w, c[3] * w, c[4] * w};
+    for (std::uint32_t t = f.first_feature; t < f.first_feature + f.tilings; ++t) add_row<Access>(table[idx[t]], cw);
+  }
+}
+
+template <class Access>
+void DeferredTrace::evict_if_full(ParamRow* table) {
+  if (queued_ < capacity_) return;
+  const std::uint32_t* old = state(first_);
+  // The runs that end at the oldest state (its row differs in the next one, if any) are the cold
+  // rows and counts: fetch them all first; the write finds the other rows in cache.
+  const std::uint32_t n = changed_positions(old, first_ + 1 < entered_ ? state(first_ + 1) : nullptr);
+  for (std::uint32_t i = 0; i < n; ++i) {
+    __builtin_prefetch(table + old[changed_[i]], 1);
+    __builtin_prefetch(&owner(old[changed_[i]]), 1);
+  }
+  write<Access>(table, first_);
+  --queued_;
+  ++first_;  // remove_run() looks for the position's other runs in what remains
+  for (std::uint32_t i = 0; i < n; ++i) remove_run(old[changed_[i]], changed_[i]);
+}
+
+void DeferredTrace::push(const std::array<double, 4>& actor_scales) {
+  const std::uint32_t slot = (first_ + queued_) % slots_;
+  scales_[slot] = actor_scales;
+  coefficient_[slot] = {};
+  ++queued_;
+}
+
+std::array<double, kParamCount> DeferredTrace::pending() const {
+  std::array<double, kParamCount> out{};
+  for (std::uint32_t k = 0; k < queued_; ++k) {
+    const std::uint32_t slot = (first_ + k) % slots_;
+    const double o = overlap_[slot];
+    for (std::size_t p = 0; p < kParamCount; ++p) out[p] += coefficient_[slot][p] * o;
+  }
+  return out;
+}
+
+void DeferredTrace::update(double g_critic, double g_thrust, double g_rcs) {
+  // The products of TraceQueue::coefficients(), summed per entry instead of into the table.
+  for (std::uint32_t age = 0; age < queued_; ++age) {
+    const std::uint32_t slot = (first_ + queued_ - 1 - age) % slots_;
+    const std::array<double, 4>& s = scales_[slot];
+    const double d = decay_power_[age];
+    const double gv = g_critic * d, gt = g_thrust * d, gr = g_rcs * d;
+    std::array<double, kParamCount>& c = coefficient_[slot];
+    c[0] += gv;
+    c[1] += gt * s[0];
+    c[2] += gt * s[1];
+    c[3] += gr * s[2];
+    c[4] += gr * s[3];
+  }
+}
+
+template <class Access>
+void DeferredTrace::flush(ParamRow* table) {
+  for (std::uint32_t k = 0; k < queued_; ++k) write<Access>(table, first_ + k);
+  queued_ = 0;
+  clear();
+}
+
+double DeferredTrace::overlap_error() const {
+  const auto rows = [this](const std::uint32_t* x) {
+    std::vector<std::pair<std::uint32_t, double>> v(active_);
+    for (std::uint32_t j = 0; j < active_; ++j) v[j] = {x[j], position_weight_[j]};
+    std::sort(v.begin(), v.end());
+    return v;
+  };
+  const auto x = rows(newest());
+  double worst = 0.0;
+  for (std::uint32_t k = 0; k < queued_; ++k) {
+    const auto y = rows(state(first_ + k));
+    double dot = 0.0;
+    for (std::size_t i = 0, j = 0; i < x.size() && j < y.size();) {
+      if (x[i].first < y[j].first) {
+        ++i;
+      } else if (y[j].first < x[i].first) {
+        ++j;
+      } else {
+        const std::uint32_t row = x[i].first;
+        double a = 0.0, b = 0.0;
+        for (; i < x.size() && x[i].first == row; ++i) a += x[i].second;
+        for (; j < y.size() && y[j].first == row; ++j) b += y[j].second;
+        dot += a * b;
+      }
+    }
+    worst = std::max(worst, std::abs(dot - overlap_[(first_ + k) % slots_]));
+  }
+  return worst;
+}
+
+template void DeferredTrace::evict_if_full<PlainAccess>(ParamRow*);
+template void DeferredTrace::evict_if_full<SharedAccess>(ParamRow*);
+template void DeferredTrace::flush<PlainAccess>(ParamRow*);
+template void DeferredTrace::flush<SharedAccess>(ParamRow*);
+
 template <class Access>
 Agent<Access>::Agent(const TileCoder& coder, ParamRow* table, const AgentOptions& options, std::uint64_t seed)
     : coder_(coder),
@@ -188,8 +465,18 @@ Agent<Access>::Agent(const TileCoder& coder, ParamRow* table, const AgentOptions
       rcs_(rcs_bounds()),
       rng_(seed),
       queue_(coder.layout(), coder.weights()),
+      deferred_(coder.layout(), coder.weights()),
+      scheme_(Scheme::queue),
       current_(coder.active()),
-      next_(coder.active()) {}
+      next_(coder.active()) {
+  set_scheme(DeferredTrace::suitable(coder.layout()) ? Scheme::deferred : Scheme::queue);
+}
+
+template <class Access>
+void Agent<Access>::set_scheme(Scheme scheme) {
+  if (scheme == Scheme::deferred) deferred_.place_run_counts(table_, std::is_same_v<Access, PlainAccess>);
+  scheme_ = scheme;
+}
 
 template <class Access>
 std::array<double, kParamCount> Agent<Access>::values(const std::uint32_t* indices) const {
@@ -208,8 +495,7 @@ void Agent<Access>::prefetch(const std::uint32_t* indices) const {
 }
 
 template <class Access>
-typename Agent<Access>::Draw Agent<Access>::draw(const std::uint32_t* indices) {
-  const auto v = values(indices);
+typename Agent<Access>::Draw Agent<Access>::draw_at(const std::array<double, kParamCount>& v) {
   Draw d;
   d.values = v;
   d.thrust = actor_state(thrust_, v[kThrustMu], v[kThrustS]);
@@ -226,6 +512,80 @@ typename Agent<Access>::Draw Agent<Access>::draw(const std::uint32_t* indices) {
 
 template <class Access>
 EpisodeRecord Agent<Access>::run_episode(sim::Episode& env) {
+  return scheme_ == Scheme::deferred ? run_deferred(env) : run_queue(env);
+}
+
+namespace {
+void add_to(std::array<double, kParamCount>& v, const std::array<double, kParamCount>& d) {
+  for (std::size_t o = 0; o < kParamCount; ++o) v[o] += d[o];
+}
+}  // namespace
+
+template <class Access>
+EpisodeRecord Agent<Access>::run_deferred(sim::Episode& env) {
+  // run_queue() with the table writes deferred: every value is the table's plus the pending part.
+  EpisodeRecord rec;
+  deferred_.clear();
+  coder_.encode(env.reset(rng_.next()), deferred_.incoming());
+  deferred_.enter(table_);
+  Draw act = draw(deferred_.newest());  // nothing is pending: the table holds the weights
+  const double gamma = coder_.layout().config.gamma;
+  while (true) {
+    const sim::StepResult r = env.step(sim::Action{act.a_thrust, act.a_rcs});
+    ++rec.decisions;
+    rec.ret += r.reward;
+    rec.peak_impact = std::max(rec.peak_impact, r.info.impact);
+    rec.final_x = r.info.x;
+    const bool terminal = r.done();  // the timeout included: V(next) is not needed
+    deferred_.template evict_if_full<Access>(table_);
+
+    auto here = act.values;  // one worker: nothing changed the weights since the draw
+    if constexpr (!std::is_same_v<Access, PlainAccess>) {
+      here = values(deferred_.newest());
+      add_to(here, deferred_.pending());
+    }
+    std::uint32_t* next = nullptr;
+    if (!terminal) {
+      next = deferred_.incoming();
+      coder_.encode(r.observation, next);
+      deferred_.enter(table_);
+      if (check_overlaps_) max_overlap_error_ = std::max(max_overlap_error_, deferred_.overlap_error());
+    }
+
+    const ActorState st_t = actor_state(thrust_, here[kThrustMu], here[kThrustS]);
+    const ActorState st_r = actor_state(rcs_, here[kRcsMu], here[kRcsS]);
+    const ActorGradient gt = actor_gradient(thrust_, st_t, act.a_thrust, options_.truncated);
+    const ActorGradient gr = actor_gradient(rcs_, st_r, act.a_rcs, options_.truncated);
+    deferred_.push({gt.dlog_dmu, gt.dlog_ds, gr.dlog_dmu, gr.dlog_ds});
+
+    // The table is not written before the next draw: one read serves V(next) and the draw.
+    std::array<double, kParamCount> next_values{};
+    double v_next = 0.0;
+    if (!terminal) {
+      next_values = values(next);
+      v_next = next_values[kCritic] + deferred_.pending()[kCritic];
+    }
+    const double delta = r.reward + gamma * v_next - here[kCritic];
+    deferred_.update(options_.alpha_v * delta, options_.alpha_u * gt.variance * delta,
+                     options_.alpha_u * gr.variance * delta);
+    ++decisions_;
+    if (terminal) {
+      deferred_.template flush<Access>(table_);
+      // run_queue() draws at the terminal state and discards the action: the same two uniforms.
+      rng_.uniform_open();
+      rng_.uniform_open();
+      break;
+    }
+    add_to(next_values, deferred_.pending());
+    act = draw_at(next_values);
+  }
+  rec.outcome = env.outcome();
+  rec.fuel = env.fuel();
+  return rec;
+}
+
+template <class Access>
+EpisodeRecord Agent<Access>::run_queue(sim::Episode& env) {
   EpisodeRecord rec;
   queue_.clear();
   coder_.encode(env.reset(rng_.next()), current_.data());

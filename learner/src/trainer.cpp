@@ -359,11 +359,14 @@ void write_checkpoint(const fs::path& path, const Trainer& trainer, std::uint64_
   h.rows = trainer.table().size();
   out.write(&h, sizeof h);
   for (const fw::Rng::State& s : trainer.rng_states()) out.write(s.words, sizeof s.words);
+  // The five parameters of each row, not the learner's run counts that share it.
   constexpr std::size_t kChunkRows = 1 << 14;
+  std::vector<double> chunk(kChunkRows * kParamCount);
   const ParamRow* rows = trainer.table().data();
   for (std::size_t i = 0; i < h.rows; i += kChunkRows) {
     const std::size_t n = std::min<std::size_t>(kChunkRows, h.rows - i);
-    out.write(rows + i, n * sizeof(ParamRow));
+    for (std::size_t r = 0; r < n; ++r) std::memcpy(&chunk[r * kParamCount], rows[i + r].p, sizeof rows->p);
+    out.write(chunk.data(), n * sizeof rows->p);
   }
   const std::uint32_t crc = out.crc();
   file.write(&crc, sizeof crc);
@@ -398,7 +401,16 @@ CheckpointInfo read_checkpoint(const fs::path& path, Trainer& trainer) {
   }
   std::vector<fw::Rng::State> states(h.workers);
   for (auto& s : states) read(s.words, sizeof s.words);
-  read(trainer.table().data(), static_cast<std::size_t>(h.rows) * sizeof(ParamRow));
+  {
+    constexpr std::size_t kChunkRows = 1 << 14;
+    std::vector<double> chunk(kChunkRows * kParamCount);
+    ParamRow* rows = trainer.table().data();
+    for (std::size_t i = 0; i < h.rows; i += kChunkRows) {
+      const std::size_t n = std::min<std::size_t>(kChunkRows, h.rows - i);
+      read(chunk.data(), n * sizeof rows->p);
+      for (std::size_t r = 0; r < n; ++r) std::memcpy(rows[i + r].p, &chunk[r * kParamCount], sizeof rows->p);
+    }
+  }
   const std::uint32_t computed = crc;
   std::uint32_t stored = 0;
   if (!in.read(reinterpret_cast<char*>(&stored), sizeof stored)) throw std::runtime_error("corrupt " + where + ": truncated");

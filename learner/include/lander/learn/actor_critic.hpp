@@ -7,6 +7,7 @@
 #include <atomic>
 #include <cstdint>
 #include <memory>
+#include <utility>
 #include <vector>
 
 #include "lander/fw/ring_buffer.hpp"
@@ -41,8 +42,27 @@ struct AgentOptions {
 // Doubles: measured on the late-training workload, f32 rows (32 bytes, one cache line) were only
 // 5 % faster, which does not pay for the rounding of every update (docs/training.md).
 using Weight = double;
+// How many runs (a position on this row over consecutive states) a deferred-write window holds on
+// a row, and at which position: DeferredTrace's bookkeeping, not a parameter.
+struct RunOwner {
+  static constexpr std::uint32_t kNone = 0xffffffffu, kShared = 0xfffffffeu;
+  std::uint32_t position = kNone;  // kNone, kShared or the one position whose runs are on this row
+  std::uint32_t runs = 0;
+};
+// A single worker keeps its run counts in the row, on the cache lines its values are read from and
+// its deferred writes go to (in an array of their own they cost a miss per changed position);
+// Hogwild workers each keep their own array and leave the field alone. Checkpoints and blobs hold
+// only p.
 struct ParamRow {
   Weight p[kParamCount];
+  RunOwner run;
+};
+
+// Memory for arrays read and written at scattered places: 2 MiB aligned, on transparent huge pages
+// where the kernel allows (with 4 KiB pages nearly every access would miss the TLB).
+void* allocate_huge(std::size_t bytes);
+struct HugeFree {
+  void operator()(void* p) const;
 };
 
 // The hashed parameter table: every entry set so that each linear output starts at its v0.
@@ -55,10 +75,7 @@ class ParameterTable {
   static std::array<double, kParamCount> initial_row(double weight_sum, const AgentOptions& options);
 
  private:
-  struct Free {
-    void operator()(ParamRow* p) const;
-  };
-  std::unique_ptr<ParamRow, Free> rows_;
+  std::unique_ptr<ParamRow, HugeFree> rows_;
   std::uint32_t size_;
 };
 
@@ -124,6 +141,84 @@ class TraceQueue {
   std::vector<double> decay_power_;               // (gamma lambda)^k
 };
 
+// The same queue with deferred writes (DESIGN "Speed"): an entry's coefficients are summed while
+// it is queued and written to the table once, when it leaves; until then every value read adds the
+// pending part, sum_k c_k (phi_k . phi). The overlaps phi_k . phi are exact: by position (the same
+// tiling on the same row, compared directly) plus, for the few rows that two positions share inside
+// the window, from a sorted list of those (row, position) pairs. Per-row counts of the runs the
+// window holds on each row (RunOwner) tell the list when a sharing starts and when it ends.
+// With Hogwild workers, a worker's updates reach the table (and the others) when they leave its
+// queue, L decisions late. Storage is allocated once; a decision touches no heap.
+class DeferredTrace {
+ public:
+  DeferredTrace(const fw::Layout& layout, const fw::FamilyWeights& weights);
+  // Worth using when the table dwarfs the window (shared rows stay rare and their list short).
+  static bool suitable(const fw::Layout& layout);
+  // Where the per-row run counts live: in the table's rows (one worker) or in an array of this
+  // agent's (8 bytes a row, allocated here). Called before the first episode.
+  void place_run_counts(ParamRow* table, bool in_table);
+
+  void clear();
+  std::uint32_t queued() const { return queued_; }
+  // Where the next state's features are encoded; then enter() adds it to the window, computes its
+  // overlaps with every queued entry and prefetches the table rows it has newly moved to.
+  std::uint32_t* incoming() { return state(entered_); }
+  void enter(const ParamRow* table);
+  const std::uint32_t* newest() const { return state(entered_ - 1); }
+  // Before encoding a new state: the oldest entry leaves when the queue is full, its coefficients
+  // final since the last update, and is written to the table.
+  template <class Access>
+  void evict_if_full(ParamRow* table);
+  // The newest entered state joins the queue (coefficients zero) with its four actor scales.
+  void push(const std::array<double, 4>& actor_scales);
+  // sum over queued k of c_k (phi_k . phi_newest), phi_newest the last entered state.
+  std::array<double, kParamCount> pending() const;
+  // c_k += g (gamma lambda)^age scale_k for every queued entry: TraceQueue::apply's coefficients.
+  void update(double g_critic, double g_thrust, double g_rcs);
+  // Writes every queued entry and empties the window (episode end).
+  template <class Access>
+  void flush(ParamRow* table);
+
+  // Test oracle: the largest |overlap - phi_k . phi_newest| over queued k, the dot products computed
+  // by sorting both vectors' rows.
+  double overlap_error() const;
+
+ private:
+  static constexpr std::uint32_t kNone = RunOwner::kNone, kShared = RunOwner::kShared;
+  static constexpr std::uint32_t kOwnerAhead = 8;  // the run counts of changed rows are cold
+  std::uint32_t* state(std::uint32_t seq) { return states_.data() + static_cast<std::size_t>(seq % slots_) * active_; }
+  const std::uint32_t* state(std::uint32_t seq) const {
+    return states_.data() + static_cast<std::size_t>(seq % slots_) * active_;
+  }
+  // Lists in changed_ the positions where x's row differs from other's (all of them if null).
+  std::uint32_t changed_positions(const std::uint32_t* x, const std::uint32_t* other);
+  void add_run(std::uint32_t row, std::uint32_t position);
+  void remove_run(std::uint32_t row, std::uint32_t position);
+  template <class Access>
+  void write(ParamRow* table, std::uint32_t seq) const;
+
+  const fw::Layout* layout_;
+  const fw::FamilyWeights* weights_;
+  std::uint32_t active_;
+  std::uint32_t capacity_;  // L
+  std::uint32_t slots_;     // L + 1: the queue and the incoming state
+  std::vector<double> position_weight_;
+  std::vector<double> decay_power_;
+  std::vector<std::uint32_t> states_;                         // slots x active
+  std::vector<std::array<double, 4>> scales_;                 // per slot
+  std::vector<std::array<double, kParamCount>> coefficient_;  // per slot
+  std::vector<double> overlap_;                               // per slot: phi_slot . phi_newest
+  RunOwner& owner(std::uint32_t row) { return *reinterpret_cast<RunOwner*>(owner_base_ + row * owner_stride_); }
+  std::unique_ptr<RunOwner, HugeFree> own_counts_;  // when not in the table
+  unsigned char* owner_base_ = nullptr;
+  std::size_t owner_stride_ = 0;
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> shared_;  // (row, position), sorted
+  std::vector<std::uint32_t> changed_;
+  std::uint32_t first_ = 0;    // oldest state in the window
+  std::uint32_t entered_ = 0;  // states entered this episode
+  std::uint32_t queued_ = 0;   // queued states: first_ .. first_ + queued_ - 1
+};
+
 // One finished episode, as logged in episodes.csv.
 struct EpisodeRecord {
   double ret = 0.0;
@@ -143,8 +238,17 @@ class Agent {
   fw::Rng& rng() { return rng_; }
   std::uint64_t decisions() const { return decisions_; }
 
-  // All five linear outputs at one encoded state.
+  // All five linear outputs at one encoded state, as the table holds them.
   std::array<double, kParamCount> values(const std::uint32_t* indices) const;
+
+  // Deferred writes (the default where DeferredTrace::suitable()) or the plain queue update; the
+  // two learn the same to round-off. check_overlaps makes every decision compare the deferred
+  // overlaps with sorted dot products (tests only: slow).
+  enum class Scheme { deferred, queue };
+  void set_scheme(Scheme scheme);
+  Scheme scheme() const { return scheme_; }
+  void check_overlaps(bool on) { check_overlaps_ = on; }
+  double max_overlap_error() const { return max_overlap_error_; }
 
  private:
   struct Draw {
@@ -152,8 +256,11 @@ class Agent {
     ActorState thrust, rcs;
     double a_thrust, a_rcs;
   };
-  Draw draw(const std::uint32_t* indices);
+  Draw draw(const std::uint32_t* indices) { return draw_at(values(indices)); }
+  Draw draw_at(const std::array<double, kParamCount>& values);
   void prefetch(const std::uint32_t* indices) const;
+  EpisodeRecord run_queue(sim::Episode& env);
+  EpisodeRecord run_deferred(sim::Episode& env);
 
   const TileCoder& coder_;
   ParamRow* table_;
@@ -161,6 +268,10 @@ class Agent {
   ActorBounds thrust_, rcs_;
   fw::Rng rng_;
   TraceQueue queue_;
+  DeferredTrace deferred_;
+  Scheme scheme_;
+  bool check_overlaps_ = false;
+  double max_overlap_error_ = 0.0;
   std::vector<std::uint32_t> current_, next_;
   std::uint64_t decisions_ = 0;
 };
