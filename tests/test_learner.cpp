@@ -381,12 +381,19 @@ TEST_CASE("deferred writes learn what the plain queue update learns, episode by 
   // Lockstep: before every episode the deferred agent gets the plain agent's table and random
   // state, so round-off cannot grow into a different trajectory and every episode is a fresh
   // comparison, late (long) ones included. The overlaps are checked against sorted dot products.
-  // The small table crowds many of the window's runs onto shared rows.
-  const int hash_bits = GENERATE(20, 16);
+  // The small table crowds many of the window's runs onto shared rows; lambda = 0 and 0.9 give
+  // queues of 1 and 29 entries.
+  struct Case {
+    int hash_bits;
+    double lambda;
+    int pretrain;
+  };
+  const Case c = GENERATE(Case{20, 0.75, 2000}, Case{16, 0.75, 2000}, Case{20, 0.0, 500}, Case{20, 0.9, 500});
   fw::TileCoderConfig cfg = fw::kPaperConfig;
-  cfg.hash_bits = hash_bits;
+  cfg.hash_bits = c.hash_bits;
+  cfg.lambda = c.lambda;
   const TileCoder coder(cfg);
-  CHECK(DeferredTrace::suitable(coder.layout()) == (hash_bits == 20));
+  CHECK(DeferredTrace::suitable(coder.layout()) == (c.hash_bits == 20));
   const AgentOptions opt;
   ParameterTable ta(coder.layout().table_size, coder.weights().sum, opt);
   ParameterTable tb(coder.layout().table_size, coder.weights().sum, opt);
@@ -395,7 +402,7 @@ TEST_CASE("deferred writes learn what the plain queue update learns, episode by 
   a.set_scheme(Agent<PlainAccess>::Scheme::deferred);
   b.set_scheme(Agent<PlainAccess>::Scheme::deferred);
   sim::Episode ea, eb;
-  for (int i = 0; i < 2000; ++i) a.run_episode(ea);  // to where episodes are longer
+  for (int i = 0; i < c.pretrain; ++i) a.run_episode(ea);  // to where episodes are longer
   a.set_scheme(Agent<PlainAccess>::Scheme::queue);
   b.check_overlaps(true);
   std::int64_t decisions = 0;
@@ -411,7 +418,7 @@ TEST_CASE("deferred writes learn what the plain queue update learns, episode by 
     worst_return = std::max(worst_return, std::abs(ra.ret - rb.ret));
     worst_table = std::max(worst_table, table_difference(ta, tb));
   }
-  INFO("decisions " << decisions << " return " << worst_return << " table " << worst_table << " overlap "
+  INFO("hash bits " << c.hash_bits << " lambda " << c.lambda << " decisions " << decisions << " return " << worst_return << " table " << worst_table << " overlap "
                     << b.max_overlap_error());
   CHECK(decisions > 300);
   CHECK(worst_return < 1e-9);
