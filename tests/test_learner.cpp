@@ -284,7 +284,9 @@ TEST_CASE("several workers share the table and learn") {
 }
 
 TEST_CASE("a checkpointed and resumed run equals an uninterrupted one") {
-  const TrainOptions o = small_options(600);
+  // 2^16 rows: the plain queue update; 2^20: deferred writes, whose run counts share the rows.
+  TrainOptions o = small_options(600);
+  o.coder.hash_bits = GENERATE(16, 20);
   Trainer whole(o);
   whole.run_until(600);
 
