@@ -280,6 +280,7 @@ TEST_CASE("several workers share the table and learn") {
     late += t.records()[4500 + i].outcome == sim::Outcome::landed;
   }
   // Measured (seeds 1-3): +0.38 to +0.46 in landing rate. Hogwild is not reproducible: half margin.
+  INFO("landings, first 500 " << early << ", episodes 4501-5000 " << late);
   CHECK(late - early > 0.19 * 500);
 }
 
