@@ -539,11 +539,11 @@ EpisodeRecord Agent<Access>::run_deferred(sim::Episode& env) {
     const bool terminal = r.done();  // the timeout included: V(next) is not needed
     deferred_.template evict_if_full<Access>(table_);
 
-    // The values the action was drawn from: this worker's own updates since are in them (its
-    // eviction only moved a pending part into the table). Hogwild workers do not re-read for the
-    // other workers' writes of the last env step: a re-read costs their coherence misses again
-    // (2 workers: 8-12 % more decisions/s without it), for weights a few microseconds newer.
-    const auto here = act.values;
+    auto here = act.values;  // one worker: nothing changed the weights since the draw
+    if constexpr (!std::is_same_v<Access, PlainAccess>) {
+      here = values(deferred_.newest());
+      add_to(here, deferred_.pending());
+    }
     std::uint32_t* next = nullptr;
     if (!terminal) {
       next = deferred_.incoming();
