@@ -12,6 +12,37 @@
 namespace lander::learn {
 
 namespace {
+// (gamma lambda)^k for k below the trace capacity: the decay of the k-th newest entry.
+std::vector<double> decay_powers(const fw::Layout& layout) {
+  std::vector<double> out(static_cast<std::size_t>(layout.trace_capacity));
+  const double decay = layout.config.gamma * layout.config.lambda;
+  double p = 1.0;
+  for (double& d : out) {
+    d = p;
+    p *= decay;
+  }
+  return out;
+}
+
+// One entry's five coefficients for one update: the steps g times its decay d and its actor scales.
+std::array<double, kParamCount> entry_step(double g_critic, double g_thrust, double g_rcs, double d,
+                                           const std::array<double, 4>& s) {
+  const double gt = g_thrust * d, gr = g_rcs * d;
+  return {g_critic * d, gt * s[0], gt * s[1], gr * s[2], gr * s[3]};
+}
+
+// What episodes.csv keeps of one decision.
+void record_step(EpisodeRecord& rec, const sim::StepResult& r) {
+  ++rec.decisions;
+  rec.ret += r.reward;
+  rec.peak_impact = std::max(rec.peak_impact, r.info.impact);
+  rec.final_x = r.info.x;
+}
+
+void add_to(std::array<double, kParamCount>& v, const std::array<double, kParamCount>& d) {
+  for (std::size_t o = 0; o < kParamCount; ++o) v[o] += d[o];
+}
+
 // Adds a five-parameter step to a row, written out for the same reason as Agent::values().
 template <class Access>
 inline void add_row(ParamRow& row, const double* step) {
@@ -94,14 +125,7 @@ TraceQueue::TraceQueue(const fw::Layout& layout, const fw::FamilyWeights& weight
       ring_(static_cast<std::uint32_t>(layout.trace_capacity)),
       indices_(static_cast<std::size_t>(layout.trace_capacity) * layout.active),
       scales_(static_cast<std::size_t>(layout.trace_capacity)),
-      decay_power_(static_cast<std::size_t>(layout.trace_capacity)) {
-  const double decay = layout.config.gamma * layout.config.lambda;
-  double p = 1.0;
-  for (double& d : decay_power_) {
-    d = p;
-    p *= decay;
-  }
-}
+      decay_power_(decay_powers(layout)) {}
 
 void TraceQueue::push(const std::uint32_t* indices, const std::array<double, 4>& actor_scales) {
   const std::uint32_t slot = ring_.next_slot();
@@ -113,14 +137,8 @@ void TraceQueue::push(const std::uint32_t* indices, const std::array<double, 4>&
 // The coefficient of entry k, per parameter: ((g * (gamma lambda)^k) * scale_k), the critic's scale 1.
 void TraceQueue::coefficients(double g_critic, double g_thrust, double g_rcs, double (*c)[kParamCount]) const {
   for (std::uint32_t k = 0; k < ring_.size(); ++k) {
-    const std::array<double, 4>& s = scales_[ring_.slot(k)];
-    const double d = decay_power_[k];
-    const double gv = g_critic * d, gt = g_thrust * d, gr = g_rcs * d;
-    c[k][0] = gv;
-    c[k][1] = gt * s[0];
-    c[k][2] = gt * s[1];
-    c[k][3] = gr * s[2];
-    c[k][4] = gr * s[3];
+    const auto e = entry_step(g_critic, g_thrust, g_rcs, decay_power_[k], scales_[ring_.slot(k)]);
+    for (std::size_t o = 0; o < kParamCount; ++o) c[k][o] = e[o];
   }
 }
 
@@ -183,30 +201,19 @@ template void TraceQueue::apply<PlainAccess>(ParamRow*, double, double, double) 
 template void TraceQueue::apply<SharedAccess>(ParamRow*, double, double, double) const;
 template void TraceQueue::apply_reference<PlainAccess>(ParamRow*, double, double, double) const;
 
-DeferredTrace::DeferredTrace(const fw::Layout& layout, const fw::FamilyWeights& weights)
-    : layout_(&layout),
-      weights_(&weights),
-      active_(layout.active),
-      capacity_(static_cast<std::uint32_t>(layout.trace_capacity)),
+DeferredTrace::DeferredTrace(const TileCoder& coder)
+    : layout_(&coder.layout()),
+      weights_(&coder.weights()),
+      active_(coder.active()),
+      capacity_(static_cast<std::uint32_t>(coder.layout().trace_capacity)),
       slots_(capacity_ + 1),
-      position_weight_(active_),
-      decay_power_(capacity_),
+      position_weight_(coder.feature_weights()),
+      decay_power_(decay_powers(coder.layout())),
       states_(static_cast<std::size_t>(slots_) * active_),
       scales_(slots_),
       coefficient_(slots_),
       overlap_(slots_),
-      changed_(active_) {
-  for (std::int32_t fi = 0; fi < layout.family_count; ++fi) {
-    const fw::FamilyLayout& f = layout.families[static_cast<std::size_t>(fi)];
-    for (std::uint32_t t = 0; t < f.tilings; ++t) position_weight_[f.first_feature + t] = weights.weight[static_cast<std::size_t>(fi)];
-  }
-  const double decay = layout.config.gamma * layout.config.lambda;
-  double p = 1.0;
-  for (double& d : decay_power_) {
-    d = p;
-    p *= decay;
-  }
-}
+      changed_(active_) {}
 
 bool DeferredTrace::suitable(const fw::Layout& layout) {
   const std::uint64_t window = (static_cast<std::uint64_t>(layout.trace_capacity) + 1) * layout.active;
@@ -402,15 +409,7 @@ void DeferredTrace::update(double g_critic, double g_thrust, double g_rcs) {
   // The products of TraceQueue::coefficients(), summed per entry instead of into the table.
   for (std::uint32_t age = 0; age < queued_; ++age) {
     const std::uint32_t slot = (first_ + queued_ - 1 - age) % slots_;
-    const std::array<double, 4>& s = scales_[slot];
-    const double d = decay_power_[age];
-    const double gv = g_critic * d, gt = g_thrust * d, gr = g_rcs * d;
-    std::array<double, kParamCount>& c = coefficient_[slot];
-    c[0] += gv;
-    c[1] += gt * s[0];
-    c[2] += gt * s[1];
-    c[3] += gr * s[2];
-    c[4] += gr * s[3];
+    add_to(coefficient_[slot], entry_step(g_critic, g_thrust, g_rcs, decay_power_[age], scales_[slot]));
   }
 }
 
@@ -465,7 +464,7 @@ Agent<Access>::Agent(const TileCoder& coder, ParamRow* table, const AgentOptions
       rcs_(rcs_bounds()),
       rng_(seed),
       queue_(coder.layout(), coder.weights()),
-      deferred_(coder.layout(), coder.weights()),
+      deferred_(coder),
       scheme_(Scheme::queue),
       current_(coder.active()),
       next_(coder.active()) {
@@ -511,15 +510,19 @@ typename Agent<Access>::Draw Agent<Access>::draw_at(const std::array<double, kPa
 }
 
 template <class Access>
+typename Agent<Access>::ActorSteps Agent<Access>::actor_steps(const std::array<double, kParamCount>& here,
+                                                              const Draw& act) const {
+  // Actors at the state where the action was taken (their step needs delta, their features not).
+  const ActorState st_t = actor_state(thrust_, here[kThrustMu], here[kThrustS]);
+  const ActorState st_r = actor_state(rcs_, here[kRcsMu], here[kRcsS]);
+  return {actor_gradient(thrust_, st_t, act.a_thrust, options_.truncated),
+          actor_gradient(rcs_, st_r, act.a_rcs, options_.truncated)};
+}
+
+template <class Access>
 EpisodeRecord Agent<Access>::run_episode(sim::Episode& env) {
   return scheme_ == Scheme::deferred ? run_deferred(env) : run_queue(env);
 }
-
-namespace {
-void add_to(std::array<double, kParamCount>& v, const std::array<double, kParamCount>& d) {
-  for (std::size_t o = 0; o < kParamCount; ++o) v[o] += d[o];
-}
-}  // namespace
 
 template <class Access>
 EpisodeRecord Agent<Access>::run_deferred(sim::Episode& env) {
@@ -532,10 +535,7 @@ EpisodeRecord Agent<Access>::run_deferred(sim::Episode& env) {
   const double gamma = coder_.layout().config.gamma;
   while (true) {
     const sim::StepResult r = env.step(sim::Action{act.a_thrust, act.a_rcs});
-    ++rec.decisions;
-    rec.ret += r.reward;
-    rec.peak_impact = std::max(rec.peak_impact, r.info.impact);
-    rec.final_x = r.info.x;
+    record_step(rec, r);
     const bool terminal = r.done();  // the timeout included: V(next) is not needed
     deferred_.template evict_if_full<Access>(table_);
 
@@ -552,11 +552,8 @@ EpisodeRecord Agent<Access>::run_deferred(sim::Episode& env) {
       if (check_overlaps_) max_overlap_error_ = std::max(max_overlap_error_, deferred_.overlap_error());
     }
 
-    const ActorState st_t = actor_state(thrust_, here[kThrustMu], here[kThrustS]);
-    const ActorState st_r = actor_state(rcs_, here[kRcsMu], here[kRcsS]);
-    const ActorGradient gt = actor_gradient(thrust_, st_t, act.a_thrust, options_.truncated);
-    const ActorGradient gr = actor_gradient(rcs_, st_r, act.a_rcs, options_.truncated);
-    deferred_.push({gt.dlog_dmu, gt.dlog_ds, gr.dlog_dmu, gr.dlog_ds});
+    const ActorSteps steps = actor_steps(here, act);
+    deferred_.push(steps.scales());
 
     // The table is not written before the next draw: one read serves V(next) and the draw.
     std::array<double, kParamCount> next_values{};
@@ -566,8 +563,8 @@ EpisodeRecord Agent<Access>::run_deferred(sim::Episode& env) {
       v_next = next_values[kCritic] + deferred_.pending()[kCritic];
     }
     const double delta = r.reward + gamma * v_next - here[kCritic];
-    deferred_.update(options_.alpha_v * delta, options_.alpha_u * gt.variance * delta,
-                     options_.alpha_u * gr.variance * delta);
+    const auto g = steps.sizes(delta, options_);
+    deferred_.update(g[0], g[1], g[2]);
     ++decisions_;
     if (terminal) {
       deferred_.template flush<Access>(table_);
@@ -593,10 +590,7 @@ EpisodeRecord Agent<Access>::run_queue(sim::Episode& env) {
   const double gamma = coder_.layout().config.gamma;
   while (true) {
     const sim::StepResult r = env.step(sim::Action{act.a_thrust, act.a_rcs});
-    ++rec.decisions;
-    rec.ret += r.reward;
-    rec.peak_impact = std::max(rec.peak_impact, r.info.impact);
-    rec.final_x = r.info.x;
+    record_step(rec, r);
     const bool terminal = r.done();
     // The timeout update is on the same state; otherwise encode the next observation.
     if (r.truncated) {
@@ -610,18 +604,14 @@ EpisodeRecord Agent<Access>::run_queue(sim::Episode& env) {
     // shared workers may have, so they re-read (SPEC 4: the actors use the current weights).
     const auto here = std::is_same_v<Access, PlainAccess> ? act.values : values(current_.data());
 
-    // Actors at the state where the action was taken (their step needs delta, their features not).
-    const ActorState st_t = actor_state(thrust_, here[kThrustMu], here[kThrustS]);
-    const ActorState st_r = actor_state(rcs_, here[kRcsMu], here[kRcsS]);
-    const ActorGradient gt = actor_gradient(thrust_, st_t, act.a_thrust, options_.truncated);
-    const ActorGradient gr = actor_gradient(rcs_, st_r, act.a_rcs, options_.truncated);
-    queue_.push(current_.data(), {gt.dlog_dmu, gt.dlog_ds, gr.dlog_dmu, gr.dlog_ds});
+    const ActorSteps steps = actor_steps(here, act);
+    queue_.push(current_.data(), steps.scales());
 
     // Critic: TD error with the weights before this update; V(terminal) = 0.
     const double v_next = terminal ? 0.0 : values(next_.data())[kCritic];
     const double delta = r.reward + gamma * v_next - here[kCritic];
-    queue_.template apply<Access>(table_, options_.alpha_v * delta, options_.alpha_u * gt.variance * delta,
-                                  options_.alpha_u * gr.variance * delta);
+    const auto g = steps.sizes(delta, options_);
+    queue_.template apply<Access>(table_, g[0], g[1], g[2]);
     ++decisions_;
 
     std::swap(current_, next_);

@@ -151,7 +151,7 @@ class TraceQueue {
 // queue, L decisions late. Storage is allocated once; a decision touches no heap.
 class DeferredTrace {
  public:
-  DeferredTrace(const fw::Layout& layout, const fw::FamilyWeights& weights);
+  explicit DeferredTrace(const TileCoder& coder);
   // Worth using when the table dwarfs the window (shared rows stay rare and their list short).
   static bool suitable(const fw::Layout& layout);
   // Where the per-row run counts live: in the table's rows (one worker) or in an array of this
@@ -159,7 +159,6 @@ class DeferredTrace {
   void place_run_counts(ParamRow* table, bool in_table);
 
   void clear();
-  std::uint32_t queued() const { return queued_; }
   // Where the next state's features are encoded; then enter() adds it to the window, computes its
   // overlaps with every queued entry and prefetches the table rows it has newly moved to.
   std::uint32_t* incoming() { return state(entered_); }
@@ -256,6 +255,16 @@ class Agent {
     ActorState thrust, rcs;
     double a_thrust, a_rcs;
   };
+  // The two actors' gradients for the action taken where the five outputs were `here`.
+  struct ActorSteps {
+    ActorGradient thrust, rcs;
+    std::array<double, 4> scales() const { return {thrust.dlog_dmu, thrust.dlog_ds, rcs.dlog_dmu, rcs.dlog_ds}; }
+    // The critic's and the actors' steps for a TD error delta: alpha_v delta, alpha_u Var delta.
+    std::array<double, 3> sizes(double delta, const AgentOptions& o) const {
+      return {o.alpha_v * delta, o.alpha_u * thrust.variance * delta, o.alpha_u * rcs.variance * delta};
+    }
+  };
+  ActorSteps actor_steps(const std::array<double, kParamCount>& here, const Draw& act) const;
   Draw draw(const std::uint32_t* indices) { return draw_at(values(indices)); }
   Draw draw_at(const std::array<double, kParamCount>& values);
   void prefetch(const std::uint32_t* indices) const;
