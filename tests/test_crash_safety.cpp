@@ -292,12 +292,12 @@ TEST_CASE("a file-size limit on the checkpoint: a clear error, the previous chec
   REQUIRE(run(train_args(ref, 1200, 14, 300), scratch.log("ref")).code == 0);
   REQUIRE(run(train_args(dir, 600, 14, 300), scratch.log("first")).code == 0);
   const std::string before = read_bytes(dir / "checkpoint");
-  REQUIRE(before.size() > 500000);  // 2^14 rows: larger than the limit below, unlike the episode log
-  // Resumed toward 1,200 episodes with files limited to 400,000 bytes: the next checkpoint cannot
+  REQUIRE(before.size() > 300000);  // 2^14 rows of 20 bytes: larger than the limit below, unlike the episode log
+  // Resumed toward 1,200 episodes with files limited to 200,000 bytes: the next checkpoint cannot
   // be written.
   std::vector<std::string> more = resume_args(dir);
   more.insert(more.end(), {"--episodes", "1200"});
-  const Result r = run(more, scratch.log("limited"), 400000);
+  const Result r = run(more, scratch.log("limited"), 200000);
   INFO(r.err);
   CHECK(r.code == 1);
   CHECK(r.err.find("lander: error: cannot write '" + (dir / "checkpoint.tmp").string() + "': File too large") !=
@@ -317,9 +317,9 @@ TEST_CASE("a file-size limit on the episode log: a clear error, the previous che
           "[crash][full-disk]") {
   const Scratch scratch("csv");
   const fs::path ref = scratch / "ref", dir = scratch / "run";
-  REQUIRE(run(train_args(ref, 600, 6, 50), scratch.log("ref")).code == 0);
-  // 2^6 rows: a checkpoint of a few KiB, so the episode log reaches 30,000 bytes first.
-  const Result r = run(train_args(dir, 600, 6, 50), scratch.log("limited"), 30000);
+  REQUIRE(run(train_args(ref, 600, 8, 50), scratch.log("ref")).code == 0);
+  // 2^8 rows: a checkpoint of a few KiB, so the episode log reaches 30,000 bytes first.
+  const Result r = run(train_args(dir, 600, 8, 50), scratch.log("limited"), 30000);
   INFO(r.err);
   CHECK(r.code == 1);
   CHECK(r.err.find("lander: error: cannot write '" + (dir / "episodes.csv").string() + "': File too large") !=
@@ -340,9 +340,9 @@ TEST_CASE("a full tmpfs: a clear error, the previous checkpoint intact and resum
   const Scratch scratch("tmpfs");
   const fs::path mnt = scratch / "mnt", ref = scratch / "ref", copy = scratch / "copy";
   fs::create_directories(mnt);
-  // 1,200 KiB: room for one checkpoint of 2^14 rows (640 KiB) and the log, not for the next
+  // 600 KiB: room for one checkpoint of 2^14 rows (320 KiB) and the log, not for the next
   // checkpoint's temporary file beside it.
-  if (::geteuid() != 0 || ::mount("tmpfs", mnt.c_str(), "tmpfs", 0, "size=1200k") != 0) {
+  if (::geteuid() != 0 || ::mount("tmpfs", mnt.c_str(), "tmpfs", 0, "size=600k") != 0) {
     WARN("skipped: mounting a tmpfs needs root (the file-size limit tests cover the same path)");
     return;
   }

@@ -69,11 +69,15 @@ TEST_CASE("a new table gives v0, mu0 and sigma0 at every state") {
                             rng.uniform(-7, 7), rng.uniform(-2, 2)};
     coder.encode(o, idx.data());
     const auto v = agent.values(idx.data());
-    CHECK_THAT(v[kCritic], WithinAbs(1.0, 1e-12));
-    CHECK_THAT(v[kThrustMu], WithinAbs(0.5, 1e-12));
-    CHECK_THAT(v[kRcsMu], WithinAbs(0.0, 1e-12));
-    CHECK_THAT(thrust_bounds().sigma(v[kThrustS]), WithinRel(thrust_bounds().sigma0, 1e-12));
-    CHECK_THAT(rcs_bounds().sigma(v[kRcsS]), WithinRel(rcs_bounds().sigma0, 1e-12));
+    // Every row holds v0 / sum(w) rounded to f32: the weighted sum is off by at most v0 2^-24.
+    constexpr double kF32 = 0x1p-24;
+    CHECK_THAT(v[kCritic], WithinAbs(1.0, 1.0 * kF32 + 1e-14));
+    CHECK_THAT(v[kThrustMu], WithinAbs(0.5, 0.5 * kF32 + 1e-14));
+    CHECK(v[kRcsMu] == 0.0);
+    CHECK_THAT(v[kThrustS], WithinAbs(thrust_bounds().s0(), std::abs(thrust_bounds().s0()) * kF32 + 1e-14));
+    CHECK_THAT(v[kRcsS], WithinAbs(rcs_bounds().s0(), std::abs(rcs_bounds().s0()) * kF32 + 1e-14));
+    CHECK_THAT(thrust_bounds().sigma(v[kThrustS]), WithinRel(thrust_bounds().sigma0, 1e-7));
+    CHECK_THAT(rcs_bounds().sigma(v[kRcsS]), WithinRel(rcs_bounds().sigma0, 1e-7));
   }
 }
 
@@ -208,10 +212,16 @@ TEST_CASE("the queue update equals a dense accumulating trace truncated at L") {
     for (std::uint32_t i = 0; i < n; ++i)
       for (int o = 0; o < kParamCount; ++o) dense[i][static_cast<std::size_t>(o)] += go[o] * e[i][static_cast<std::size_t>(o)];
   }
-  double worst = 0;
+  double worst = 0, largest = 0;
   for (std::uint32_t i = 0; i < n; ++i)
-    for (int o = 0; o < kParamCount; ++o) worst = std::max(worst, std::abs(table[i].p[o] - dense[i][static_cast<std::size_t>(o)]));
-  CHECK(worst < 1e-12);
+    for (int o = 0; o < kParamCount; ++o) {
+      worst = std::max(worst, std::abs(table[i].p[o] - dense[i][static_cast<std::size_t>(o)]));
+      largest = std::max(largest, std::abs(dense[i][static_cast<std::size_t>(o)]));
+    }
+  // The table is f32: every row write rounds by at most 2^-24 of the value, and a row is written
+  // at most L times per update (once per entry; the run merging writes fewer).
+  INFO("worst " << worst << " largest " << largest);
+  CHECK(worst < 60.0 * L * 0x1p-24 * largest);
   CHECK(queue.size() == L);
   // The run-merging order against the plain entry-by-entry order, on the same queue.
   std::vector<ParamRow> a(n), b(n);
@@ -219,10 +229,14 @@ TEST_CASE("the queue update equals a dense accumulating trace truncated at L") {
     for (int o = 0; o < kParamCount; ++o) a[i].p[o] = b[i].p[o] = 0.01 * o;
   queue.apply<PlainAccess>(a.data(), 0.3, -0.2, 0.1);
   queue.apply_reference<PlainAccess>(b.data(), 0.3, -0.2, 0.1);
-  double diff = 0;
+  double diff = 0, top = 0;
   for (std::uint32_t i = 0; i < n; ++i)
-    for (int o = 0; o < kParamCount; ++o) diff = std::max(diff, std::abs(a[i].p[o] - b[i].p[o]));
-  CHECK(diff < 1e-14);
+    for (int o = 0; o < kParamCount; ++o) {
+      diff = std::max(diff, std::abs(static_cast<double>(a[i].p[o]) - b[i].p[o]));
+      top = std::max(top, std::abs(static_cast<double>(b[i].p[o])));
+    }
+  // The merged order rounds a run's sum once, the plain order each entry's term: L roundings.
+  CHECK(diff <= L * 0x1p-24 * top);
 }
 
 TEST_CASE("one worker: the same seed gives a bit-identical log, and it learns") {
@@ -334,6 +348,18 @@ TEST_CASE("train_to_directory: fresh, refuse to overwrite, resume, and its files
   std::filesystem::remove_all(dir);
 }
 
+TEST_CASE("a learner whose weights overflow stops with a clear error, one worker or several") {
+  // 64 rows for 2,300 features at the paper's step sizes: the weights grow without bound and the
+  // simulator refuses the first non-finite action. With workers the error must leave the threads.
+  const int workers = GENERATE(1, 2);
+  TrainOptions o = small_options(3000);
+  o.coder.hash_bits = 6;
+  o.workers = workers;
+  Trainer t(o);
+  CHECK_THROWS_WITH(t.run_until(o.episodes), Catch::Contains("learning diverged") && Catch::Contains("not finite"));
+  CHECK(t.records().size() < o.episodes);
+}
+
 TEST_CASE("bad options and bad checkpoints give clear errors") {
   TrainOptions o = small_options(10);
   o.coder.lambda = -0.1;
@@ -375,8 +401,14 @@ namespace {
 double table_difference(const ParameterTable& a, const ParameterTable& b) {
   double worst = 0;
   for (std::uint32_t i = 0; i < a.size(); ++i)
-    for (int o = 0; o < kParamCount; ++o) worst = std::max(worst, std::abs(a.data()[i].p[o] - b.data()[i].p[o]));
+    for (int o = 0; o < kParamCount; ++o) worst = std::max(worst, std::abs(static_cast<double>(a.data()[i].p[o]) - b.data()[i].p[o]));
   return worst;
+}
+double largest_weight(const ParameterTable& t) {
+  double top = 0;
+  for (std::uint32_t i = 0; i < t.size(); ++i)
+    for (int o = 0; o < kParamCount; ++o) top = std::max(top, std::abs(static_cast<double>(t.data()[i].p[o])));
+  return top;
 }
 }  // namespace
 
@@ -409,7 +441,12 @@ TEST_CASE("deferred writes learn what the plain queue update learns, episode by 
   a.set_scheme(Agent<PlainAccess>::Scheme::queue);
   b.check_overlaps(true);
   std::int64_t decisions = 0;
-  double worst_return = 0, worst_table = 0;
+  // The f32 table is rounded at every write: the queue update writes a row about once a decision
+  // (once per position on it: more in the crowded table), the deferred writes once per queued state.
+  // Their tables differ by a few roundings of the largest weight per decision of the episode
+  // (measured: at most 0.56, 1.4 in the 2^16 table); the actions by as little, which the episode's
+  // contacts amplify in the return (measured: 3e-6). The overlaps are computed in f64 and exact.
+  double worst_return = 0, worst_table = 0, worst_roundings = 0;
   for (int i = 0; i < 40; ++i) {
     std::memcpy(tb.data(), ta.data(), sizeof(ParamRow) * ta.size());
     b.rng() = a.rng();
@@ -419,12 +456,15 @@ TEST_CASE("deferred writes learn what the plain queue update learns, episode by 
     REQUIRE(ra.outcome == rb.outcome);
     decisions += ra.decisions;
     worst_return = std::max(worst_return, std::abs(ra.ret - rb.ret));
-    worst_table = std::max(worst_table, table_difference(ta, tb));
+    const double diff = table_difference(ta, tb);
+    worst_table = std::max(worst_table, diff);
+    worst_roundings = std::max(worst_roundings, diff / (largest_weight(ta) * 0x1p-24 * ra.decisions));
   }
-  INFO("hash bits " << c.hash_bits << " lambda " << c.lambda << " decisions " << decisions << " return " << worst_return << " table " << worst_table << " overlap "
+  INFO("hash bits " << c.hash_bits << " lambda " << c.lambda << " decisions " << decisions << " return " << worst_return
+                    << " table " << worst_table << " (" << worst_roundings << " roundings a decision) overlap "
                     << b.max_overlap_error());
   CHECK(decisions > 300);
-  CHECK(worst_return < 1e-9);
-  CHECK(worst_table < 1e-9);
+  CHECK(worst_return < 1e-4);
+  CHECK(worst_roundings <= 4.0);
   CHECK(b.max_overlap_error() < 1e-9);
 }

@@ -8,6 +8,7 @@
 #include <csignal>
 #include <cstdio>
 #include <cstring>
+#include <exception>
 #include <fstream>
 #include <limits>
 #include <mutex>
@@ -185,7 +186,14 @@ struct Trainer::Worker {
   std::unique_ptr<Agent<PlainAccess>> plain;
   std::unique_ptr<Agent<SharedAccess>> shared;
   explicit Worker(sim::Variant v) : env(v, sim::Frame::agent) {}
-  EpisodeRecord run() { return plain ? plain->run_episode(env) : shared->run_episode(env); }
+  EpisodeRecord run() {
+    try {
+      return plain ? plain->run_episode(env) : shared->run_episode(env);
+    } catch (const std::invalid_argument& e) {  // the simulator refuses a non-finite action
+      throw std::runtime_error(std::string("learning diverged (") + e.what() +
+                               "): the weights overflowed; smaller --alpha-v/--alpha-u or more --hash-bits");
+    }
+  }
   fw::Rng& rng() { return plain ? plain->rng() : shared->rng(); }
 };
 
@@ -220,18 +228,28 @@ std::uint64_t Trainer::run_until(std::uint64_t target, const EpisodeCallback& on
   }
   std::atomic<std::uint64_t> claimed{records_.size()};
   std::mutex log_mutex;
+  std::atomic<bool> failed{false};
+  std::exception_ptr failure;  // the first worker's error, rethrown here once all have stopped
   std::vector<std::thread> threads;
   for (auto& w : workers_) {
     threads.emplace_back([&, worker = w.get()] {
-      while (!stopped() && claimed.fetch_add(1, std::memory_order_relaxed) < target) {
-        const EpisodeRecord rec = worker->run();
+      try {
+        while (!stopped() && !failed.load(std::memory_order_relaxed) &&
+               claimed.fetch_add(1, std::memory_order_relaxed) < target) {
+          const EpisodeRecord rec = worker->run();
+          const std::lock_guard<std::mutex> lock(log_mutex);
+          records_.push_back(rec);  // the i-th to finish is episode i
+          if (on_episode) on_episode(records_.size(), rec);
+        }
+      } catch (...) {
         const std::lock_guard<std::mutex> lock(log_mutex);
-        records_.push_back(rec);  // the i-th to finish is episode i
-        if (on_episode) on_episode(records_.size(), rec);
+        if (!failure) failure = std::current_exception();
+        failed.store(true, std::memory_order_relaxed);
       }
     });
   }
   for (auto& t : threads) t.join();
+  if (failure) std::rethrow_exception(failure);
   return records_.size() - before;
 }
 
@@ -316,7 +334,8 @@ std::vector<EpisodeRecord> parse_episodes_csv(const std::string& text, std::uint
 
 namespace {
 constexpr char kCheckpointMagic[8] = {'L', 'L', 'C', 'K', 'P', 'T', '\r', '\n'};
-constexpr std::uint32_t kCheckpointVersion = 1;
+// Version 2: rows of f32 parameters (version 1 held f64).
+constexpr std::uint32_t kCheckpointVersion = 2;
 
 struct CheckpointHeader {
   char magic[8];
@@ -361,7 +380,7 @@ void write_checkpoint(const fs::path& path, const Trainer& trainer, std::uint64_
   for (const fw::Rng::State& s : trainer.rng_states()) out.write(s.words, sizeof s.words);
   // The five parameters of each row, not the learner's run counts that share it.
   constexpr std::size_t kChunkRows = 1 << 14;
-  std::vector<double> chunk(kChunkRows * kParamCount);
+  std::vector<Weight> chunk(kChunkRows * kParamCount);
   const ParamRow* rows = trainer.table().data();
   for (std::size_t i = 0; i < h.rows; i += kChunkRows) {
     const std::size_t n = std::min<std::size_t>(kChunkRows, h.rows - i);
@@ -387,7 +406,10 @@ CheckpointInfo read_checkpoint(const fs::path& path, Trainer& trainer) {
   read(&h, sizeof h);
   const std::string where = "checkpoint '" + path.string() + "'";
   if (std::memcmp(h.magic, kCheckpointMagic, sizeof h.magic) != 0) throw std::runtime_error(where + " is not a lander checkpoint");
-  if (h.version != kCheckpointVersion) throw std::runtime_error(where + ": unsupported version " + std::to_string(h.version));
+  if (h.version != kCheckpointVersion) {
+    throw std::runtime_error(where + ": unsupported version " + std::to_string(h.version) +
+                             (h.version == 1 ? " (f64 rows, from an older build)" : ""));
+  }
   if (h.fingerprint != fingerprint(trainer.options())) {
     throw std::runtime_error(where + " is from another configuration (options differ from this run's)");
   }
@@ -403,7 +425,7 @@ CheckpointInfo read_checkpoint(const fs::path& path, Trainer& trainer) {
   for (auto& s : states) read(s.words, sizeof s.words);
   {
     constexpr std::size_t kChunkRows = 1 << 14;
-    std::vector<double> chunk(kChunkRows * kParamCount);
+    std::vector<Weight> chunk(kChunkRows * kParamCount);
     ParamRow* rows = trainer.table().data();
     for (std::size_t i = 0; i < h.rows; i += kChunkRows) {
       const std::size_t n = std::min<std::size_t>(kChunkRows, h.rows - i);

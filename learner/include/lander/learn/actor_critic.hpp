@@ -39,9 +39,11 @@ struct AgentOptions {
   double critic_v0 = 1.0;
 };
 
-// Doubles: measured on the late-training workload, f32 rows (32 bytes, one cache line) were only
-// 5 % faster, which does not pay for the rounding of every update (docs/training.md).
-using Weight = double;
+// f32 parameters: a 32-byte row (five weights and the run counts below) is one cache line's half,
+// where a 48-byte f64 row straddles two lines every other time; the learner is bound by those cold
+// lines (about 1,400 a decision). Values, steps and the deferred coefficients are summed in f64; a
+// row is rounded once per write, when a queued state leaves (docs/training.md measures both).
+using Weight = float;
 // How many runs (a position on this row over consecutive states) a deferred-write window holds on
 // a row, and at which position: DeferredTrace's bookkeeping, not a parameter.
 struct RunOwner {
@@ -53,10 +55,11 @@ struct RunOwner {
 // its deferred writes go to (in an array of their own they cost a miss per changed position);
 // Hogwild workers each keep their own array and leave the field alone. Checkpoints and blobs hold
 // only p.
-struct ParamRow {
+struct alignas(32) ParamRow {
   Weight p[kParamCount];
   RunOwner run;
 };
+static_assert(sizeof(ParamRow) == 32, "two rows per cache line");
 
 // Memory for arrays read and written at scattered places: 2 MiB aligned, on transparent huge pages
 // where the kernel allows (with 4 KiB pages nearly every access would miss the TLB).
