@@ -31,6 +31,16 @@ std::array<double, kParamCount> entry_step(double g_critic, double g_thrust, dou
   return {g_critic * d, gt * s[0], gt * s[1], gr * s[2], gr * s[3]};
 }
 
+// Asks for a line to write: with gcc's default x86-64 target __builtin_prefetch(p, 1) is a plain
+// read prefetch, and a line another core holds then needs a second trip to be owned.
+inline void prefetch_for_write(const void* p) {
+#if defined(__x86_64__)
+  asm volatile("prefetchw %0" : : "m"(*static_cast<const char*>(p)));  // a no-op where unsupported
+#else
+  __builtin_prefetch(p, 1);
+#endif
+}
+
 // What episodes.csv keeps of one decision.
 void record_step(EpisodeRecord& rec, const sim::StepResult& r) {
   ++rec.decisions;
@@ -217,20 +227,22 @@ DeferredTrace::DeferredTrace(const TileCoder& coder)
 
 bool DeferredTrace::suitable(const fw::Layout& layout) {
   const std::uint64_t window = (static_cast<std::uint64_t>(layout.trace_capacity) + 1) * layout.active;
-  return static_cast<std::uint64_t>(layout.table_size) >= 4 * window;
+  return static_cast<std::uint64_t>(layout.table_size) >= 4 * window && layout.active < RunOwner::kShared;
 }
 
-void DeferredTrace::place_run_counts(ParamRow* table, bool in_table) {
-  if (owner_base_ != nullptr) return;
-  if (in_table) {
-    owner_base_ = reinterpret_cast<unsigned char*>(&table[0].run);
-    owner_stride_ = sizeof(ParamRow);
+void DeferredTrace::place_run_counts(ParamRow* table, int slot) {
+  if (position_base_ != nullptr) return;
+  if (slot >= 0 && slot < kRowRunSlots) {
+    position_base_ = reinterpret_cast<unsigned char*>(&table[0].run_position[slot]);
+    count_base_ = reinterpret_cast<unsigned char*>(&table[0].runs[slot]);
+    run_stride_ = sizeof(ParamRow);
   } else {
     // Scattered like the table's rows: on huge pages for the same reason.
     own_counts_.reset(static_cast<RunOwner*>(allocate_huge(sizeof(RunOwner) * layout_->table_size)));
     std::fill(own_counts_.get(), own_counts_.get() + layout_->table_size, RunOwner{});
-    owner_base_ = reinterpret_cast<unsigned char*>(own_counts_.get());
-    owner_stride_ = sizeof(RunOwner);
+    position_base_ = reinterpret_cast<unsigned char*>(&own_counts_.get()->position);
+    count_base_ = reinterpret_cast<unsigned char*>(&own_counts_.get()->runs);
+    run_stride_ = sizeof(RunOwner);
   }
   // Every (row, position) pair in the list has a run in the window, and the window holds at most
   // one run per position and state: the list never outgrows this.
@@ -239,14 +251,18 @@ void DeferredTrace::place_run_counts(ParamRow* table, bool in_table) {
 
 void DeferredTrace::clear() {
   // Every run's row appears at the run's last state: resetting those rows empties the counts.
+  const auto reset = [this](std::uint32_t row) {
+    run_position(row) = kNone;
+    run_count(row) = 0;
+  };
   for (std::uint32_t seq = first_; seq < entered_; ++seq) {
     const std::uint32_t* x = state(seq);
     if (seq + 1 == entered_) {
-      for (std::uint32_t j = 0; j < active_; ++j) owner(x[j]) = RunOwner{};
+      for (std::uint32_t j = 0; j < active_; ++j) reset(x[j]);
     } else {
       const std::uint32_t* after = state(seq + 1);
       for (std::uint32_t j = 0; j < active_; ++j)
-        if (x[j] != after[j]) owner(x[j]) = RunOwner{};
+        if (x[j] != after[j]) reset(x[j]);
     }
   }
   shared_.clear();
@@ -254,29 +270,29 @@ void DeferredTrace::clear() {
 }
 
 void DeferredTrace::add_run(std::uint32_t row, std::uint32_t position) {
-  RunOwner& o = owner(row);
-  if (o.runs++ == 0) {
-    o.position = position;
+  std::uint16_t& owner = run_position(row);
+  if (run_count(row)++ == 0) {
+    owner = static_cast<std::uint16_t>(position);
     return;
   }
-  if (o.position == position) return;
+  if (owner == position) return;
   const auto insert = [this, row](std::uint32_t pos) {
     const std::pair<std::uint32_t, std::uint32_t> key{row, pos};
     const auto at = std::lower_bound(shared_.begin(), shared_.end(), key);
     if (at == shared_.end() || *at != key) shared_.insert(at, key);
   };
-  if (o.position != kShared) {
-    insert(o.position);
-    o.position = kShared;
+  if (owner != kShared) {
+    insert(owner);
+    owner = kShared;
   }
   insert(position);
 }
 
 void DeferredTrace::remove_run(std::uint32_t row, std::uint32_t position) {
-  RunOwner& o = owner(row);
-  const bool shared = o.position == kShared;
-  if (--o.runs == 0) {
-    o.position = kNone;
+  std::uint16_t& owner = run_position(row);
+  const bool shared = owner == kShared;
+  if (--run_count(row) == 0) {
+    owner = kNone;
     if (shared) {
       const auto lo = std::lower_bound(shared_.begin(), shared_.end(), std::pair<std::uint32_t, std::uint32_t>{row, 0});
       auto hi = lo;
@@ -315,7 +331,7 @@ void DeferredTrace::enter(const ParamRow* table) {
   // the bookkeeping below.
   for (std::uint32_t i = 0; i < n; ++i) __builtin_prefetch(table + x[changed_[i]]);
   for (std::uint32_t i = 0; i < n; ++i) {
-    if (i + kOwnerAhead < n) __builtin_prefetch(&owner(x[changed_[i + kOwnerAhead]]), 1);
+    if (i + kOwnerAhead < n) __builtin_prefetch(&run_count(x[changed_[i + kOwnerAhead]]), 1);
     add_run(x[changed_[i]], changed_[i]);
   }
   ++entered_;
@@ -378,9 +394,15 @@ void DeferredTrace::evict_if_full(ParamRow* table) {
   // The runs that end at the oldest state (its row differs in the next one, if any) are the cold
   // rows and counts: fetch them all first; the write finds the other rows in cache.
   const std::uint32_t n = changed_positions(old, first_ + 1 < entered_ ? state(first_ + 1) : nullptr);
-  for (std::uint32_t i = 0; i < n; ++i) {
-    __builtin_prefetch(table + old[changed_[i]], 1);
-    __builtin_prefetch(&owner(old[changed_[i]]), 1);
+  if constexpr (std::is_same_v<Access, PlainAccess>) {
+    for (std::uint32_t i = 0; i < n; ++i) {
+      prefetch_for_write(table + old[changed_[i]]);
+      prefetch_for_write(&run_count(old[changed_[i]]));
+    }
+  } else {
+    // Other workers may hold any of the rows, the ones this worker's newer states share included.
+    for (std::uint32_t j = 0; j < active_; ++j) prefetch_for_write(table + old[j]);
+    for (std::uint32_t i = 0; i < n; ++i) prefetch_for_write(&run_count(old[changed_[i]]));
   }
   write<Access>(table, first_);
   --queued_;
@@ -456,7 +478,8 @@ template void DeferredTrace::flush<PlainAccess>(ParamRow*);
 template void DeferredTrace::flush<SharedAccess>(ParamRow*);
 
 template <class Access>
-Agent<Access>::Agent(const TileCoder& coder, ParamRow* table, const AgentOptions& options, std::uint64_t seed)
+Agent<Access>::Agent(const TileCoder& coder, ParamRow* table, const AgentOptions& options, std::uint64_t seed,
+                     int worker)
     : coder_(coder),
       table_(table),
       options_(options),
@@ -466,6 +489,7 @@ Agent<Access>::Agent(const TileCoder& coder, ParamRow* table, const AgentOptions
       queue_(coder.layout(), coder.weights()),
       deferred_(coder),
       scheme_(Scheme::queue),
+      worker_(worker),
       current_(coder.active()),
       next_(coder.active()) {
   set_scheme(DeferredTrace::suitable(coder.layout()) ? Scheme::deferred : Scheme::queue);
@@ -473,7 +497,7 @@ Agent<Access>::Agent(const TileCoder& coder, ParamRow* table, const AgentOptions
 
 template <class Access>
 void Agent<Access>::set_scheme(Scheme scheme) {
-  if (scheme == Scheme::deferred) deferred_.place_run_counts(table_, std::is_same_v<Access, PlainAccess>);
+  if (scheme == Scheme::deferred) deferred_.place_run_counts(table_, worker_);
   scheme_ = scheme;
 }
 
@@ -541,6 +565,8 @@ EpisodeRecord Agent<Access>::run_deferred(sim::Episode& env) {
 
     auto here = act.values;  // one worker: nothing changed the weights since the draw
     if constexpr (!std::is_same_v<Access, PlainAccess>) {
+      // Other workers wrote during the step: V(s) is read again so that delta compares V(s) and
+      // V(s') of the same table (with the drawn values two-worker learning was measurably worse).
       here = values(deferred_.newest());
       add_to(here, deferred_.pending());
     }

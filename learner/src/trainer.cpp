@@ -207,7 +207,7 @@ Trainer::Trainer(const TrainOptions& options)
     if (options_.workers == 1) {
       worker->plain = std::make_unique<Agent<PlainAccess>>(coder_, table_.data(), options_.agent, seed);
     } else {
-      worker->shared = std::make_unique<Agent<SharedAccess>>(coder_, table_.data(), options_.agent, seed);
+      worker->shared = std::make_unique<Agent<SharedAccess>>(coder_, table_.data(), options_.agent, seed, w);
     }
     workers_.push_back(std::move(worker));
   }

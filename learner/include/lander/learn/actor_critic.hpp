@@ -45,19 +45,23 @@ struct AgentOptions {
 // row is rounded once per write, when a queued state leaves (docs/training.md measures both).
 using Weight = float;
 // How many runs (a position on this row over consecutive states) a deferred-write window holds on
-// a row, and at which position: DeferredTrace's bookkeeping, not a parameter.
+// a row, and at which position: DeferredTrace's bookkeeping, not a parameter. This is the form of
+// an array of their own; in a row the two fields are split so that two workers' counts fit.
 struct RunOwner {
-  static constexpr std::uint32_t kNone = 0xffffffffu, kShared = 0xfffffffeu;
-  std::uint32_t position = kNone;  // kNone, kShared or the one position whose runs are on this row
+  static constexpr std::uint16_t kNone = 0xffff, kShared = 0xfffe;  // positions are below both
+  std::uint16_t position = kNone;  // kNone, kShared or the one position whose runs are on this row
+  std::uint16_t unused = 0;
   std::uint32_t runs = 0;
 };
-// A single worker keeps its run counts in the row, on the cache lines its values are read from and
-// its deferred writes go to (in an array of their own they cost a miss per changed position);
-// Hogwild workers each keep their own array and leave the field alone. Checkpoints and blobs hold
-// only p.
+// The first two workers on a table keep their run counts in the row, on the cache lines its values
+// are read from and its deferred writes go to (in an array of their own they cost a miss per
+// changed position); further Hogwild workers keep an array each. A worker's slot is its own: no
+// other thread touches it. Checkpoints and blobs hold only p.
+inline constexpr int kRowRunSlots = 2;
 struct alignas(32) ParamRow {
   Weight p[kParamCount];
-  RunOwner run;
+  std::uint16_t run_position[kRowRunSlots] = {RunOwner::kNone, RunOwner::kNone};
+  std::uint32_t runs[kRowRunSlots] = {0, 0};
 };
 static_assert(sizeof(ParamRow) == 32, "two rows per cache line");
 
@@ -157,9 +161,10 @@ class DeferredTrace {
   explicit DeferredTrace(const TileCoder& coder);
   // Worth using when the table dwarfs the window (shared rows stay rare and their list short).
   static bool suitable(const fw::Layout& layout);
-  // Where the per-row run counts live: in the table's rows (one worker) or in an array of this
-  // agent's (8 bytes a row, allocated here). Called before the first episode.
-  void place_run_counts(ParamRow* table, bool in_table);
+  // Where the per-row run counts live: in the table's rows (slot 0 or 1 of kRowRunSlots) or, for
+  // any other slot, in an array of this agent's (8 bytes a row, allocated here). Called before the
+  // first episode.
+  void place_run_counts(ParamRow* table, int slot);
 
   void clear();
   // Where the next state's features are encoded; then enter() adds it to the window, computes its
@@ -186,7 +191,7 @@ class DeferredTrace {
   double overlap_error() const;
 
  private:
-  static constexpr std::uint32_t kNone = RunOwner::kNone, kShared = RunOwner::kShared;
+  static constexpr std::uint16_t kNone = RunOwner::kNone, kShared = RunOwner::kShared;
   static constexpr std::uint32_t kOwnerAhead = 8;  // the run counts of changed rows are cold
   std::uint32_t* state(std::uint32_t seq) { return states_.data() + static_cast<std::size_t>(seq % slots_) * active_; }
   const std::uint32_t* state(std::uint32_t seq) const {
@@ -210,10 +215,16 @@ class DeferredTrace {
   std::vector<std::array<double, 4>> scales_;                 // per slot
   std::vector<std::array<double, kParamCount>> coefficient_;  // per slot
   std::vector<double> overlap_;                               // per slot: phi_slot . phi_newest
-  RunOwner& owner(std::uint32_t row) { return *reinterpret_cast<RunOwner*>(owner_base_ + row * owner_stride_); }
+  std::uint16_t& run_position(std::uint32_t row) {
+    return *reinterpret_cast<std::uint16_t*>(position_base_ + static_cast<std::size_t>(row) * run_stride_);
+  }
+  std::uint32_t& run_count(std::uint32_t row) {
+    return *reinterpret_cast<std::uint32_t*>(count_base_ + static_cast<std::size_t>(row) * run_stride_);
+  }
   std::unique_ptr<RunOwner, HugeFree> own_counts_;  // when not in the table
-  unsigned char* owner_base_ = nullptr;
-  std::size_t owner_stride_ = 0;
+  unsigned char* position_base_ = nullptr;
+  unsigned char* count_base_ = nullptr;
+  std::size_t run_stride_ = 0;
   std::vector<std::pair<std::uint32_t, std::uint32_t>> shared_;  // (row, position), sorted
   std::vector<std::uint32_t> changed_;
   std::uint32_t first_ = 0;    // oldest state in the window
@@ -234,7 +245,8 @@ struct EpisodeRecord {
 template <class Access>
 class Agent {
  public:
-  Agent(const TileCoder& coder, ParamRow* table, const AgentOptions& options, std::uint64_t seed);
+  // worker: this agent's number among those sharing the table (where its run counts go).
+  Agent(const TileCoder& coder, ParamRow* table, const AgentOptions& options, std::uint64_t seed, int worker = 0);
   // Runs one episode in env (agent frame), learning on every decision.
   EpisodeRecord run_episode(sim::Episode& env);
   fw::Rng& rng() { return rng_; }
@@ -282,6 +294,7 @@ class Agent {
   TraceQueue queue_;
   DeferredTrace deferred_;
   Scheme scheme_;
+  int worker_;
   bool check_overlaps_ = false;
   double max_overlap_error_ = 0.0;
   std::vector<std::uint32_t> current_, next_;
