@@ -31,16 +31,6 @@ std::array<double, kParamCount> entry_step(double g_critic, double g_thrust, dou
   return {g_critic * d, gt * s[0], gt * s[1], gr * s[2], gr * s[3]};
 }
 
-// Asks for a line to write: with gcc's default x86-64 target __builtin_prefetch(p, 1) is a plain
-// read prefetch, and a line another core holds then needs a second trip to be owned.
-inline void prefetch_for_write(const void* p) {
-#if defined(__x86_64__)
-  asm volatile("prefetchw %0" : : "m"(*static_cast<const char*>(p)));  // a no-op where unsupported
-#else
-  __builtin_prefetch(p, 1);
-#endif
-}
-
 // What episodes.csv keeps of one decision.
 void record_step(EpisodeRecord& rec, const sim::StepResult& r) {
   ++rec.decisions;
@@ -394,15 +384,9 @@ void DeferredTrace::evict_if_full(ParamRow* table) {
   // The runs that end at the oldest state (its row differs in the next one, if any) are the cold
   // rows and counts: fetch them all first; the write finds the other rows in cache.
   const std::uint32_t n = changed_positions(old, first_ + 1 < entered_ ? state(first_ + 1) : nullptr);
-  if constexpr (std::is_same_v<Access, PlainAccess>) {
-    for (std::uint32_t i = 0; i < n; ++i) {
-      prefetch_for_write(table + old[changed_[i]]);
-      prefetch_for_write(&run_count(old[changed_[i]]));
-    }
-  } else {
-    // Other workers may hold any of the rows, the ones this worker's newer states share included.
-    for (std::uint32_t j = 0; j < active_; ++j) prefetch_for_write(table + old[j]);
-    for (std::uint32_t i = 0; i < n; ++i) prefetch_for_write(&run_count(old[changed_[i]]));
+  for (std::uint32_t i = 0; i < n; ++i) {
+    __builtin_prefetch(table + old[changed_[i]], 1);
+    __builtin_prefetch(&run_count(old[changed_[i]]), 1);
   }
   write<Access>(table, first_);
   --queued_;

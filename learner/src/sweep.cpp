@@ -270,11 +270,11 @@ std::string slurm_script(const Experiment& ex, const fs::path& dir_in, const std
   const fs::path dir = absolute_dir(dir_in);
   check_slurm_path(dir);
   const std::vector<SweepRun> runs = sweep_runs(ex);
-  // Memory of one run: its table (5 doubles a row), the same again while a checkpoint streams out,
-  // and the rest of the process.
+  // Memory of one run: its table, as much again for headroom (Hogwild run-count arrays, checkpoint
+  // buffers), and the rest of the process.
   std::uint64_t mem_mb = 0;
   for (const SweepRun& r : runs) {
-    const std::uint64_t table = (std::uint64_t{1} << r.options.coder.hash_bits) * kParamCount * sizeof(double);
+    const std::uint64_t table = (std::uint64_t{1} << r.options.coder.hash_bits) * sizeof(ParamRow);
     mem_mb = std::max(mem_mb, 2 * table / (1 << 20) + 256);
   }
   std::string s = "#!/bin/sh\n";
