@@ -320,8 +320,9 @@ void DeferredTrace::enter(const ParamRow* table) {
   // Only those rows are cold: the others were read for the previous state. Their misses overlap
   // the bookkeeping below.
   for (std::uint32_t i = 0; i < n; ++i) __builtin_prefetch(table + x[changed_[i]]);
+  const bool counts_apart = !counts_in_rows();
   for (std::uint32_t i = 0; i < n; ++i) {
-    if (i + kOwnerAhead < n) __builtin_prefetch(&run_count(x[changed_[i + kOwnerAhead]]), 1);
+    if (counts_apart && i + kOwnerAhead < n) __builtin_prefetch(&run_count(x[changed_[i + kOwnerAhead]]), 1);
     add_run(x[changed_[i]], changed_[i]);
   }
   ++entered_;
@@ -384,9 +385,9 @@ void DeferredTrace::evict_if_full(ParamRow* table) {
   // The runs that end at the oldest state (its row differs in the next one, if any) are the cold
   // rows and counts: fetch them all first; the write finds the other rows in cache.
   const std::uint32_t n = changed_positions(old, first_ + 1 < entered_ ? state(first_ + 1) : nullptr);
-  for (std::uint32_t i = 0; i < n; ++i) {
-    __builtin_prefetch(table + old[changed_[i]], 1);
-    __builtin_prefetch(&run_count(old[changed_[i]]), 1);
+  for (std::uint32_t i = 0; i < n; ++i) __builtin_prefetch(table + old[changed_[i]], 1);
+  if (!counts_in_rows()) {
+    for (std::uint32_t i = 0; i < n; ++i) __builtin_prefetch(&run_count(old[changed_[i]]), 1);
   }
   write<Access>(table, first_);
   --queued_;

@@ -192,7 +192,7 @@ class DeferredTrace {
 
  private:
   static constexpr std::uint16_t kNone = RunOwner::kNone, kShared = RunOwner::kShared;
-  static constexpr std::uint32_t kOwnerAhead = 8;  // the run counts of changed rows are cold
+  static constexpr std::uint32_t kOwnerAhead = 8;  // an array's run counts of changed rows are cold
   std::uint32_t* state(std::uint32_t seq) { return states_.data() + static_cast<std::size_t>(seq % slots_) * active_; }
   const std::uint32_t* state(std::uint32_t seq) const {
     return states_.data() + static_cast<std::size_t>(seq % slots_) * active_;
@@ -221,6 +221,8 @@ class DeferredTrace {
   std::uint32_t& run_count(std::uint32_t row) {
     return *reinterpret_cast<std::uint32_t*>(count_base_ + static_cast<std::size_t>(row) * run_stride_);
   }
+  // In a row the counts ride on the line fetched for the row's values; an array needs its own fetch.
+  bool counts_in_rows() const { return run_stride_ == sizeof(ParamRow); }
   std::unique_ptr<RunOwner, HugeFree> own_counts_;  // when not in the table
   unsigned char* position_base_ = nullptr;
   unsigned char* count_base_ = nullptr;
