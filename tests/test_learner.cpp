@@ -417,13 +417,15 @@ TEST_CASE("deferred writes learn what the plain queue update learns, episode by 
   // state, so round-off cannot grow into a different trajectory and every episode is a fresh
   // comparison, late (long) ones included. The overlaps are checked against sorted dot products.
   // The small table crowds many of the window's runs onto shared rows; lambda = 0 and 0.9 give
-  // queues of 1 and 29 entries.
+  // queues of 1 and 29 entries. In the crowded table the deferred agent is worker 2, which keeps
+  // its run counts in an array of its own (as a third Hogwild worker does); the others in the row.
   struct Case {
     int hash_bits;
     double lambda;
     int pretrain;
+    int worker;
   };
-  const Case c = GENERATE(Case{20, 0.75, 2000}, Case{16, 0.75, 2000}, Case{20, 0.0, 500}, Case{20, 0.9, 500});
+  const Case c = GENERATE(Case{20, 0.75, 2000, 0}, Case{16, 0.75, 2000, 2}, Case{20, 0.0, 500, 0}, Case{20, 0.9, 500, 0});
   fw::TileCoderConfig cfg = fw::kPaperConfig;
   cfg.hash_bits = c.hash_bits;
   cfg.lambda = c.lambda;
@@ -433,7 +435,7 @@ TEST_CASE("deferred writes learn what the plain queue update learns, episode by 
   ParameterTable ta(coder.layout().table_size, coder.weights().sum, opt);
   ParameterTable tb(coder.layout().table_size, coder.weights().sum, opt);
   Agent<PlainAccess> a(coder, ta.data(), opt, 3);
-  Agent<PlainAccess> b(coder, tb.data(), opt, 3);
+  Agent<PlainAccess> b(coder, tb.data(), opt, 3, c.worker);
   a.set_scheme(Agent<PlainAccess>::Scheme::deferred);
   b.set_scheme(Agent<PlainAccess>::Scheme::deferred);
   sim::Episode ea, eb;
