@@ -31,6 +31,9 @@ std::filesystem::path temp_dir(const std::string& name) {
   return p;
 }
 
+// One rounding to f32 moves a value by at most this fraction of it (the table's weights are f32).
+constexpr double kF32Rounding = 0x1p-24;
+
 TrainOptions small_options(std::uint64_t episodes) {
   TrainOptions o;
   o.episodes = episodes;
@@ -70,12 +73,11 @@ TEST_CASE("a new table gives v0, mu0 and sigma0 at every state") {
     coder.encode(o, idx.data());
     const auto v = agent.values(idx.data());
     // Every row holds v0 / sum(w) rounded to f32: the weighted sum is off by at most v0 2^-24.
-    constexpr double kF32 = 0x1p-24;
-    CHECK_THAT(v[kCritic], WithinAbs(1.0, 1.0 * kF32 + 1e-14));
-    CHECK_THAT(v[kThrustMu], WithinAbs(0.5, 0.5 * kF32 + 1e-14));
+    CHECK_THAT(v[kCritic], WithinAbs(1.0, 1.0 * kF32Rounding + 1e-14));
+    CHECK_THAT(v[kThrustMu], WithinAbs(0.5, 0.5 * kF32Rounding + 1e-14));
     CHECK(v[kRcsMu] == 0.0);
-    CHECK_THAT(v[kThrustS], WithinAbs(thrust_bounds().s0(), std::abs(thrust_bounds().s0()) * kF32 + 1e-14));
-    CHECK_THAT(v[kRcsS], WithinAbs(rcs_bounds().s0(), std::abs(rcs_bounds().s0()) * kF32 + 1e-14));
+    CHECK_THAT(v[kThrustS], WithinAbs(thrust_bounds().s0(), std::abs(thrust_bounds().s0()) * kF32Rounding + 1e-14));
+    CHECK_THAT(v[kRcsS], WithinAbs(rcs_bounds().s0(), std::abs(rcs_bounds().s0()) * kF32Rounding + 1e-14));
     CHECK_THAT(thrust_bounds().sigma(v[kThrustS]), WithinRel(thrust_bounds().sigma0, 1e-7));
     CHECK_THAT(rcs_bounds().sigma(v[kRcsS]), WithinRel(rcs_bounds().sigma0, 1e-7));
   }
@@ -221,7 +223,7 @@ TEST_CASE("the queue update equals a dense accumulating trace truncated at L") {
   // The table is f32: every row write rounds by at most 2^-24 of the value, and a row is written
   // at most L times per update (once per entry; the run merging writes fewer).
   INFO("worst " << worst << " largest " << largest);
-  CHECK(worst < 60.0 * L * 0x1p-24 * largest);
+  CHECK(worst < 60.0 * L * kF32Rounding * largest);
   CHECK(queue.size() == L);
   // The run-merging order against the plain entry-by-entry order, on the same queue.
   std::vector<ParamRow> a(n), b(n);
@@ -236,7 +238,7 @@ TEST_CASE("the queue update equals a dense accumulating trace truncated at L") {
       top = std::max(top, std::abs(static_cast<double>(b[i].p[o])));
     }
   // The merged order rounds a run's sum once, the plain order each entry's term: L roundings.
-  CHECK(diff <= L * 0x1p-24 * top);
+  CHECK(diff <= L * kF32Rounding * top);
 }
 
 TEST_CASE("one worker: the same seed gives a bit-identical log, and it learns") {
@@ -460,7 +462,7 @@ TEST_CASE("deferred writes learn what the plain queue update learns, episode by 
     worst_return = std::max(worst_return, std::abs(ra.ret - rb.ret));
     const double diff = table_difference(ta, tb);
     worst_table = std::max(worst_table, diff);
-    worst_roundings = std::max(worst_roundings, diff / (largest_weight(ta) * 0x1p-24 * ra.decisions));
+    worst_roundings = std::max(worst_roundings, diff / (largest_weight(ta) * kF32Rounding * ra.decisions));
   }
   INFO("hash bits " << c.hash_bits << " lambda " << c.lambda << " decisions " << decisions << " return " << worst_return
                     << " table " << worst_table << " (" << worst_roundings << " roundings a decision) overlap "

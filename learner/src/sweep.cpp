@@ -270,8 +270,8 @@ std::string slurm_script(const Experiment& ex, const fs::path& dir_in, const std
   const fs::path dir = absolute_dir(dir_in);
   check_slurm_path(dir);
   const std::vector<SweepRun> runs = sweep_runs(ex);
-  // Memory of one run: its table, as much again for headroom (Hogwild run-count arrays, checkpoint
-  // buffers), and the rest of the process.
+  // Memory of one run: its table, as much again for headroom (the run-count arrays of Hogwild
+  // workers past the second, checkpoint buffers), and the rest of the process.
   std::uint64_t mem_mb = 0;
   for (const SweepRun& r : runs) {
     const std::uint64_t table = (std::uint64_t{1} << r.options.coder.hash_bits) * sizeof(ParamRow);

@@ -336,6 +336,8 @@ namespace {
 constexpr char kCheckpointMagic[8] = {'L', 'L', 'C', 'K', 'P', 'T', '\r', '\n'};
 // Version 2: rows of f32 parameters (version 1 held f64).
 constexpr std::uint32_t kCheckpointVersion = 2;
+// Rows are streamed through a buffer of this many: checkpoints hold only the five parameters.
+constexpr std::size_t kChunkRows = 1 << 14;
 
 struct CheckpointHeader {
   char magic[8];
@@ -379,7 +381,6 @@ void write_checkpoint(const fs::path& path, const Trainer& trainer, std::uint64_
   out.write(&h, sizeof h);
   for (const fw::Rng::State& s : trainer.rng_states()) out.write(s.words, sizeof s.words);
   // The five parameters of each row, not the learner's run counts that share it.
-  constexpr std::size_t kChunkRows = 1 << 14;
   std::vector<Weight> chunk(kChunkRows * kParamCount);
   const ParamRow* rows = trainer.table().data();
   for (std::size_t i = 0; i < h.rows; i += kChunkRows) {
@@ -424,7 +425,6 @@ CheckpointInfo read_checkpoint(const fs::path& path, Trainer& trainer) {
   std::vector<fw::Rng::State> states(h.workers);
   for (auto& s : states) read(s.words, sizeof s.words);
   {
-    constexpr std::size_t kChunkRows = 1 << 14;
     std::vector<Weight> chunk(kChunkRows * kParamCount);
     ParamRow* rows = trainer.table().data();
     for (std::size_t i = 0; i < h.rows; i += kChunkRows) {
