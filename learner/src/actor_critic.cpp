@@ -374,7 +374,8 @@ void DeferredTrace::write(ParamRow* table, std::uint32_t seq) const {
     const fw::FamilyLayout& f = L.families[static_cast<std::size_t>(fi)];
     const double w = weights_->weight[static_cast<std::size_t>(fi)];
     const double cw[kParamCount] = {c[0] * w, c[1] * w, c[2] * w, c[3] * w, c[4] * w};
-    for (std::uint32_t t = f.first_feature; t < f.first_feature + f.tilings; ++t) add_row<Access>(table[idx[t]], cw);
+    const std::uint32_t end = f.first_feature + f.tilings;  // else reloaded after every atomic store
+    for (std::uint32_t t = f.first_feature; t < end; ++t) add_row<Access>(table[idx[t]], cw);
   }
 }
 
@@ -488,10 +489,12 @@ void Agent<Access>::set_scheme(Scheme scheme) {
 
 template <class Access>
 std::array<double, kParamCount> Agent<Access>::values(const std::uint32_t* indices) const {
-  return fw::linear_outputs<kParamCount>(coder_.layout(), coder_.weights(), indices, [this](std::uint32_t h) {
+  // The table captured by value: through `this` gcc reloads table_ after every atomic load.
+  const ParamRow* const table = table_;
+  return fw::linear_outputs<kParamCount>(coder_.layout(), coder_.weights(), indices, [table](std::uint32_t h) {
     // Written out, not looped: with atomic loads gcc keeps a loop's array in memory and reads it
     // back with wider loads than it stored, which stalls store forwarding (2.5x slower).
-    const ParamRow& row = table_[h];
+    const ParamRow& row = table[h];
     return std::array<double, kParamCount>{Access::load(row.p[0]), Access::load(row.p[1]), Access::load(row.p[2]),
                                            Access::load(row.p[3]), Access::load(row.p[4])};
   });

@@ -164,28 +164,37 @@ inline FamilyWeights family_weights(const Layout& layout) {
   return w;
 }
 
-// N linear outputs sum_j table_o[h_j] f_j at once, summed per family then weighted: the one
-// summation order of the project (learner and controller agree bit for bit through it).
-// read(index) returns std::array<double, N>.
-template <std::size_t N, class Read>
-std::array<double, N> linear_outputs(const Layout& layout, const FamilyWeights& weights,
-                                     const std::uint32_t* indices, Read&& read) {
+// N linear outputs at once, summed per family then weighted: the one summation order of the
+// project (learner and controller agree bit for bit through it). read_at(j) returns
+// std::array<double, N> for active feature j.
+template <std::size_t N, class ReadAt>
+std::array<double, N> linear_outputs_by_position(const Layout& layout, const FamilyWeights& weights, ReadAt&& read_at) {
   std::array<double, N> total{};
   for (std::int32_t fi = 0; fi < layout.family_count; ++fi) {
     const FamilyLayout& f = layout.families[static_cast<std::size_t>(fi)];
     std::array<double, N> acc{};
-    const std::uint32_t* idx = indices + f.first_feature;
-    // Unrolled: the same additions in the same order, with a quarter of the loop overhead (the
-    // controller's worst case on a Cortex-M7 drops by about 3,000 instructions).
+    // The bound read once (the learner's atomic loads would reload it every time). Unrolled: the
+    // same additions in the same order, with a quarter of the loop overhead (the controller's
+    // worst case on a Cortex-M7 drops by about 3,000 instructions).
+    const std::uint32_t end = f.first_feature + f.tilings;
 #pragma GCC unroll 4
-    for (std::uint32_t t = 0; t < f.tilings; ++t) {
-      const std::array<double, N> value = read(idx[t]);
+    for (std::uint32_t j = f.first_feature; j < end; ++j) {
+      const std::array<double, N> value = read_at(j);
       for (std::size_t o = 0; o < N; ++o) acc[o] += value[o];
     }
     const double w = weights.weight[static_cast<std::size_t>(fi)];
     for (std::size_t o = 0; o < N; ++o) total[o] += w * acc[o];
   }
   return total;
+}
+
+// sum_j table_o[h_j] f_j: read(index) returns std::array<double, N> of the row h_j = indices[j].
+// Through the position form: gcc 12 then gives the Cortex-M7 step 478 fewer instructions in its
+// worst case than a loop of its own over indices (measured; both forms sum in the same order).
+template <std::size_t N, class Read>
+std::array<double, N> linear_outputs(const Layout& layout, const FamilyWeights& weights,
+                                     const std::uint32_t* indices, Read&& read) {
+  return linear_outputs_by_position<N>(layout, weights, [&](std::uint32_t j) { return read(indices[j]); });
 }
 
 }  // namespace lander::fw
