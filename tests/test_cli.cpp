@@ -169,3 +169,19 @@ TEST_CASE("drop and tiles print the JSON keys of their issue") {
   CHECK(last_json(e)["indices"].size() == 2300);
   CHECK(last_json(e)["weights"].size() == 2300);
 }
+
+TEST_CASE("bench learner times a fresh table or one pretrained by one worker, the same decisions every time") {
+  const test::TempDir dir("cli-bench");
+  const auto decisions = [&dir](const std::string& extra) {
+    const Ran r = run_lander("bench learner --episodes 20 --repeat 1 --seed 3" + extra, dir);
+    REQUIRE(r.status == 0);
+    const nlohmann::json j = last_json(r);
+    CHECK(j["pretrain"] == (extra.empty() ? 0 : 300));
+    return j["decisions"].get<std::uint64_t>();
+  };
+  const std::uint64_t fresh = decisions("");
+  const std::uint64_t late = decisions(" --pretrain 300");
+  CHECK(late == decisions(" --pretrain 300"));
+  CHECK(late != fresh);  // the same 20 initial states flown by a table that has learned
+  require_one_line_error(run_lander("bench learner --pretrain -1", dir), "--pretrain");
+}

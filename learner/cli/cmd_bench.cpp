@@ -5,6 +5,8 @@
 #include <cmath>
 #include <limits>
 #include <cstdio>
+#include <cstring>
+#include <memory>
 #include <vector>
 
 #include "cli.hpp"
@@ -56,8 +58,19 @@ void bench_sim(int repeat) {
   std::printf("%s\n", j.str().c_str());
 }
 
-// Decisions per second of the learner on a fixed, seeded workload (paper settings by default).
-void bench_learner(int repeat, std::uint64_t episodes, int workers, std::uint64_t seed) {
+// Decisions per second of the learner on a fixed, seeded workload (paper settings by default):
+// `episodes` episodes from a fresh table, or, with pretrain > 0, from the table one worker has
+// learned in `pretrain` episodes (untimed): late training, where a 20,000-episode run spends most
+// of its decisions, differs from the first episodes (short crashes, fast-moving states).
+void bench_learner(int repeat, std::uint64_t episodes, int workers, std::uint64_t seed, std::uint64_t pretrain) {
+  std::unique_ptr<learn::Trainer> learned;
+  if (pretrain > 0) {
+    learn::TrainOptions o;
+    o.episodes = pretrain;
+    o.seed = seed;
+    learned = std::make_unique<learn::Trainer>(o);
+    learned->run_until(pretrain);
+  }
   std::vector<double> dps, secs;
   std::uint64_t decisions = 0;
   for (int r = 0; r < repeat; ++r) {
@@ -66,6 +79,9 @@ void bench_learner(int repeat, std::uint64_t episodes, int workers, std::uint64_
     o.workers = workers;
     o.seed = seed;
     learn::Trainer t(o);  // the table's allocation and initialisation are not timed
+    if (learned) {  // rows whole: between episodes their run counts are empty
+      std::memcpy(t.table().data(), learned->table().data(), sizeof(learn::ParamRow) * t.table().size());
+    }
     const auto t0 = Clock::now();
     t.run_until(episodes);
     const double s = seconds_since(t0);
@@ -74,8 +90,8 @@ void bench_learner(int repeat, std::uint64_t episodes, int workers, std::uint64_
     dps.push_back(static_cast<double>(decisions) / s);
   }
   learn::JsonLine j;
-  j.add("bench", "learner").add("episodes", episodes).add("workers", workers).add("seed", seed)
-      .add("repeat", repeat).add("decisions", decisions).add("median_seconds", median(secs))
+  j.add("bench", "learner").add("episodes", episodes).add("pretrain", pretrain).add("workers", workers)
+      .add("seed", seed).add("repeat", repeat).add("decisions", decisions).add("median_seconds", median(secs))
       .add("decisions_per_second", median(dps))
       .add("min_decisions_per_second", *std::min_element(dps.begin(), dps.end()))
       .add("max_decisions_per_second", *std::max_element(dps.begin(), dps.end()));
@@ -173,6 +189,7 @@ void register_bench(CLI::App& app) {
     std::uint64_t episodes = 3000;
     int workers = 1;
     std::uint64_t seed = 1;
+    std::uint64_t pretrain = 0;
     std::uint64_t steps = 1000000;
     std::string policy, dtype = "f32";
   };
@@ -186,9 +203,11 @@ void register_bench(CLI::App& app) {
   cmd->add_option("--episodes", a->episodes, "learner: episodes of the workload")->check(CLI::Range(1, 1000000))->capture_default_str();
   cmd->add_option("--workers", a->workers, "learner: workers")->check(CLI::Range(1, 64))->capture_default_str();
   cmd->add_option("--seed", a->seed, "learner: seed")->capture_default_str();
+  cmd->add_option("--pretrain", a->pretrain, "learner: start from the table one worker learns in this many episodes (untimed)")
+      ->check(CLI::Range(0, 1000000))->capture_default_str();
   cmd->callback([a] {
     if (a->kind == "sim") bench_sim(a->repeat);
-    if (a->kind == "learner") bench_learner(a->repeat, a->episodes, a->workers, a->seed);
+    if (a->kind == "learner") bench_learner(a->repeat, a->episodes, a->workers, a->seed, a->pretrain);
     if (a->kind == "controller") bench_controller(a->steps, a->policy, a->dtype);
   });
 }
