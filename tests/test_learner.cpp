@@ -291,13 +291,16 @@ TEST_CASE("several workers share the table and learn") {
   t.run_until(o.episodes);
   REQUIRE(t.records().size() == 5000);
   double early = 0, late = 0;
-  for (std::size_t i = 0; i < 500; ++i) {
+  for (std::size_t i = 0; i < 1000; ++i) {
     early += t.records()[i].outcome == sim::Outcome::landed;
-    late += t.records()[4500 + i].outcome == sim::Outcome::landed;
+    late += t.records()[4000 + i].outcome == sim::Outcome::landed;
   }
-  // Measured (seeds 1-3): +0.38 to +0.46 in landing rate. Hogwild is not reproducible: half margin.
-  INFO("landings, first 500 " << early << ", episodes 4501-5000 " << late);
-  CHECK(late - early > 0.19 * 500);
+  // Hogwild is not reproducible, so the margin is set against the null of no learning: landings of
+  // two 1,000-episode windows at the early rate (~35 %) differ by sd ~21, and 100 is ~5 sd.
+  // Measured gain: 327-551 over 18 runs (12 release, 6 ASan two at a time). Windows of 500 with a
+  // margin of 95 failed once under ASan in CI-like load (73: 158 early, 231 late landings).
+  INFO("landings, first 1000 " << early << ", episodes 4001-5000 " << late);
+  CHECK(late - early > 100);
 }
 
 TEST_CASE("a checkpointed and resumed run equals an uninterrupted one") {
