@@ -2,6 +2,7 @@
 // a dense trace, learning, determinism, checkpoints and bad input.
 #include <catch2/catch.hpp>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -228,7 +229,7 @@ TEST_CASE("the queue update equals a dense accumulating trace truncated at L") {
   // The run-merging order against the plain entry-by-entry order, on the same queue.
   std::vector<ParamRow> a(n), b(n);
   for (std::uint32_t i = 0; i < n; ++i)
-    for (int o = 0; o < kParamCount; ++o) a[i].p[o] = b[i].p[o] = 0.01 * o;
+    for (int o = 0; o < kParamCount; ++o) a[i].p[o] = b[i].p[o] = static_cast<Weight>(0.01 * o);
   queue.apply<PlainAccess>(a.data(), 0.3, -0.2, 0.1);
   queue.apply_reference<PlainAccess>(b.data(), 0.3, -0.2, 0.1);
   double diff = 0, top = 0;
@@ -239,6 +240,19 @@ TEST_CASE("the queue update equals a dense accumulating trace truncated at L") {
     }
   // The merged order rounds a run's sum once, the plain order each entry's term: L roundings.
   CHECK(diff <= L * kF32Rounding * top);
+  // The Hogwild workers' access (weights stored two at a time by 8-byte atomics, loaded one by
+  // one) writes and reads exactly what the plain access does.
+  std::vector<ParamRow> c(n);
+  for (std::uint32_t i = 0; i < n; ++i)
+    for (int o = 0; o < kParamCount; ++o) c[i].p[o] = static_cast<Weight>(0.01 * o);
+  queue.apply<SharedAccess>(c.data(), 0.3, -0.2, 0.1);
+  std::uint32_t unequal_writes = 0, unequal_reads = 0;
+  for (std::uint32_t i = 0; i < n; ++i) {
+    unequal_writes += std::memcmp(a[i].p, c[i].p, sizeof a[i].p) != 0;
+    unequal_reads += SharedAccess::load_row(c[i]) != PlainAccess::load_row(a[i]);
+  }
+  CHECK(unequal_writes == 0);
+  CHECK(unequal_reads == 0);
 }
 
 TEST_CASE("one worker: the same seed gives a bit-identical log, and it learns") {

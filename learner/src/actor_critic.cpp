@@ -43,14 +43,10 @@ void add_to(std::array<double, kParamCount>& v, const std::array<double, kParamC
   for (std::size_t o = 0; o < kParamCount; ++o) v[o] += d[o];
 }
 
-// Adds a five-parameter step to a row, written out for the same reason as Agent::values().
+// Adds a five-parameter step to a row.
 template <class Access>
 inline void add_row(ParamRow& row, const double* step) {
-  Access::add(row.p[0], step[0]);
-  Access::add(row.p[1], step[1]);
-  Access::add(row.p[2], step[2]);
-  Access::add(row.p[3], step[3]);
-  Access::add(row.p[4], step[4]);
+  Access::add_row(row, step);
 }
 }  // namespace
 
@@ -492,11 +488,7 @@ std::array<double, kParamCount> Agent<Access>::values(const std::uint32_t* indic
   // The table captured by value: through `this` gcc reloads table_ after every atomic load.
   const ParamRow* const table = table_;
   return fw::linear_outputs<kParamCount>(coder_.layout(), coder_.weights(), indices, [table](std::uint32_t h) {
-    // Written out, not looped: with atomic loads gcc keeps a loop's array in memory and reads it
-    // back with wider loads than it stored, which stalls store forwarding (2.5x slower).
-    const ParamRow& row = table[h];
-    return std::array<double, kParamCount>{Access::load(row.p[0]), Access::load(row.p[1]), Access::load(row.p[2]),
-                                           Access::load(row.p[3]), Access::load(row.p[4])};
+    return Access::load_row(table[h]);
   });
 }
 

@@ -62,19 +62,25 @@ void BM_SimStepContact(benchmark::State& st) {
 }
 BENCHMARK(BM_SimStepContact);
 
-void BM_LearnerValues(benchmark::State& st) {  // the five linear outputs at one state
+// The five linear outputs at one state, for one worker (plain loads) and for Hogwild workers
+// (relaxed atomics): the two access paths' instruction cost, the rows in cache.
+template <class Access>
+void BM_LearnerValues(benchmark::State& st) {
   const learn::TileCoder coder(fw::kPaperConfig);
   learn::ParameterTable table(coder.layout().table_size, coder.weights().sum, {});
-  learn::Agent<learn::PlainAccess> agent(coder, table.data(), {}, 1);
+  learn::Agent<Access> agent(coder, table.data(), {}, 1);
   const auto obs = states(64);
   std::vector<std::vector<std::uint32_t>> idx(64, std::vector<std::uint32_t>(coder.active()));
   for (int i = 0; i < 64; ++i) coder.encode(obs[static_cast<std::size_t>(i)], idx[static_cast<std::size_t>(i)].data());
   std::size_t i = 0;
   for (auto _ : st) benchmark::DoNotOptimize(agent.values(idx[i++ & 63].data()));
 }
-BENCHMARK(BM_LearnerValues);
+BENCHMARK_TEMPLATE(BM_LearnerValues, learn::PlainAccess);
+BENCHMARK_TEMPLATE(BM_LearnerValues, learn::SharedAccess);
 
-void BM_TraceApply(benchmark::State& st) {  // one full-queue update (L = 11 entries of 2,300)
+// One full-queue update (L = 11 entries of 2,300), plain and relaxed-atomic row writes.
+template <class Access>
+void BM_TraceApply(benchmark::State& st) {
   const learn::TileCoder coder(fw::kPaperConfig);
   learn::ParameterTable table(coder.layout().table_size, coder.weights().sum, {});
   learn::TraceQueue queue(coder.layout(), coder.weights());
@@ -84,10 +90,11 @@ void BM_TraceApply(benchmark::State& st) {  // one full-queue update (L = 11 ent
     coder.encode({10.0 + 0.3 * k, 12.0 - 0.4 * k, 1.0, -1.0 - 0.1 * k, 0.1 + 0.02 * k, 0.01}, idx.data());
     queue.push(idx.data(), {0.1, 0.2, 0.3, 0.4});
   }
-  for (auto _ : st) queue.apply<learn::PlainAccess>(table.data(), 1e-3, 1e-4, 1e-5);
+  for (auto _ : st) queue.apply<Access>(table.data(), 1e-3, 1e-4, 1e-5);
   st.SetItemsProcessed(st.iterations() * 11 * coder.active());
 }
-BENCHMARK(BM_TraceApply);
+BENCHMARK_TEMPLATE(BM_TraceApply, learn::PlainAccess);
+BENCHMARK_TEMPLATE(BM_TraceApply, learn::SharedAccess);
 
 void BM_ControllerStep(benchmark::State& st) {
   const learn::TileCoder coder(fw::kPaperConfig);

@@ -166,9 +166,10 @@ inline FamilyWeights family_weights(const Layout& layout) {
 
 // N linear outputs at once, summed per family then weighted: the one summation order of the
 // project (learner and controller agree bit for bit through it). read_at(j) returns
-// std::array<double, N> for active feature j.
+// std::array<double, N> for active feature j. The readers are taken by value: a closure reached
+// through a reference is memory that the learner's atomic loads make gcc reload on every feature.
 template <std::size_t N, class ReadAt>
-std::array<double, N> linear_outputs_by_position(const Layout& layout, const FamilyWeights& weights, ReadAt&& read_at) {
+std::array<double, N> linear_outputs_by_position(const Layout& layout, const FamilyWeights& weights, ReadAt read_at) {
   std::array<double, N> total{};
   for (std::int32_t fi = 0; fi < layout.family_count; ++fi) {
     const FamilyLayout& f = layout.families[static_cast<std::size_t>(fi)];
@@ -193,8 +194,8 @@ std::array<double, N> linear_outputs_by_position(const Layout& layout, const Fam
 // worst case than a loop of its own over indices (measured; both forms sum in the same order).
 template <std::size_t N, class Read>
 std::array<double, N> linear_outputs(const Layout& layout, const FamilyWeights& weights,
-                                     const std::uint32_t* indices, Read&& read) {
-  return linear_outputs_by_position<N>(layout, weights, [&](std::uint32_t j) { return read(indices[j]); });
+                                     const std::uint32_t* indices, Read read) {
+  return linear_outputs_by_position<N>(layout, weights, [read, indices](std::uint32_t j) { return read(indices[j]); });
 }
 
 }  // namespace lander::fw

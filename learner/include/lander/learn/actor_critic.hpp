@@ -5,6 +5,7 @@
 #pragma once
 #include <array>
 #include <atomic>
+#include <cstddef>
 #include <cstdint>
 #include <memory>
 #include <utility>
@@ -86,13 +87,28 @@ class ParameterTable {
   std::uint32_t size_;
 };
 
-// Plain loads and stores: one worker owns the table.
+// Plain loads and stores: one worker owns the table. load_row/add_row: a row's five weights.
 struct PlainAccess {
   static double load(const Weight& x) { return x; }
   static void add(Weight& x, double d) { x = static_cast<Weight>(x + d); }
+  static std::array<double, kParamCount> load_row(const ParamRow& row) {
+    return {row.p[0], row.p[1], row.p[2], row.p[3], row.p[4]};
+  }
+  static void add_row(ParamRow& row, const double* step) {  // gcc vectorises these itself
+    add(row.p[0], step[0]);
+    add(row.p[1], step[1]);
+    add(row.p[2], step[2]);
+    add(row.p[3], step[3]);
+    add(row.p[4], step[4]);
+  }
 };
 // Relaxed atomic loads and stores (not a read-modify-write: Hogwild tolerates a lost update, as the
-// paper's shared-memory training did); well-defined under concurrent access.
+// paper's shared-memory training did); well-defined under concurrent access. Stores go two weights
+// at a time, as 8-byte atomics (a float's atomic store passes through a general register: twice the
+// instructions of the pair); loads one weight at a time, as 4-byte atomics (gcc moves an 8-byte
+// atomic load through a general register too, and splitting it costs more than it saves). Aligned
+// 4- and 8-byte accesses are single-copy atomic on x86-64 and AArch64, so a reader sees each weight
+// before or after a pair's store, never torn. The run counts beside p[4] are never in a pair.
 struct SharedAccess {
   static double load(const Weight& x) {
     return std::atomic_ref<Weight>(const_cast<Weight&>(x)).load(std::memory_order_relaxed);
@@ -100,6 +116,29 @@ struct SharedAccess {
   static void add(Weight& x, double d) {
     std::atomic_ref<Weight> r(x);
     r.store(static_cast<Weight>(r.load(std::memory_order_relaxed) + d), std::memory_order_relaxed);
+  }
+  static std::array<double, kParamCount> load_row(const ParamRow& row) {
+    return {load(row.p[0]), load(row.p[1]), load(row.p[2]), load(row.p[3]), load(row.p[4])};
+  }
+  static void add_row(ParamRow& row, const double* step) {
+    add_pair(&row.p[0], step);
+    add_pair(&row.p[2], step + 2);
+    add(row.p[4], step[4]);
+  }
+
+ private:
+  // Two adjacent weights as one 8-byte vector: converted to f64, stepped and rounded back two at a
+  // time in SSE registers (the same roundings as one by one).
+  using Pair = Weight __attribute__((vector_size(2 * sizeof(Weight)), may_alias));
+  static_assert(alignof(ParamRow) % sizeof(Pair) == 0 && offsetof(ParamRow, p) % sizeof(Pair) == 0,
+                "a row's first four weights form two aligned pairs");
+  static void add_pair(Weight* at, const double* step) {
+    Pair* pair = reinterpret_cast<Pair*>(at);
+    Pair w;
+    __atomic_load(pair, &w, __ATOMIC_RELAXED);
+    w[0] = static_cast<Weight>(w[0] + step[0]);
+    w[1] = static_cast<Weight>(w[1] + step[1]);
+    __atomic_store(pair, &w, __ATOMIC_RELAXED);
   }
 };
 
