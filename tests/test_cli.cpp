@@ -144,6 +144,8 @@ TEST_CASE("bad arguments: one line, a non-zero exit, and an existing run left al
   require_one_line_error(run_lander("train --subsets 1,7 --out " + q(run), dir), "subset");
   require_one_line_error(run_lander("fly " + q(kGolden / "policy_h15.llpb") + " --episodes 0", dir), "--episodes");
   require_one_line_error(run_lander("drop", dir), "--speed");
+  require_one_line_error(run_lander("trian --episodes 5", dir), "unknown command 'trian' (commands: drop, sim,");
+  require_one_line_error(run_lander("", dir), "A subcommand is required");
 
   REQUIRE(run_lander("train --episodes 5 --hash-bits 10 --quiet --out " + q(run), dir).status == 0);
   const std::string log = learn::read_text_file(run / "episodes.csv");

@@ -66,6 +66,19 @@ int main(int argc, char** argv) {
   register_sweep(app);
   register_report(app);
   register_record(app);
+  // CLI11 reports a mistyped command as "A subcommand is required": name it and list the real ones.
+  if (argc > 1 && argv[1][0] != '-') {
+    std::string commands;
+    bool known = false;
+    for (const CLI::App* sub : app.get_subcommands([](CLI::App*) { return true; })) {
+      known = known || sub->get_name() == argv[1];
+      commands += (commands.empty() ? "" : ", ") + sub->get_name();
+    }
+    if (!known) {
+      std::fprintf(stderr, "lander: error: unknown command '%s' (commands: %s)\n", argv[1], commands.c_str());
+      return 2;
+    }
+  }
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
