@@ -8,6 +8,7 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 
 option(LANDER_FUZZ "Build the libFuzzer targets (clang only)" OFF)
 option(LANDER_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(LANDER_TSAN "Build with ThreadSanitizer (the Hogwild workers' shared table)" OFF)
 
 # Flags every target of the project shares: warnings are errors, and no floating-point contraction,
 # so that host (gcc, clang) and Cortex-M results agree bit for bit.
@@ -23,6 +24,10 @@ if(LANDER_SANITIZE)
   target_compile_options(lander_flags INTERFACE -fsanitize=address,undefined -fno-sanitize-recover=all
     -fno-omit-frame-pointer)
   target_link_options(lander_flags INTERFACE -fsanitize=address,undefined)
+endif()
+if(LANDER_TSAN)
+  target_compile_options(lander_flags INTERFACE -fsanitize=thread -fno-omit-frame-pointer)
+  target_link_options(lander_flags INTERFACE -fsanitize=thread)
 endif()
 # libFuzzer builds (preset fuzz, tests/fuzz): every target gets coverage instrumentation and
 # ASan+UBSan, so the fuzzers see into the libraries; only the fuzz executables link libFuzzer.

@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Builds and runs every test with ctest: the release (gcc), clang and ASan+UBSan host builds, then the
+# Builds and runs every test with ctest: the release (gcc), clang and ASan+UBSan host builds, the
+# multi-worker learner tests under ThreadSanitizer, then the
 # Cortex-M7 and Cortex-M4F cross builds, whose images ctest runs under QEMU; then valgrind memcheck
 # of the release build's tests and a bounded libFuzzer run of every fuzz target.
 # Installs missing Debian packages itself.
@@ -11,11 +12,15 @@ ensure_packages "${LANDER_BUILD_PACKAGES[@]}" clang-14 libclang-rt-14-dev libben
   "${LANDER_TARGET_PACKAGES[@]}" valgrind
 
 jobs=$(nproc 2>/dev/null || echo 2)
-for preset in release clang asan cortex-m7 cortex-m4f; do
+for preset in release clang asan tsan cortex-m7 cortex-m4f; do
   echo "== $preset: configure, build, test"
   cmake --preset "$preset" >/dev/null
   cmake --build --preset "$preset" -j "$jobs"
-  ctest --preset "$preset" -j "$jobs"
+  # clang 14's ThreadSanitizer cannot map its shadow memory under the address randomisation of
+  # newer kernels (vm.mmap_rnd_bits > 28): run it with randomisation off.
+  run=()
+  [ "$preset" = tsan ] && run=(setarch "$(uname -m)" -R)
+  "${run[@]}" ctest --preset "$preset" -j "$jobs"
 done
 # Hardening (docs/reliability.md): memcheck of the release build's tests, then each libFuzzer target
 # for a bounded time (LANDER_FUZZ_SECONDS, default 55; two at a time); a finding fails the run.

@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <numeric>
 #include <random>
 
 #include "lander/learn/files.hpp"
@@ -315,6 +316,40 @@ TEST_CASE("several workers share the table and learn") {
   // margin of 95 failed once under ASan in CI-like load (73: 158 early, 231 late landings).
   INFO("landings, first 1000 " << early << ", episodes 4001-5000 " << late);
   CHECK(late - early > 100);
+}
+
+TEST_CASE("two Hogwild workers: each episode logged once, both workers run, the table stays finite") {
+  // Short enough for ThreadSanitizer (the tsan preset runs it): two workers' deferred writes,
+  // re-reads and run counts on one table, every shared access a relaxed atomic.
+  TrainOptions o;
+  o.episodes = 1500;
+  o.workers = 2;
+  Trainer t(o);
+  const auto initial_rngs = t.rng_states();
+  std::vector<std::uint64_t> numbers;  // the callback runs on the workers' threads, one at a time
+  std::uint64_t decisions = 0;
+  t.run_until(o.episodes, [&](std::uint64_t n, const EpisodeRecord& r) {
+    numbers.push_back(n);
+    decisions += static_cast<std::uint64_t>(r.decisions);
+  });
+  REQUIRE(t.records().size() == 1500);
+  std::vector<std::uint64_t> expected(1500);
+  std::iota(expected.begin(), expected.end(), 1);
+  CHECK(numbers == expected);
+  CHECK(t.decisions() == decisions);
+  // Episodes longer than the queue: states left the workers' queues and were written mid-episode.
+  std::int32_t longest = 0;
+  for (const EpisodeRecord& r : t.records()) longest = std::max(longest, r.decisions);
+  CHECK(longest > 2 * fw::kPaperLayout.trace_capacity);
+  const auto rngs = t.rng_states();  // each worker drew: its random stream moved
+  const auto moved = [&](std::size_t w) { return std::memcmp(&rngs[w], &initial_rngs[w], sizeof rngs[w]) != 0; };
+  CHECK(moved(0));
+  CHECK(moved(1));
+  const ParamRow* rows = t.table().data();
+  std::uint32_t non_finite = 0;
+  for (std::uint32_t i = 0; i < t.table().size(); ++i)
+    for (const Weight w : rows[i].p) non_finite += std::isfinite(w) ? 0u : 1u;
+  CHECK(non_finite == 0);
 }
 
 TEST_CASE("a checkpointed and resumed run equals an uninterrupted one") {
