@@ -43,11 +43,6 @@ void add_to(std::array<double, kParamCount>& v, const std::array<double, kParamC
   for (std::size_t o = 0; o < kParamCount; ++o) v[o] += d[o];
 }
 
-// Adds a five-parameter step to a row.
-template <class Access>
-inline void add_row(ParamRow& row, const double* step) {
-  Access::add_row(row, step);
-}
 }  // namespace
 
 double ActorBounds::s0() const { return std::log((sigma0 - sigma_min) / (sigma_max - sigma0)); }
@@ -181,14 +176,14 @@ void TraceQueue::apply(ParamRow* table, double g_critic, double g_thrust, double
       for (std::uint32_t k = 1; k < n; ++k) {
         const std::uint32_t h = entry[k][t];
         if (h != row) {
-          add_row<Access>(table[row], acc);
+          Access::add_row(table[row], acc);
           row = h;
           for (int o = 0; o < kParamCount; ++o) acc[o] = cf[k][o];
         } else {
           for (int o = 0; o < kParamCount; ++o) acc[o] += cf[k][o];
         }
       }
-      add_row<Access>(table[row], acc);
+      Access::add_row(table[row], acc);
     }
   }
 }
@@ -371,7 +366,7 @@ void DeferredTrace::write(ParamRow* table, std::uint32_t seq) const {
     const double w = weights_->weight[static_cast<std::size_t>(fi)];
     const double cw[kParamCount] = {c[0] * w, c[1] * w, c[2] * w, c[3] * w, c[4] * w};
     const std::uint32_t end = f.first_feature + f.tilings;  // else reloaded after every atomic store
-    for (std::uint32_t t = f.first_feature; t < end; ++t) add_row<Access>(table[idx[t]], cw);
+    for (std::uint32_t t = f.first_feature; t < end; ++t) Access::add_row(table[idx[t]], cw);
   }
 }
 

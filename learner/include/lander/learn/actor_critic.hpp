@@ -117,6 +117,8 @@ struct SharedAccess {
     std::atomic_ref<Weight> r(x);
     r.store(static_cast<Weight>(r.load(std::memory_order_relaxed) + d), std::memory_order_relaxed);
   }
+  // Written out, not looped: with atomic loads gcc keeps a loop's array in memory and reads it back
+  // with wider loads than it stored, which stalls store forwarding (2.5x slower).
   static std::array<double, kParamCount> load_row(const ParamRow& row) {
     return {load(row.p[0]), load(row.p[1]), load(row.p[2]), load(row.p[3]), load(row.p[4])};
   }
