@@ -89,7 +89,6 @@ class ParameterTable {
 
 // Plain loads and stores: one worker owns the table. load_row/add_row: a row's five weights.
 struct PlainAccess {
-  static double load(const Weight& x) { return x; }
   static void add(Weight& x, double d) { x = static_cast<Weight>(x + d); }
   static std::array<double, kParamCount> load_row(const ParamRow& row) {
     return {row.p[0], row.p[1], row.p[2], row.p[3], row.p[4]};
@@ -110,9 +109,6 @@ struct PlainAccess {
 // 4- and 8-byte accesses are single-copy atomic on x86-64 and AArch64, so a reader sees each weight
 // before or after a pair's store, never torn. The run counts beside p[4] are never in a pair.
 struct SharedAccess {
-  static double load(const Weight& x) {
-    return std::atomic_ref<Weight>(const_cast<Weight&>(x)).load(std::memory_order_relaxed);
-  }
   static void add(Weight& x, double d) {
     std::atomic_ref<Weight> r(x);
     r.store(static_cast<Weight>(r.load(std::memory_order_relaxed) + d), std::memory_order_relaxed);
@@ -129,6 +125,9 @@ struct SharedAccess {
   }
 
  private:
+  static double load(const Weight& x) {
+    return std::atomic_ref<Weight>(const_cast<Weight&>(x)).load(std::memory_order_relaxed);
+  }
   // Two adjacent weights as one 8-byte vector: converted to f64, stepped and rounded back two at a
   // time in SSE registers (the same roundings as one by one).
   using Pair = Weight __attribute__((vector_size(2 * sizeof(Weight)), may_alias));
