@@ -241,8 +241,8 @@ TEST_CASE("the queue update equals a dense accumulating trace truncated at L") {
     }
   // The merged order rounds a run's sum once, the plain order each entry's term: L roundings.
   CHECK(diff <= L * kF32Rounding * top);
-  // The Hogwild workers' access (weights stored two at a time by 8-byte atomics, loaded one by
-  // one) writes and reads exactly what the plain access does.
+  // The Hogwild workers' access (on x86-64 four weights at a time by SSE, elsewhere and under
+  // TSan by atomics) writes and reads exactly what the plain access does.
   std::vector<ParamRow> c(n);
   for (std::uint32_t i = 0; i < n; ++i)
     for (int o = 0; o < kParamCount; ++o) c[i].p[o] = static_cast<Weight>(0.01 * o);

@@ -1,13 +1,17 @@
 // The learner of SPEC 4: a TD(lambda) critic and two AC-S actors (thrust, RCS) with truncated-normal
 // policies, sharing one tile coder and one bounded trace queue. The five per-feature parameters live
-// together (one row per hashed feature). Access policies choose plain memory (one worker) or relaxed
-// atomics (Hogwild workers sharing the table without locks and without data-race UB).
+// together (one row per hashed feature). Access policies choose plain memory (one worker) or
+// untorn accesses (Hogwild workers sharing the table without locks and without data-race UB).
 #pragma once
 #include <array>
 #include <atomic>
+#if defined(__x86_64__)
+#include <immintrin.h>
+#endif
 #include <cstddef>
 #include <cstdint>
 #include <memory>
+#include <type_traits>
 #include <utility>
 #include <vector>
 
@@ -101,18 +105,67 @@ struct PlainAccess {
     add(row.p[4], step[4]);
   }
 };
-// Relaxed atomic loads and stores (not a read-modify-write: Hogwild tolerates a lost update, as the
-// paper's shared-memory training did); well-defined under concurrent access. Stores go two weights
-// at a time, as 8-byte atomics (a float's atomic store passes through a general register: twice the
-// instructions of the pair); loads one weight at a time, as 4-byte atomics (gcc moves an 8-byte
-// atomic load through a general register too, and splitting it costs more than it saves). Aligned
-// 4- and 8-byte accesses are single-copy atomic on x86-64 and AArch64, so a reader sees each weight
-// before or after a pair's store, never torn. The run counts beside p[4] are never in a pair.
+// Hogwild access: every weight is read and written whole, never torn, and no access is a C++ data
+// race (not a read-modify-write: Hogwild tolerates a lost update, as the paper's shared-memory
+// training did). Two implementations of the same accesses:
+// - x86-64: a row's first four weights as one aligned 16-byte SSE load or store and p[4] as a
+//   4-byte one, the instructions gcc emits for the plain rows. They are written as asm, which the
+//   compiler neither splits, merges nor drops, and which is no C++ access; the hardware reads and
+//   writes each aligned 4-byte element of them in one piece (x86-64's single-copy atomicity), as a
+//   relaxed atomic would. A C++ atomic cannot say this: std::atomic_ref of 16 bytes takes a lock,
+//   and gcc moves 4- and 8-byte atomics through general registers (one Hogwild decision took 1.32x
+//   the instructions of a one-worker decision that way; 1.16x this way).
+// - elsewhere, and under ThreadSanitizer (so that it checks the same pattern of accesses): relaxed
+//   std::atomic_ref loads of each weight and 8-byte atomic stores of the pairs (p[0..1], p[2..3]).
+// The run counts beside p[4] are never in a wide access.
+#if defined(__x86_64__) && defined(__SSE2__) && !defined(__SANITIZE_THREAD__)
+#if defined(__has_feature)
+#if !__has_feature(thread_sanitizer)
+#define LANDER_HOGWILD_SSE 1
+#endif
+#else
+#define LANDER_HOGWILD_SSE 1
+#endif
+#endif
 struct SharedAccess {
   static void add(Weight& x, double d) {
     std::atomic_ref<Weight> r(x);
     r.store(static_cast<Weight>(r.load(std::memory_order_relaxed) + d), std::memory_order_relaxed);
   }
+#if LANDER_HOGWILD_SSE
+  static std::array<double, kParamCount> load_row(const ParamRow& row) {
+    const __m128 four = load4(row.p);
+    const __m128d lo = _mm_cvtps_pd(four);
+    const __m128d hi = _mm_cvtps_pd(_mm_movehl_ps(four, four));
+    return {lo[0], lo[1], hi[0], hi[1], load1(row.p[4])};
+  }
+  static void add_row(ParamRow& row, const double* step) {
+    const __m128 four = load4(row.p);
+    const __m128d lo = _mm_add_pd(_mm_cvtps_pd(four), _mm_loadu_pd(step));
+    const __m128d hi = _mm_add_pd(_mm_cvtps_pd(_mm_movehl_ps(four, four)), _mm_loadu_pd(step + 2));
+    store4(row.p, _mm_movelh_ps(_mm_cvtpd_ps(lo), _mm_cvtpd_ps(hi)));  // the casts' roundings
+    store1(row.p[4], static_cast<Weight>(load1(row.p[4]) + step[4]));
+  }
+
+ private:
+  using Four = Weight[4];
+  static_assert(std::is_same_v<Weight, float>, "the SSE accesses move f32 weights");
+  static_assert(alignof(ParamRow) % 16 == 0 && offsetof(ParamRow, p) % 16 == 0, "p[0..3] is 16-byte aligned");
+  static __m128 load4(const Weight* at) {
+    __m128 v;
+    asm volatile("movaps %1, %0" : "=x"(v) : "m"(*reinterpret_cast<const Four*>(at)));
+    return v;
+  }
+  static void store4(Weight* at, __m128 v) {
+    asm volatile("movaps %1, %0" : "=m"(*reinterpret_cast<Four*>(at)) : "x"(v));
+  }
+  static Weight load1(const Weight& x) {
+    Weight v;
+    asm volatile("movss %1, %0" : "=x"(v) : "m"(x));
+    return v;
+  }
+  static void store1(Weight& x, Weight v) { asm volatile("movss %1, %0" : "=m"(x) : "x"(v)); }
+#else
   // Written out, not looped: with atomic loads gcc keeps a loop's array in memory and reads it back
   // with wider loads than it stored, which stalls store forwarding (2.5x slower).
   static std::array<double, kParamCount> load_row(const ParamRow& row) {
@@ -129,7 +182,7 @@ struct SharedAccess {
     return std::atomic_ref<Weight>(const_cast<Weight&>(x)).load(std::memory_order_relaxed);
   }
   // Two adjacent weights as one 8-byte vector: converted to f64, stepped and rounded back two at a
-  // time in SSE registers (the same roundings as one by one).
+  // time (the same roundings as one by one).
   using Pair = Weight __attribute__((vector_size(2 * sizeof(Weight)), may_alias));
   static_assert(alignof(ParamRow) % sizeof(Pair) == 0 && offsetof(ParamRow, p) % sizeof(Pair) == 0,
                 "a row's first four weights form two aligned pairs");
@@ -141,6 +194,7 @@ struct SharedAccess {
     w[1] = static_cast<Weight>(w[1] + step[1]);
     __atomic_store(pair, &w, __ATOMIC_RELAXED);
   }
+#endif
 };
 
 // mu (clamped to [a_min - 3 sigma, a_max + 3 sigma]) and sigma of one actor at one state.
