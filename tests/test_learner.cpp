@@ -274,6 +274,26 @@ TEST_CASE("one worker: the same seed gives a bit-identical log, and it learns") 
   CHECK(c.records()[0].ret != a.records()[0].ret);
 }
 
+TEST_CASE("the AVX2 loops learn bit for bit what the baseline loops learn") {
+  TrainOptions o = small_options(2000);
+  o.coder.hash_bits = 20;  // deferred writes: enter(), the plain writes and reads all run
+  const Simd before = simd();
+  set_simd(Simd::baseline);
+  Trainer base(o);
+  set_simd(Simd::avx2);
+  const bool avx2 = simd() == Simd::avx2;
+  Trainer fast(o);
+  set_simd(before);
+  if (!avx2) WARN("this CPU has no AVX2: both trainers run the baseline loops");
+  base.run_until(o.episodes);
+  fast.run_until(o.episodes);
+  for (std::size_t i = 0; i < base.records().size(); ++i) {
+    REQUIRE(base.records()[i].ret == fast.records()[i].ret);
+    REQUIRE(base.records()[i].decisions == fast.records()[i].decisions);
+  }
+  CHECK(std::memcmp(base.table().data(), fast.table().data(), sizeof(ParamRow) * base.table().size()) == 0);
+}
+
 TEST_CASE("a smoke run learns: returns and landings rise") {
   // Measured over seeds 1-5 with the paper's settings: the first 500 episodes have mean return -1.96
   // to -1.76 and land 30-34 %; episodes 4501-5000 -1.36 to -0.69 and 76-91 %. The smallest gains

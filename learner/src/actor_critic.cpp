@@ -11,6 +11,29 @@
 
 namespace lander::learn {
 
+// AVX2 versions of the hot loops (see Simd): the same source compiled for AVX2, with every call in
+// it inlined so that the loops themselves are.
+#if defined(__x86_64__)
+#define LANDER_AVX2 [[gnu::target("avx2"), gnu::flatten]]
+#else
+#define LANDER_AVX2 [[gnu::flatten]]
+#endif
+
+namespace {
+Simd detected_simd() {
+#if defined(__x86_64__)
+  __builtin_cpu_init();  // may run before libgcc's own initialiser
+  return __builtin_cpu_supports("avx2") ? Simd::avx2 : Simd::baseline;
+#else
+  return Simd::baseline;
+#endif
+}
+std::atomic<Simd> chosen_simd{detected_simd()};
+}  // namespace
+
+Simd simd() { return chosen_simd.load(std::memory_order_relaxed); }
+void set_simd(Simd s) { chosen_simd.store(s == Simd::avx2 ? detected_simd() : Simd::baseline, std::memory_order_relaxed); }
+
 namespace {
 // (gamma lambda)^k for k below the trace capacity: the decay of the k-th newest entry.
 std::vector<double> decay_powers(const fw::Layout& layout) {
@@ -198,6 +221,7 @@ DeferredTrace::DeferredTrace(const TileCoder& coder)
       active_(coder.active()),
       capacity_(static_cast<std::uint32_t>(coder.layout().trace_capacity)),
       slots_(capacity_ + 1),
+      avx2_(simd() == Simd::avx2),
       position_weight_(coder.feature_weights()),
       decay_power_(decay_powers(coder.layout())),
       states_(static_cast<std::size_t>(slots_) * active_),
@@ -304,6 +328,16 @@ std::uint32_t DeferredTrace::changed_positions(const std::uint32_t* x, const std
 }
 
 void DeferredTrace::enter(const ParamRow* table) {
+  if (avx2_) {
+    enter_rows_avx2(table);
+  } else {
+    enter_rows(table);
+  }
+}
+
+LANDER_AVX2 void DeferredTrace::enter_rows_avx2(const ParamRow* table) { enter_rows(table); }
+
+void DeferredTrace::enter_rows(const ParamRow* table) {
   const std::uint32_t seq = entered_;
   const std::uint32_t* x = state(seq);
   // Runs start where the row differs from the previous state (everywhere in the first).
@@ -356,18 +390,31 @@ void DeferredTrace::enter(const ParamRow* table) {
   }
 }
 
+namespace {
+// One queued state's coefficients, c_o w_f for parameter o of every row of family f.
 template <class Access>
-void DeferredTrace::write(ParamRow* table, std::uint32_t seq) const {
-  const fw::Layout& L = *layout_;
-  const std::uint32_t* idx = state(seq);
-  const std::array<double, kParamCount>& c = coefficient_[seq % slots_];
+void write_state(const fw::Layout& L, const fw::FamilyWeights& weights, const std::uint32_t* idx,
+                 const std::array<double, kParamCount>& c, ParamRow* table) {
   for (std::int32_t fi = 0; fi < L.family_count; ++fi) {
     const fw::FamilyLayout& f = L.families[static_cast<std::size_t>(fi)];
-    const double w = weights_->weight[static_cast<std::size_t>(fi)];
+    const double w = weights.weight[static_cast<std::size_t>(fi)];
     const double cw[kParamCount] = {c[0] * w, c[1] * w, c[2] * w, c[3] * w, c[4] * w};
     const std::uint32_t end = f.first_feature + f.tilings;  // else reloaded after every atomic store
     for (std::uint32_t t = f.first_feature; t < end; ++t) Access::add_row(table[idx[t]], cw);
   }
+}
+}  // namespace
+
+template <class Access>
+void DeferredTrace::write(ParamRow* table, std::uint32_t seq) const {
+  if constexpr (std::is_same_v<Access, PlainAccess>) {
+    if (avx2_) return write_plain_avx2(table, seq);
+  }
+  write_state<Access>(*layout_, *weights_, state(seq), coefficient_[seq % slots_], table);
+}
+
+LANDER_AVX2 void DeferredTrace::write_plain_avx2(ParamRow* table, std::uint32_t seq) const {
+  write_state<PlainAccess>(*layout_, *weights_, state(seq), coefficient_[seq % slots_], table);
 }
 
 template <class Access>
@@ -467,6 +514,7 @@ Agent<Access>::Agent(const TileCoder& coder, ParamRow* table, const AgentOptions
       deferred_(coder),
       scheme_(Scheme::queue),
       worker_(worker),
+      avx2_(simd() == Simd::avx2),
       current_(coder.active()),
       next_(coder.active()) {
   set_scheme(DeferredTrace::suitable(coder.layout()) ? Scheme::deferred : Scheme::queue);
@@ -478,13 +526,29 @@ void Agent<Access>::set_scheme(Scheme scheme) {
   scheme_ = scheme;
 }
 
+namespace {
 template <class Access>
-std::array<double, kParamCount> Agent<Access>::values(const std::uint32_t* indices) const {
-  // The table captured by value: through `this` gcc reloads table_ after every atomic load.
-  const ParamRow* const table = table_;
-  return fw::linear_outputs<kParamCount>(coder_.layout(), coder_.weights(), indices, [table](std::uint32_t h) {
+std::array<double, kParamCount> row_values(const fw::Layout& layout, const fw::FamilyWeights& weights,
+                                           const std::uint32_t* indices, const ParamRow* table) {
+  // The table captured by value: through a reference gcc reloads it after every atomic load.
+  return fw::linear_outputs<kParamCount>(layout, weights, indices, [table](std::uint32_t h) {
     return Access::load_row(table[h]);
   });
+}
+LANDER_AVX2 std::array<double, kParamCount> plain_row_values_avx2(const fw::Layout& layout,
+                                                                  const fw::FamilyWeights& weights,
+                                                                  const std::uint32_t* indices,
+                                                                  const ParamRow* table) {
+  return row_values<PlainAccess>(layout, weights, indices, table);
+}
+}  // namespace
+
+template <class Access>
+std::array<double, kParamCount> Agent<Access>::values(const std::uint32_t* indices) const {
+  if constexpr (std::is_same_v<Access, PlainAccess>) {
+    if (avx2_) return plain_row_values_avx2(coder_.layout(), coder_.weights(), indices, table_);
+  }
+  return row_values<Access>(coder_.layout(), coder_.weights(), indices, table_);
 }
 
 template <class Access>

@@ -24,6 +24,16 @@
 
 namespace lander::learn {
 
+// The instruction set of the one-worker path's hottest loops (the table reads, the deferred writes,
+// DeferredTrace::enter): the baseline x86-64 build, or AVX2 versions of the same loops where the CPU
+// has it. Both compute the same bits: the same operations in the same order, in f64 or integers,
+// and no FMA (AVX2 does not enable it; the build has -ffp-contract=off). The test "the AVX2 loops
+// learn bit for bit what the baseline loops learn" holds them to it. avx2 is the default where the
+// CPU supports it; set_simd applies to agents constructed afterwards (baseline on other targets).
+enum class Simd { baseline, avx2 };
+Simd simd();
+void set_simd(Simd simd);
+
 enum Param : int { kCritic = 0, kThrustMu = 1, kThrustS = 2, kRcsMu = 3, kRcsS = 4, kParamCount = 5 };
 
 // One actor's action range, sigma range and initial values (SPEC 4).
@@ -297,12 +307,16 @@ class DeferredTrace {
   void remove_run(std::uint32_t row, std::uint32_t position);
   template <class Access>
   void write(ParamRow* table, std::uint32_t seq) const;
+  void enter_rows(const ParamRow* table);
+  void enter_rows_avx2(const ParamRow* table);  // enter_rows compiled for AVX2
+  void write_plain_avx2(ParamRow* table, std::uint32_t seq) const;  // write<PlainAccess> for AVX2
 
   const fw::Layout* layout_;
   const fw::FamilyWeights* weights_;
   std::uint32_t active_;
   std::uint32_t capacity_;  // L
   std::uint32_t slots_;     // L + 1: the queue and the incoming state
+  bool avx2_;               // simd() when constructed
   std::vector<double> position_weight_;
   std::vector<double> decay_power_;
   std::vector<std::uint32_t> states_;                         // slots x active
@@ -391,6 +405,7 @@ class Agent {
   DeferredTrace deferred_;
   Scheme scheme_;
   int worker_;
+  bool avx2_;  // simd() when constructed
   bool check_overlaps_ = false;
   double max_overlap_error_ = 0.0;
   std::vector<std::uint32_t> current_, next_;
