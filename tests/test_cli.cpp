@@ -185,5 +185,11 @@ TEST_CASE("bench learner times a fresh table or one pretrained by one worker, th
   const std::uint64_t late = decisions(" --pretrain 300");
   CHECK(late == decisions(" --pretrain 300"));
   CHECK(late != fresh);  // the same 20 initial states flown by a table that has learned
+  // The baseline loops make the same decisions, and the line says which loops ran.
+  const Ran base = run_lander("bench learner --episodes 20 --repeat 1 --seed 3 --pretrain 300 --simd baseline", dir);
+  REQUIRE(base.status == 0);
+  CHECK(last_json(base)["simd"] == "baseline");
+  CHECK(last_json(base)["decisions"] == late);
   require_one_line_error(run_lander("bench learner --pretrain -1", dir), "--pretrain");
+  require_one_line_error(run_lander("bench learner --simd sse9", dir), "--simd");
 }

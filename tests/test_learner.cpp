@@ -292,6 +292,31 @@ TEST_CASE("the AVX2 loops learn bit for bit what the baseline loops learn") {
     REQUIRE(base.records()[i].decisions == fast.records()[i].decisions);
   }
   CHECK(std::memcmp(base.table().data(), fast.table().data(), sizeof(ParamRow) * base.table().size()) == 0);
+  // The Hogwild access (its re-reads and SSE or VEX moves), with one agent alone on a table: the
+  // same episodes again.
+  fw::TileCoderConfig cfg = fw::kPaperConfig;
+  cfg.hash_bits = 20;
+  const TileCoder coder(cfg);
+  const AgentOptions opt;
+  ParameterTable ta(coder.layout().table_size, coder.weights().sum, opt);
+  ParameterTable tb(coder.layout().table_size, coder.weights().sum, opt);
+  set_simd(Simd::baseline);
+  Agent<SharedAccess> a(coder, ta.data(), opt, 5);
+  set_simd(Simd::avx2);
+  Agent<SharedAccess> b(coder, tb.data(), opt, 5);
+  set_simd(before);
+  REQUIRE(a.scheme() == Agent<SharedAccess>::Scheme::deferred);
+  sim::Episode ea, eb;
+  std::int64_t decisions = 0;
+  for (int i = 0; i < 300; ++i) {
+    const EpisodeRecord ra = a.run_episode(ea);
+    const EpisodeRecord rb = b.run_episode(eb);
+    REQUIRE(ra.ret == rb.ret);
+    REQUIRE(ra.decisions == rb.decisions);
+    decisions += ra.decisions;
+  }
+  CHECK(decisions > 2000);
+  CHECK(std::memcmp(ta.data(), tb.data(), sizeof(ParamRow) * ta.size()) == 0);
 }
 
 TEST_CASE("a smoke run learns: returns and landings rise") {

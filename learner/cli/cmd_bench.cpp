@@ -62,7 +62,14 @@ void bench_sim(int repeat) {
 // `episodes` episodes from a fresh table, or, with pretrain > 0, from the table one worker has
 // learned in `pretrain` episodes (untimed): late training, where a 20,000-episode run spends most
 // of its decisions, differs from the first episodes (short crashes, fast-moving states).
-void bench_learner(int repeat, std::uint64_t episodes, int workers, std::uint64_t seed, std::uint64_t pretrain) {
+// simd: "auto" (what the CPU has), "baseline" or "avx2" (the learner's hot loops; the same results).
+void bench_learner(int repeat, std::uint64_t episodes, int workers, std::uint64_t seed, std::uint64_t pretrain,
+                   const std::string& simd) {
+  if (simd != "auto") {
+    const learn::Simd wanted = simd == "avx2" ? learn::Simd::avx2 : learn::Simd::baseline;
+    learn::set_simd(wanted);
+    if (learn::simd() != wanted) throw UsageError("--simd avx2: this CPU has no AVX2");
+  }
   std::unique_ptr<learn::Trainer> learned;
   if (pretrain > 0) {
     learn::TrainOptions o;
@@ -91,7 +98,7 @@ void bench_learner(int repeat, std::uint64_t episodes, int workers, std::uint64_
   }
   learn::JsonLine j;
   j.add("bench", "learner").add("episodes", episodes).add("pretrain", pretrain).add("workers", workers)
-      .add("seed", seed).add("repeat", repeat).add("decisions", decisions).add("median_seconds", median(secs))
+      .add("simd", learn::simd() == learn::Simd::avx2 ? "avx2" : "baseline").add("seed", seed).add("repeat", repeat).add("decisions", decisions).add("median_seconds", median(secs))
       .add("decisions_per_second", median(dps))
       .add("min_decisions_per_second", *std::min_element(dps.begin(), dps.end()))
       .add("max_decisions_per_second", *std::max_element(dps.begin(), dps.end()));
@@ -191,7 +198,7 @@ void register_bench(CLI::App& app) {
     std::uint64_t seed = 1;
     std::uint64_t pretrain = 0;
     std::uint64_t steps = 1000000;
-    std::string policy, dtype = "f32";
+    std::string policy, dtype = "f32", simd = "auto";
   };
   auto a = std::make_shared<Args>();
   CLI::App* cmd = app.add_subcommand("bench", "Time a fixed workload: sim, learner, controller");
@@ -205,9 +212,11 @@ void register_bench(CLI::App& app) {
   cmd->add_option("--seed", a->seed, "learner: seed")->capture_default_str();
   cmd->add_option("--pretrain", a->pretrain, "learner: start from the table one worker learns in this many episodes (untimed)")
       ->check(CLI::Range(0, 1000000))->capture_default_str();
+  cmd->add_option("--simd", a->simd, "learner: the hot loops' instructions, auto (what the CPU has), baseline or avx2")
+      ->check(CLI::IsMember({"auto", "baseline", "avx2"}))->capture_default_str();
   cmd->callback([a] {
     if (a->kind == "sim") bench_sim(a->repeat);
-    if (a->kind == "learner") bench_learner(a->repeat, a->episodes, a->workers, a->seed, a->pretrain);
+    if (a->kind == "learner") bench_learner(a->repeat, a->episodes, a->workers, a->seed, a->pretrain, a->simd);
     if (a->kind == "controller") bench_controller(a->steps, a->policy, a->dtype);
   });
 }

@@ -407,14 +407,16 @@ void write_state(const fw::Layout& L, const fw::FamilyWeights& weights, const st
 
 template <class Access>
 void DeferredTrace::write(ParamRow* table, std::uint32_t seq) const {
-  if constexpr (std::is_same_v<Access, PlainAccess>) {
-    if (avx2_) return write_plain_avx2(table, seq);
-  }
+  if (avx2_) return write_avx2(table, seq, std::is_same_v<Access, SharedAccess>);
   write_state<Access>(*layout_, *weights_, state(seq), coefficient_[seq % slots_], table);
 }
 
-LANDER_AVX2 void DeferredTrace::write_plain_avx2(ParamRow* table, std::uint32_t seq) const {
-  write_state<PlainAccess>(*layout_, *weights_, state(seq), coefficient_[seq % slots_], table);
+LANDER_AVX2 void DeferredTrace::write_avx2(ParamRow* table, std::uint32_t seq, bool shared) const {
+  if (shared) {
+    write_state<SharedAccessVex>(*layout_, *weights_, state(seq), coefficient_[seq % slots_], table);
+  } else {
+    write_state<PlainAccess>(*layout_, *weights_, state(seq), coefficient_[seq % slots_], table);
+  }
 }
 
 template <class Access>
@@ -535,18 +537,18 @@ std::array<double, kParamCount> row_values(const fw::Layout& layout, const fw::F
     return Access::load_row(table[h]);
   });
 }
-LANDER_AVX2 std::array<double, kParamCount> plain_row_values_avx2(const fw::Layout& layout,
-                                                                  const fw::FamilyWeights& weights,
-                                                                  const std::uint32_t* indices,
-                                                                  const ParamRow* table) {
+LANDER_AVX2 std::array<double, kParamCount> row_values_avx2(const fw::Layout& layout, const fw::FamilyWeights& weights,
+                                                            const std::uint32_t* indices, const ParamRow* table,
+                                                            bool shared) {
+  if (shared) return row_values<SharedAccessVex>(layout, weights, indices, table);
   return row_values<PlainAccess>(layout, weights, indices, table);
 }
 }  // namespace
 
 template <class Access>
 std::array<double, kParamCount> Agent<Access>::values(const std::uint32_t* indices) const {
-  if constexpr (std::is_same_v<Access, PlainAccess>) {
-    if (avx2_) return plain_row_values_avx2(coder_.layout(), coder_.weights(), indices, table_);
+  if (avx2_) {
+    return row_values_avx2(coder_.layout(), coder_.weights(), indices, table_, std::is_same_v<Access, SharedAccess>);
   }
   return row_values<Access>(coder_.layout(), coder_.weights(), indices, table_);
 }

@@ -24,7 +24,7 @@
 
 namespace lander::learn {
 
-// The instruction set of the one-worker path's hottest loops (the table reads, the deferred writes,
+// The instruction set of the learner's hottest loops (the table reads, the deferred writes,
 // DeferredTrace::enter): the baseline x86-64 build, or AVX2 versions of the same loops where the CPU
 // has it. Both compute the same bits: the same operations in the same order, in f64 or integers,
 // and no FMA (AVX2 does not enable it; the build has -ffp-contract=off). The test "the AVX2 loops
@@ -207,6 +207,43 @@ struct SharedAccess {
 #endif
 };
 
+// SharedAccess for the AVX2 loops (see Simd): the same moves, VEX-encoded, four weights converted
+// at once (the same roundings).
+#if LANDER_HOGWILD_SSE
+struct SharedAccessVex {
+  [[gnu::target("avx2")]] static std::array<double, kParamCount> load_row(const ParamRow& row) {
+    const __m256d four = _mm256_cvtps_pd(load4(row.p));
+    return {four[0], four[1], four[2], four[3], load1(row.p[4])};
+  }
+  [[gnu::target("avx2")]] static void add_row(ParamRow& row, const double* step) {
+    const __m256d four = _mm256_add_pd(_mm256_cvtps_pd(load4(row.p)), _mm256_loadu_pd(step));
+    store4(row.p, _mm256_cvtpd_ps(four));
+    store1(row.p[4], static_cast<Weight>(load1(row.p[4]) + step[4]));
+  }
+
+ private:
+  using Four = Weight[4];
+  [[gnu::target("avx2")]] static __m128 load4(const Weight* at) {
+    __m128 v;
+    asm volatile("vmovaps %1, %0" : "=x"(v) : "m"(*reinterpret_cast<const Four*>(at)));
+    return v;
+  }
+  [[gnu::target("avx2")]] static void store4(Weight* at, __m128 v) {
+    asm volatile("vmovaps %1, %0" : "=m"(*reinterpret_cast<Four*>(at)) : "x"(v));
+  }
+  [[gnu::target("avx2")]] static Weight load1(const Weight& x) {
+    Weight v;
+    asm volatile("vmovss %1, %0" : "=x"(v) : "m"(x));
+    return v;
+  }
+  [[gnu::target("avx2")]] static void store1(Weight& x, Weight v) {
+    asm volatile("vmovss %1, %0" : "=m"(x) : "x"(v));
+  }
+};
+#else
+using SharedAccessVex = SharedAccess;
+#endif
+
 // mu (clamped to [a_min - 3 sigma, a_max + 3 sigma]) and sigma of one actor at one state.
 struct ActorState {
   double mu;
@@ -309,7 +346,7 @@ class DeferredTrace {
   void write(ParamRow* table, std::uint32_t seq) const;
   void enter_rows(const ParamRow* table);
   void enter_rows_avx2(const ParamRow* table);  // enter_rows compiled for AVX2
-  void write_plain_avx2(ParamRow* table, std::uint32_t seq) const;  // write<PlainAccess> for AVX2
+  void write_avx2(ParamRow* table, std::uint32_t seq, bool shared) const;  // write<Plain or SharedAccess>
 
   const fw::Layout* layout_;
   const fw::FamilyWeights* weights_;
