@@ -98,7 +98,8 @@ void bench_learner(int repeat, std::uint64_t episodes, int workers, std::uint64_
   }
   learn::JsonLine j;
   j.add("bench", "learner").add("episodes", episodes).add("pretrain", pretrain).add("workers", workers)
-      .add("simd", learn::simd() == learn::Simd::avx2 ? "avx2" : "baseline").add("seed", seed).add("repeat", repeat).add("decisions", decisions).add("median_seconds", median(secs))
+      .add("simd", learn::simd() == learn::Simd::avx2 ? "avx2" : "baseline")
+      .add("seed", seed).add("repeat", repeat).add("decisions", decisions).add("median_seconds", median(secs))
       .add("decisions_per_second", median(dps))
       .add("min_decisions_per_second", *std::min_element(dps.begin(), dps.end()))
       .add("max_decisions_per_second", *std::max_element(dps.begin(), dps.end()));

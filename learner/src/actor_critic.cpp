@@ -516,7 +516,6 @@ Agent<Access>::Agent(const TileCoder& coder, ParamRow* table, const AgentOptions
       deferred_(coder),
       scheme_(Scheme::queue),
       worker_(worker),
-      avx2_(simd() == Simd::avx2),
       current_(coder.active()),
       next_(coder.active()) {
   set_scheme(DeferredTrace::suitable(coder.layout()) ? Scheme::deferred : Scheme::queue);
@@ -547,7 +546,7 @@ LANDER_AVX2 std::array<double, kParamCount> row_values_avx2(const fw::Layout& la
 
 template <class Access>
 std::array<double, kParamCount> Agent<Access>::values(const std::uint32_t* indices) const {
-  if (avx2_) {
+  if (deferred_.avx2()) {  // one choice for the agent's reads and its trace's writes
     return row_values_avx2(coder_.layout(), coder_.weights(), indices, table_, std::is_same_v<Access, SharedAccess>);
   }
   return row_values<Access>(coder_.layout(), coder_.weights(), indices, table_);

@@ -330,6 +330,8 @@ class DeferredTrace {
   // Test oracle: the largest |overlap - phi_k . phi_newest| over queued k, the dot products computed
   // by sorting both vectors' rows.
   double overlap_error() const;
+  // Whether this trace's loops, and its agent's table reads, run the AVX2 versions (see Simd).
+  bool avx2() const { return avx2_; }
 
  private:
   static constexpr std::uint16_t kNone = RunOwner::kNone, kShared = RunOwner::kShared;
@@ -442,7 +444,6 @@ class Agent {
   DeferredTrace deferred_;
   Scheme scheme_;
   int worker_;
-  bool avx2_;  // simd() when constructed
   bool check_overlaps_ = false;
   double max_overlap_error_ = 0.0;
   std::vector<std::uint32_t> current_, next_;
