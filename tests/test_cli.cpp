@@ -193,3 +193,22 @@ TEST_CASE("bench learner times a fresh table or one pretrained by one worker, th
   require_one_line_error(run_lander("bench learner --pretrain -1", dir), "--pretrain");
   require_one_line_error(run_lander("bench learner --simd sse9", dir), "--simd");
 }
+
+TEST_CASE("bench learner --independent runs one-worker trainers side by side, each its share of the episodes") {
+  const test::TempDir dir("cli-bench-independent");
+  const auto run = [&dir](const std::string& args) {
+    const Ran r = run_lander("bench learner --repeat 1 " + args, dir);  // fresh tables: the same for every seed
+    REQUIRE(r.status == 0);
+    return last_json(r);
+  };
+  const nlohmann::json both = run("--episodes 21 --seed 3 --workers 2 --independent");
+  CHECK(both["independent"] == true);
+  CHECK(both["workers"] == 2);
+  // Trainer k has seed 3 + k and runs episodes k, k + 2, ...: 11 and 10 of them, as one worker would.
+  const nlohmann::json first = run("--episodes 11 --seed 3");
+  const nlohmann::json second = run("--episodes 10 --seed 4");
+  CHECK(first["independent"] == false);
+  CHECK(both["decisions"].get<std::uint64_t>() ==
+        first["decisions"].get<std::uint64_t>() + second["decisions"].get<std::uint64_t>());
+  CHECK(run("--episodes 11 --seed 3 --independent")["decisions"] == first["decisions"]);
+}

@@ -7,6 +7,8 @@
 #include <cstdio>
 #include <cstring>
 #include <memory>
+#include <numeric>
+#include <thread>
 #include <vector>
 
 #include "cli.hpp"
@@ -63,8 +65,12 @@ void bench_sim(int repeat) {
 // learned in `pretrain` episodes (untimed): late training, where a 20,000-episode run spends most
 // of its decisions, differs from the first episodes (short crashes, fast-moving states).
 // simd: "auto" (what the CPU has), "baseline" or "avx2" (the learner's hot loops; the same results).
+// independent: instead of `workers` Hogwild workers on one table, as many one-worker trainers on
+// tables of their own (seeds seed, seed + 1, ...), the episodes split between them, each in its own
+// thread: what the machine gives this code when nothing is shared, the ceiling of the Hogwild ratio.
+// Its decisions per second are the sum of the trainers' own rates.
 void bench_learner(int repeat, std::uint64_t episodes, int workers, std::uint64_t seed, std::uint64_t pretrain,
-                   const std::string& simd) {
+                   const std::string& simd, bool independent) {
   if (simd != "auto") {
     const learn::Simd wanted = simd == "avx2" ? learn::Simd::avx2 : learn::Simd::baseline;
     learn::set_simd(wanted);
@@ -80,24 +86,49 @@ void bench_learner(int repeat, std::uint64_t episodes, int workers, std::uint64_
   }
   std::vector<double> dps, secs;
   std::uint64_t decisions = 0;
+  const int trainers = independent ? workers : 1;
   for (int r = 0; r < repeat; ++r) {
-    learn::TrainOptions o;
-    o.episodes = episodes;
-    o.workers = workers;
-    o.seed = seed;
-    learn::Trainer t(o);  // the table's allocation and initialisation are not timed
-    if (learned) {  // rows whole: between episodes their run counts are empty
-      std::memcpy(t.table().data(), learned->table().data(), sizeof(learn::ParamRow) * t.table().size());
+    std::vector<std::unique_ptr<learn::Trainer>> ts;
+    std::vector<std::uint64_t> share;
+    for (int k = 0; k < trainers; ++k) {
+      learn::TrainOptions o;
+      // Trainer k runs episodes k, k + trainers, ...: the shares add up to `episodes`.
+      share.push_back(episodes / static_cast<std::uint64_t>(trainers) +
+                      (static_cast<std::uint64_t>(k) < episodes % static_cast<std::uint64_t>(trainers) ? 1 : 0));
+      o.episodes = std::max<std::uint64_t>(share.back(), 1);
+      o.workers = independent ? 1 : workers;
+      o.seed = seed + static_cast<std::uint64_t>(k);
+      ts.push_back(std::make_unique<learn::Trainer>(o));  // allocation and initialisation are not timed
+      if (learned) {  // rows whole: between episodes their run counts are empty
+        std::memcpy(ts.back()->table().data(), learned->table().data(),
+                    sizeof(learn::ParamRow) * ts.back()->table().size());
+      }
     }
+    // Each trainer's own rate, summed: Hogwild workers take episodes as they come free, so a
+    // trainer on a core the host slows does not hold the others up either.
+    std::vector<double> rate(ts.size());
     const auto t0 = Clock::now();
-    t.run_until(episodes);
-    const double s = seconds_since(t0);
-    decisions = t.decisions();
-    secs.push_back(s);
-    dps.push_back(static_cast<double>(decisions) / s);
+    const auto train = [&](std::size_t k) {
+      const auto start = Clock::now();
+      ts[k]->run_until(share[k]);
+      rate[k] = static_cast<double>(ts[k]->decisions()) / seconds_since(start);
+    };
+    if (ts.size() == 1) {
+      train(0);
+    } else {
+      std::vector<std::thread> threads;
+      for (std::size_t k = 0; k < ts.size(); ++k) threads.emplace_back(train, k);
+      for (auto& t : threads) t.join();
+    }
+    secs.push_back(seconds_since(t0));  // until the last trainer is done
+    decisions = 0;
+    for (const auto& t : ts) decisions += t->decisions();
+    dps.push_back(ts.size() == 1 ? static_cast<double>(decisions) / secs.back()
+                                 : std::accumulate(rate.begin(), rate.end(), 0.0));
   }
   learn::JsonLine j;
   j.add("bench", "learner").add("episodes", episodes).add("pretrain", pretrain).add("workers", workers)
+      .add("independent", independent)
       .add("simd", learn::simd() == learn::Simd::avx2 ? "avx2" : "baseline")
       .add("seed", seed).add("repeat", repeat).add("decisions", decisions).add("median_seconds", median(secs))
       .add("decisions_per_second", median(dps))
@@ -200,6 +231,7 @@ void register_bench(CLI::App& app) {
     std::uint64_t pretrain = 0;
     std::uint64_t steps = 1000000;
     std::string policy, dtype = "f32", simd = "auto";
+    bool independent = false;
   };
   auto a = std::make_shared<Args>();
   CLI::App* cmd = app.add_subcommand("bench", "Time a fixed workload: sim, learner, controller");
@@ -215,9 +247,11 @@ void register_bench(CLI::App& app) {
       ->check(CLI::Range(0, 1000000))->capture_default_str();
   cmd->add_option("--simd", a->simd, "learner: the hot loops' instructions, auto (what the CPU has), baseline or avx2")
       ->check(CLI::IsMember({"auto", "baseline", "avx2"}))->capture_default_str();
+  cmd->add_flag("--independent", a->independent,
+                "learner: the workers as one-worker trainers on tables of their own, the episodes split (the machine's scaling)");
   cmd->callback([a] {
     if (a->kind == "sim") bench_sim(a->repeat);
-    if (a->kind == "learner") bench_learner(a->repeat, a->episodes, a->workers, a->seed, a->pretrain, a->simd);
+    if (a->kind == "learner") bench_learner(a->repeat, a->episodes, a->workers, a->seed, a->pretrain, a->simd, a->independent);
     if (a->kind == "controller") bench_controller(a->steps, a->policy, a->dtype);
   });
 }
