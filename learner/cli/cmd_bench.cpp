@@ -111,7 +111,8 @@ void bench_learner(int repeat, std::uint64_t episodes, int workers, std::uint64_
     const auto train = [&](std::size_t k) {
       const auto start = Clock::now();
       ts[k]->run_until(share[k]);
-      rate[k] = static_cast<double>(ts[k]->decisions()) / seconds_since(start);
+      const double s = seconds_since(start);
+      rate[k] = ts[k]->decisions() == 0 ? 0.0 : static_cast<double>(ts[k]->decisions()) / s;  // no share: no rate
     };
     if (ts.size() == 1) {
       train(0);
