@@ -204,7 +204,7 @@ TEST_CASE("bench learner --independent runs one-worker trainers side by side, ea
   const nlohmann::json both = run("--episodes 21 --seed 3 --workers 2 --independent");
   CHECK(both["independent"] == true);
   CHECK(both["workers"] == 2);
-  // Trainer k has seed 3 + k and runs episodes k, k + 2, ...: 11 and 10 of them, as one worker would.
+  // Trainer k has seed 3 + k and a share of the 21 episodes (11, then 10), flown as one worker flies them.
   const nlohmann::json first = run("--episodes 11 --seed 3");
   const nlohmann::json second = run("--episodes 10 --seed 4");
   CHECK(first["independent"] == false);

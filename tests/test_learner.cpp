@@ -383,9 +383,11 @@ TEST_CASE("two Hogwild workers: each episode logged once, both workers run, the 
   CHECK(numbers == expected);
   CHECK(t.decisions() == decisions);
   // Episodes longer than the queue: states left the workers' queues and were written mid-episode.
+  // (Hogwild runs differ: over eight release runs 173-468 of the 1,500 episodes were longer than
+  // the queue, but only 2-17 longer than twice it, and a TSan run once had none: 18 at most.)
   std::int32_t longest = 0;
   for (const EpisodeRecord& r : t.records()) longest = std::max(longest, r.decisions);
-  CHECK(longest > 2 * fw::kPaperLayout.trace_capacity);
+  CHECK(longest > fw::kPaperLayout.trace_capacity);
   const auto rngs = t.rng_states();  // each worker drew: its random stream moved
   const auto moved = [&](std::size_t w) { return std::memcmp(&rngs[w], &initial_rngs[w], sizeof rngs[w]) != 0; };
   CHECK(moved(0));

@@ -92,7 +92,7 @@ void bench_learner(int repeat, std::uint64_t episodes, int workers, std::uint64_
     std::vector<std::uint64_t> share;
     for (int k = 0; k < trainers; ++k) {
       learn::TrainOptions o;
-      // Trainer k runs episodes k, k + trainers, ...: the shares add up to `episodes`.
+      // Equal shares, the first `episodes % trainers` one larger: they add up to `episodes`.
       share.push_back(episodes / static_cast<std::uint64_t>(trainers) +
                       (static_cast<std::uint64_t>(k) < episodes % static_cast<std::uint64_t>(trainers) ? 1 : 0));
       o.episodes = std::max<std::uint64_t>(share.back(), 1);
