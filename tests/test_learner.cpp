@@ -384,7 +384,7 @@ TEST_CASE("two Hogwild workers: each episode logged once, both workers run, the 
   CHECK(t.decisions() == decisions);
   // Episodes longer than the queue: states left the workers' queues and were written mid-episode.
   // (Hogwild runs differ: over eight release runs 173-468 of the 1,500 episodes were longer than
-  // the queue, but only 2-17 longer than twice it, and a TSan run once had none: 18 at most.)
+  // the queue, but only 2-17 longer than twice it; a TSan run's longest once had 18 decisions.)
   std::int32_t longest = 0;
   for (const EpisodeRecord& r : t.records()) longest = std::max(longest, r.decisions);
   CHECK(longest > fw::kPaperLayout.trace_capacity);

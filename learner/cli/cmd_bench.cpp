@@ -124,8 +124,7 @@ void bench_learner(int repeat, std::uint64_t episodes, int workers, std::uint64_
     secs.push_back(seconds_since(t0));  // until the last trainer is done
     decisions = 0;
     for (const auto& t : ts) decisions += t->decisions();
-    dps.push_back(ts.size() == 1 ? static_cast<double>(decisions) / secs.back()
-                                 : std::accumulate(rate.begin(), rate.end(), 0.0));
+    dps.push_back(std::accumulate(rate.begin(), rate.end(), 0.0));  // one trainer: its decisions / its time
   }
   learn::JsonLine j;
   j.add("bench", "learner").add("episodes", episodes).add("pretrain", pretrain).add("workers", workers)
