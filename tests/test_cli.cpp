@@ -153,6 +153,21 @@ TEST_CASE("bad arguments: one line, a non-zero exit, and an existing run left al
   CHECK(learn::read_text_file(run / "episodes.csv") == log);
 }
 
+TEST_CASE("lander help and lander help COMMAND print the --help pages") {
+  const test::TempDir dir("cli-help");
+  const Ran all = run_lander("help", dir);
+  CHECK(all.status == 0);
+  CHECK(all.out == run_lander("--help", dir).out);
+  CHECK(all.out.find("train") != std::string::npos);
+  const Ran train = run_lander("help train", dir);
+  CHECK(train.status == 0);
+  CHECK(train.out == run_lander("train --help", dir).out);
+  CHECK(train.out.find("--episodes") != std::string::npos);
+  require_one_line_error(run_lander("help trian", dir), "unknown command 'trian' (commands: drop, sim,");
+  require_one_line_error(run_lander("help train fly", dir), "usage: lander help [COMMAND]");
+  require_one_line_error(run_lander("help --episodes", dir), "usage: lander help [COMMAND]");
+}
+
 TEST_CASE("drop and tiles print the JSON keys of their issue") {
   const test::TempDir dir("cli-json");
   const Ran d = run_lander("drop --speed 2", dir);

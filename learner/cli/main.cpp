@@ -1,6 +1,8 @@
 // `lander`: one executable, one subcommand per job (see `lander --help`).
 #include <cstdio>
 #include <exception>
+#include <string_view>
+#include <vector>
 
 #include "cli.hpp"
 
@@ -66,6 +68,19 @@ int main(int argc, char** argv) {
   register_sweep(app);
   register_report(app);
   register_record(app);
+  // `lander help [COMMAND]` is `lander [COMMAND] --help`.
+  std::vector<char*> args(argv, argv + argc);
+  static char help_flag[] = "--help";
+  if (args.size() > 1 && std::string_view(args[1]) == "help") {
+    if (args.size() > 3 || (args.size() == 3 && args[2][0] == '-')) {
+      std::fprintf(stderr, "lander: error: usage: lander help [COMMAND]\n");
+      return 2;
+    }
+    args.erase(args.begin() + 1);
+    args.push_back(help_flag);
+  }
+  argc = static_cast<int>(args.size());
+  argv = args.data();
   // CLI11 reports a mistyped command as "A subcommand is required": name it and list the real ones.
   if (argc > 1 && argv[1][0] != '-') {
     std::string commands;
