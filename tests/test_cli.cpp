@@ -159,6 +159,7 @@ TEST_CASE("lander help and lander help COMMAND print the --help pages") {
   CHECK(all.status == 0);
   CHECK(all.out == run_lander("--help", dir).out);
   CHECK(all.out.find("train") != std::string::npos);
+  CHECK(run_lander("help help", dir).out == all.out);
   const Ran train = run_lander("help train", dir);
   CHECK(train.status == 0);
   CHECK(train.out == run_lander("train --help", dir).out);

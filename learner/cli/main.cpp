@@ -77,6 +77,7 @@ int main(int argc, char** argv) {
       return 2;
     }
     args.erase(args.begin() + 1);
+    if (args.size() == 2 && std::string_view(args[1]) == "help") args.pop_back();  // `lander help help`
     args.push_back(help_flag);
   }
   argc = static_cast<int>(args.size());
