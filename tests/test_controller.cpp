@@ -191,6 +191,62 @@ TEST_CASE("each blob error value") {
   reseal(b);
   CHECK(check(b) == BlobError::non_finite_weight);
 
+  // A big-endian writer's blob: its version reads as 0x0100, yet the byte order is what is wrong.
+  b = good;
+  poke<std::uint16_t>(b, kVersion, 0x0100);
+  poke<std::uint32_t>(b, kByteOrder, 0x04030201u);
+  CHECK(check(b) == BlobError::wrong_byte_order);
+  // The controller negates the RCS command for x < 0: an asymmetric range would be left.
+  b = good;
+  poke<double>(b, kRcsBounds, -0.1);
+  reseal(b);
+  CHECK(check(b) == BlobError::bad_bounds);
+  // Bytes the format fixes at zero: a variable's padding, a directory entry's two reserved fields,
+  // the gap between the directory and the payload.
+  b = good;
+  b[kVariableSpecs + 3 * kVariableBytes + 35] = 1;
+  reseal(b);
+  CHECK(check(b) == BlobError::bad_config);
+  for (std::uint32_t at : {kEntryType + 4, kEntryBytes + 4, fw::kBlobDirectoryEntryBytes - 1}) {
+    b = good;
+    b[fw::kBlobHeaderBytes + fw::kBlobDirectoryEntryBytes + at] = 0x80;
+    reseal(b);
+    CHECK(check(b) == BlobError::bad_table);
+  }
+  const std::uint32_t payload = [&] {
+    std::uint32_t o;
+    std::memcpy(&o, good.data() + kPayloadOffset, 4);
+    return o;
+  }();
+  const std::uint32_t count = [&] {
+    std::uint32_t n;
+    std::memcpy(&n, good.data() + kTableCount, 4);
+    return n;
+  }();
+  REQUIRE(fw::kBlobHeaderBytes + count * fw::kBlobDirectoryEntryBytes < payload);
+  b = good;
+  b[payload - 1] = 1;
+  reseal(b);
+  CHECK(check(b) == BlobError::bad_size);
+  // Two directory entries pointing at the same bytes.
+  b = good;
+  poke<std::uint32_t>(b, fw::kBlobHeaderBytes + fw::kBlobDirectoryEntryBytes + kEntryOffset, first_table);
+  reseal(b);
+  CHECK(check(b) == BlobError::bad_size);
+  // A tile coder whose 4-D tilings have 2^64 tiles each (a wrapped count once let it through).
+  b = good;
+  fw::TileCoderConfig wide = small_config();
+  for (int v = 0; v < fw::kVariables; ++v) {
+    wide.variables[static_cast<std::size_t>(v)].tiles = fw::kMaxTiles;
+    poke<std::int32_t>(b, kVariableSpecs + static_cast<std::uint32_t>(v) * kVariableBytes + 24, fw::kMaxTiles);
+  }
+  wide.subset_sizes = fw::subset_bits({4});
+  REQUIRE(fw::validate(wide) == fw::ConfigError::ok);
+  b[kSubsets] = wide.subset_sizes;
+  poke<std::uint64_t>(b, kFingerprint, fw::config_fingerprint(wide));
+  reseal(b);
+  CHECK(check(b) == BlobError::bad_config);
+
   // Controller-level errors: another configuration, stochastic mode without sigma, not loaded.
   static fw::Controller<fw::PaperConfig>::Workspace ws;
   fw::Controller<fw::PaperConfig> paper(ws);
@@ -297,6 +353,42 @@ TEST_CASE("non-finite observations give a fault status and a finite, held comman
     previous = a.thrust;
   }
   CHECK(varied);
+}
+
+TEST_CASE("a non-finite fallback given to the controller is replaced, loaded or not") {
+  const TileCoder coder(small_config());
+  const auto blob = make_blob(small_config(), random_table(coder, 8), true, {Dtype::f32, false});
+  static fw::Controller<SmallConfig>::Workspace ws;
+  fw::Controller<SmallConfig> ctrl(ws, fw::Command{NAN, INFINITY, fw::kControlOk});
+  const fw::Command unloaded = ctrl.step({3, 4, 0.5, -1, 0.1, 0});
+  CHECK(unloaded.status == fw::kControlNotLoaded);
+  CHECK(unloaded.thrust == fw::kInitialFallback.thrust);
+  CHECK(unloaded.rcs == fw::kInitialFallback.rcs);
+  REQUIRE(ctrl.load(blob.data(), blob.size()) == BlobError::ok);
+  const fw::Command fault = ctrl.step({NAN, 4, 0.5, -1, 0.1, 0});
+  CHECK(fault.status == fw::kControlNonFinite);
+  CHECK(fault.thrust == fw::kInitialFallback.thrust);
+  CHECK(fault.rcs == fw::kInitialFallback.rcs);
+}
+
+TEST_CASE("uniform_open never returns 0 or 1, at the generator's two extreme outputs") {
+  // next() = rotl(s1 * 5, 7) * 9: choose s1 so that it returns all ones, then zero.
+  const auto inverse = [](std::uint64_t a) {  // of an odd number, mod 2^64 (Newton)
+    std::uint64_t x = a;
+    for (int i = 0; i < 6; ++i) x *= 2 - a * x;
+    return x;
+  };
+  const std::uint64_t rotated = ~std::uint64_t{0} * inverse(9);
+  const std::uint64_t s1 = ((rotated >> 7) | (rotated << 57)) * inverse(5);
+  fw::Rng rng(1);
+  rng.set_state({{1, s1, 0, 0}});
+  const double top = rng.uniform_open();
+  CHECK(top < 1.0);
+  CHECK(top == 0x1.fffffffffffffp-1);
+  rng.set_state({{1, 0, 0, 0}});
+  const double bottom = rng.uniform_open();
+  CHECK(bottom > 0.0);
+  CHECK(bottom == 0x1.0p-54);
 }
 
 TEST_CASE("the schedule runs the controller on every 10th tick and holds its command") {

@@ -304,8 +304,7 @@ TEST_CASE("a loaded controller's fallback lies inside its blob's bounds", "[reli
   // Found by fuzz_blob: the fallback (1.622, 0) was returned as is, outside bounds that exclude it.
   const ParameterTable table = spread_table(SmallConfig::value, 13);
   auto b = make_blob(SmallConfig::value, table, true, {Dtype::f32, false});
-  poke<double>(b, kThrustBounds, 2.0);      // thrust a_min above 1.622
-  poke<double>(b, kRcsBounds, 0.01);        // rcs a_min above 0
+  poke<double>(b, kThrustBounds, 2.0);  // thrust a_min above 1.622 (RCS ranges are symmetric: 0 is in)
   reseal(b);
   static fw::Controller<SmallConfig>::Workspace ws;
   fw::Controller<SmallConfig> ctrl(ws);
@@ -313,7 +312,7 @@ TEST_CASE("a loaded controller's fallback lies inside its blob's bounds", "[reli
   const fw::Command c = ctrl.step({NAN, 1, 1, 1, 1, 1});
   CHECK(c.status == fw::kControlNonFinite);
   CHECK(c.thrust == 2.0);
-  CHECK(c.rcs == 0.01);
+  CHECK(c.rcs == 0.0);
   // The paper's bounds contain the fallback: unchanged there.
   const auto good = make_blob(SmallConfig::value, table, true, {Dtype::f32, false});
   REQUIRE(ctrl.load(good.data(), good.size()) == BlobError::ok);
@@ -397,13 +396,6 @@ bool bounds_ok(const std::vector<std::uint8_t>& b, std::size_t at) {
          a_min < a_max && 0.0 < s_min && s_min < s_max;
 }
 
-bool finite_weights(const std::vector<std::uint8_t>& b, std::size_t from, std::size_t bytes) {
-  for (std::size_t i = from; i + 4 <= from + bytes; i += 4) {
-    if (!std::isfinite(peek<float>(b, i))) return false;
-  }
-  return true;
-}
-
 // The error for one flipped bit at `at` after the CRC was recomputed (so only the semantic checks
 // stand between the flip and an accepted blob); `b` is the flipped, resealed blob. Documented in
 // docs/reliability.md: which flips only the CRC can catch.
@@ -416,15 +408,15 @@ BlobError resealed_flip_error(std::size_t at, const std::vector<std::uint8_t>& g
   if (at < kFingerprint) return raw_flip_error(at, bit, good);
   if (at < kPayloadOffset) return BlobError::bad_config;  // fingerprint no longer the configuration's
   if (at < kVariableSpecs) return BlobError::bad_size;    // payload offset or length inconsistent
-  if (at < kSubsets) {
-    const std::size_t in_spec = (at - kVariableSpecs) % kVariableBytes;
-    return in_spec < 33 ? BlobError::bad_config : BlobError::ok;  // bytes 33-39: alignment padding
-  }
-  if (at == kSubsets) return BlobError::bad_config;
+  if (at <= kSubsets) return BlobError::bad_config;  // the variables (bytes 33-39 of each must be zero), subsets
   if (at == kFlags) return bit == 0 ? BlobError::ok : BlobError::bad_config;  // bit 0: the truncation flag
   if (at < kThrustBounds) return BlobError::bad_config;  // reserved zeros, hash bits, exponent, lambda, ...
   if (at < kRcsBounds) return bounds_ok(b, kThrustBounds) ? BlobError::ok : BlobError::bad_bounds;
-  if (at < kTableCount) return bounds_ok(b, kRcsBounds) ? BlobError::ok : BlobError::bad_bounds;
+  if (at < kTableCount) {  // and symmetric: the controller mirrors the RCS command
+    return bounds_ok(b, kRcsBounds) && peek<double>(b, kRcsBounds) == -peek<double>(b, kRcsBounds + 8)
+               ? BlobError::ok
+               : BlobError::bad_bounds;
+  }
   if (at < kTableEntries) {
     const std::uint32_t n = peek<std::uint32_t>(b, kTableCount);
     if (n < 2 || n > fw::kBlobMaxTables) return BlobError::bad_table;
@@ -437,7 +429,7 @@ BlobError resealed_flip_error(std::size_t at, const std::vector<std::uint8_t>& g
     const std::size_t in_entry = at - entry;
     const auto type = static_cast<fw::TableType>(peek<std::uint32_t>(good, entry + kEntryType));
     if (in_entry < kEntryType + 4) return BlobError::bad_table;  // name or type
-    if (in_entry < kEntryScale) return BlobError::ok;            // padding
+    if (in_entry < kEntryScale) return BlobError::bad_table;     // must be zero
     if (in_entry < kEntryOffset) {
       const double scale = peek<double>(b, entry + kEntryScale);
       if (type == fw::TableType::f32) return BlobError::scale_out_of_range;  // must be exactly 1
@@ -449,15 +441,15 @@ BlobError resealed_flip_error(std::size_t at, const std::vector<std::uint8_t>& g
       const std::uint64_t bytes = peek<std::uint32_t>(b, entry + kEntryBytes);
       if (offset % fw::kBlobPayloadAlign != 0) return BlobError::bad_table;
       if (offset < payload || offset + bytes > std::uint64_t{payload} + payload_bytes) return BlobError::bad_size;
-      // Moved to another aligned place inside the payload: only the CRC notices.
-      return type == fw::TableType::f32 && !finite_weights(b, offset, bytes) ? BlobError::non_finite_weight
-                                                                              : BlobError::ok;
+      // Moved to another aligned place inside the payload: the tables fill it end to end, so the
+      // moved one overlaps another.
+      return BlobError::bad_size;
     }
     if (in_entry < kEntryBytes + 4) return BlobError::bad_table;  // table length
-    return BlobError::ok;                                         // padding
+    return BlobError::bad_table;                                  // must be zero
   }
-  if (at < payload) return BlobError::ok;  // padding before the payload
-  return BlobError::ok;                    // weights: the caller checks finiteness
+  if (at < payload) return BlobError::bad_size;  // the zeros before the payload
+  return BlobError::ok;                          // weights: the caller checks finiteness
 }
 
 struct MatrixCount {
@@ -475,6 +467,12 @@ void run_matrices(const std::vector<std::uint8_t>& good, const char* name) {
   REQUIRE(check(good) == BlobError::ok);
   const std::uint32_t payload = peek<std::uint32_t>(good, kPayloadOffset);
   const std::size_t crc_at = good.size() - 4;
+  // resealed_flip_error assumes the tables fill the payload end to end.
+  std::uint64_t table_bytes = 0;
+  for (std::uint32_t i = 0; i < peek<std::uint32_t>(good, kTableCount); ++i) {
+    table_bytes += peek<std::uint32_t>(good, fw::kBlobHeaderBytes + i * fw::kBlobDirectoryEntryBytes + kEntryBytes);
+  }
+  REQUIRE(table_bytes == peek<std::uint32_t>(good, kPayloadBytes));
   MatrixCount raw, resealed;
   std::vector<std::uint8_t> b = good;
   // Every bit of the header, the directory and the padding up to the payload; every bit of the CRC.

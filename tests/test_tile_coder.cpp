@@ -1,5 +1,6 @@
 // The tile coder and the fixed-capacity core (SPEC 3): counts, encoding rules, weights, queues.
 #include <catch2/catch.hpp>
+#include <cstring>
 #include <cmath>
 #include <set>
 #include <vector>
@@ -96,6 +97,41 @@ TEST_CASE("configuration errors are reported") {
   CHECK_THROWS_AS(learn::parse_subsets("a"), std::invalid_argument);
   CHECK(learn::parse_subsets("6,2,1") == fw::subset_bits({1, 2, 6}));
   CHECK(learn::format_subsets(fw::subset_bits({0, 6})) == "0,6");
+}
+
+TEST_CASE("counts that would overflow are configuration errors, not wrapped") {
+  // Four variables of 2^16 tiles: the 4-D tiling has 2^64 tiles, which a 64-bit product wraps to 0
+  // (a blob with it used to pass, with a one-row table that the unhashed indices overran).
+  fw::TileCoderConfig c = fw::kPaperConfig;
+  for (auto& v : c.variables) {
+    v.tiles = fw::kMaxTiles;
+    v.width = 1.0;
+    v.lo = 0.0;
+    v.hi = 100.0;
+    v.wraps = false;
+  }
+  c.subset_sizes = fw::subset_bits({0, 4});
+  REQUIRE(fw::validate(c) == fw::ConfigError::ok);
+  CHECK(fw::coder_size(c).error == fw::ConfigError::too_many_tiles);
+  CHECK(fw::make_layout(c).error == fw::ConfigError::too_many_tiles);
+  c.subset_sizes = fw::subset_bits({2});  // 2^32 tiles a tiling: still one too many
+  CHECK(fw::coder_size(c).error == fw::ConfigError::too_many_tiles);
+  for (auto& v : c.variables) v.tiles = 1 << 15;  // 2^30: fine
+  CHECK(fw::coder_size(c).ok());
+
+  // 32 offsets for every variable: the 6-D family alone has 2^30 tilings, and with every subset the
+  // active count would wrap 32 bits.
+  c = fw::kPaperConfig;
+  for (auto& v : c.variables) v.offsets = fw::kMaxOffsets;
+  c.subset_sizes = fw::subset_bits({0, 1, 2, 3, 4, 5, 6});
+  REQUIRE(fw::validate(c) == fw::ConfigError::ok);
+  CHECK(fw::coder_size(c).error == fw::ConfigError::too_many_features);
+  CHECK(fw::make_layout(c).error == fw::ConfigError::too_many_features);
+  c.subset_sizes = fw::subset_bits({4});  // 15 families of 2^20 tilings each: over the cap too
+  CHECK(fw::coder_size(c).error == fw::ConfigError::too_many_features);
+  c.subset_sizes = fw::subset_bits({1, 2});  // 6 * 32 + 15 * 1,024 = 15,552 features
+  CHECK(fw::coder_size(c).active == 15552u);
+  CHECK(std::strlen(fw::to_string(fw::ConfigError::too_many_features)) > 1);
 }
 
 TEST_CASE("every tiling writes one in-range index; weights are unit-norm") {

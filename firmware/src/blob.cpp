@@ -37,6 +37,13 @@ T load(const std::uint8_t* p) {
   return v;
 }
 
+bool all_zero(const std::uint8_t* p, std::size_t n) {
+  for (std::size_t i = 0; i < n; ++i) {
+    if (p[i] != 0) return false;
+  }
+  return true;
+}
+
 bool bounds_ok(const ActionBounds& b) {
   return math::is_finite(b.a_min) && math::is_finite(b.a_max) && math::is_finite(b.sigma_min) &&
          math::is_finite(b.sigma_max) && b.a_min < b.a_max && 0.0 < b.sigma_min && b.sigma_min < b.sigma_max;
@@ -52,9 +59,11 @@ namespace {
 BlobError parse(const std::uint8_t* data, std::size_t size, PolicyView& out) {
   if (data == nullptr || size < kBlobHeaderBytes) return BlobError::truncated;
   if (std::memcmp(data + kMagic, kBlobMagic, sizeof kBlobMagic) != 0) return BlobError::bad_magic;
-  if (load<std::uint16_t>(data + kVersion) != kBlobVersion) return BlobError::unsupported_version;
+  // The byte-order mark first: a big-endian writer's version 1 would read as 0x0100.
   const std::uint32_t order = load<std::uint32_t>(data + kByteOrder);
-  if (order != kBlobByteOrder) return order == 0x04030201u ? BlobError::wrong_byte_order : BlobError::bad_size;
+  if (order == 0x04030201u) return BlobError::wrong_byte_order;
+  if (load<std::uint16_t>(data + kVersion) != kBlobVersion) return BlobError::unsupported_version;
+  if (order != kBlobByteOrder) return BlobError::bad_size;
   if (load<std::uint16_t>(data + kHeaderBytes) != kBlobHeaderBytes) return BlobError::bad_size;
   const std::uint64_t total = load<std::uint32_t>(data + kTotalBytes);
   if (total > size) return BlobError::truncated;
@@ -73,7 +82,7 @@ BlobError parse(const std::uint8_t* data, std::size_t size, PolicyView& out) {
     s.tiles = load<std::int32_t>(p + 24);
     s.offsets = load<std::int32_t>(p + 28);
     const std::uint8_t wraps = p[32];
-    if (wraps > 1) return BlobError::bad_config;
+    if (wraps > 1 || !all_zero(p + 33, kVariableBytes - 33)) return BlobError::bad_config;
     s.wraps = wraps == 1;
   }
   c.subset_sizes = data[kSubsets];
@@ -94,7 +103,8 @@ BlobError parse(const std::uint8_t* data, std::size_t size, PolicyView& out) {
   if ((out.flags & ~kBlobKnownFlags) != 0 || data[kFlags + 1] != 0 || data[kFlags + 2] != 0) return BlobError::bad_config;
   out.thrust = load_bounds(data + kThrustBounds);
   out.rcs = load_bounds(data + kRcsBounds);
-  if (!bounds_ok(out.thrust) || !bounds_ok(out.rcs)) return BlobError::bad_bounds;
+  // The controller mirrors the RCS command (negates it for x < 0), so its range must be symmetric.
+  if (!bounds_ok(out.thrust) || !bounds_ok(out.rcs) || out.rcs.a_min != -out.rcs.a_max) return BlobError::bad_bounds;
 
   // Directory and payload: every offset and length checked against the blob's bounds in 64 bits.
   const std::uint32_t count = load<std::uint32_t>(data + kTableCount);
@@ -104,9 +114,11 @@ BlobError parse(const std::uint8_t* data, std::size_t size, PolicyView& out) {
   const std::uint64_t payload = load<std::uint32_t>(data + kPayloadOffset);
   const std::uint64_t payload_bytes = load<std::uint32_t>(data + kPayloadBytes);
   const std::uint64_t directory_end = kBlobHeaderBytes + std::uint64_t{count} * kBlobDirectoryEntryBytes;
-  if (payload < directory_end || payload % kBlobPayloadAlign != 0 || payload + payload_bytes + 4 != total) {
+  if (payload < directory_end || payload % kBlobPayloadAlign != 0 || payload + payload_bytes + 4 != total ||
+      !all_zero(data + directory_end, static_cast<std::size_t>(payload - directory_end))) {
     return BlobError::bad_size;
   }
+  std::uint64_t starts[kBlobMaxTables] = {}, ends[kBlobMaxTables] = {};
   for (std::uint32_t i = 0; i < count; ++i) {
     const std::uint8_t* e = data + kBlobHeaderBytes + i * kBlobDirectoryEntryBytes;
     // The name: NUL-terminated within its field, one of the four known tables, not repeated.
@@ -124,6 +136,10 @@ BlobError parse(const std::uint8_t* data, std::size_t size, PolicyView& out) {
     if (type != static_cast<std::uint32_t>(TableType::f32) && type != static_cast<std::uint32_t>(TableType::i16)) {
       return BlobError::bad_table;
     }
+    if (!all_zero(e + kEntryType + 4, kEntryScale - (kEntryType + 4)) ||
+        !all_zero(e + kEntryBytes + 4, kBlobDirectoryEntryBytes - (kEntryBytes + 4))) {
+      return BlobError::bad_table;
+    }
     t.type = static_cast<TableType>(type);
     t.scale = load<double>(e + kEntryScale);
     const std::uint64_t offset = load<std::uint32_t>(e + kEntryOffset);
@@ -138,6 +154,22 @@ BlobError parse(const std::uint8_t* data, std::size_t size, PolicyView& out) {
     t.data = data + offset;
     t.entries = out.table_entries;
     out.present[id] = true;
+    starts[i] = offset;
+    ends[i] = offset + bytes;
+  }
+  // The tables tile the payload in some order: no two overlap, and what lies between them is zero.
+  std::uint64_t covered_to = payload;
+  for (std::uint32_t placed = 0; placed < count; ++placed) {
+    std::uint32_t next = count;
+    for (std::uint32_t i = 0; i < count; ++i) {
+      if (starts[i] >= covered_to && (next == count || starts[i] < starts[next])) next = i;
+    }
+    if (next == count) return BlobError::bad_size;  // a table starts inside an earlier one
+    if (!all_zero(data + covered_to, static_cast<std::size_t>(starts[next] - covered_to))) return BlobError::bad_size;
+    covered_to = ends[next];
+  }
+  if (!all_zero(data + covered_to, static_cast<std::size_t>(payload + payload_bytes - covered_to))) {
+    return BlobError::bad_size;
   }
   if (!out.present[kThrustMu] || !out.present[kRcsMu] || out.present[kThrustS] != out.present[kRcsS]) {
     return BlobError::missing_table;

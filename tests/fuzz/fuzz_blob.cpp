@@ -47,13 +47,19 @@ std::uint64_t header_fingerprint(const std::uint8_t* data) {
 void check_view(const fw::PolicyView& v, const std::uint8_t* data, std::size_t size) {
   FUZZ_CHECK(v.present[fw::kThrustMu] && v.present[fw::kRcsMu]);
   FUZZ_CHECK(v.present[fw::kThrustS] == v.present[fw::kRcsS]);
+  FUZZ_CHECK(v.rcs.a_min == -v.rcs.a_max);
+  const auto bytes = [](const fw::TableView& t) { return (t.type == fw::TableType::f32 ? 4u : 2u) * std::size_t{t.entries}; };
   for (std::uint32_t id = 0; id < fw::kBlobMaxTables; ++id) {
     if (!v.present[id]) continue;
     const fw::TableView& t = v.tables[id];
-    const std::size_t element = t.type == fw::TableType::f32 ? 4 : 2;
     FUZZ_CHECK(t.data >= data + fw::kBlobHeaderBytes);
-    FUZZ_CHECK(static_cast<std::size_t>(t.data - data) + element * t.entries <= size - 4);
+    FUZZ_CHECK(static_cast<std::size_t>(t.data - data) + bytes(t) <= size - 4);
     FUZZ_CHECK(t.entries == v.table_entries);
+    for (std::uint32_t other = 0; other < id; ++other) {  // no two tables share a byte
+      if (!v.present[other]) continue;
+      const fw::TableView& u = v.tables[other];
+      FUZZ_CHECK(t.data + bytes(t) <= u.data || u.data + bytes(u) <= t.data);
+    }
   }
 }
 

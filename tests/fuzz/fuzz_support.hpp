@@ -63,15 +63,14 @@ void fly_and_check(Ctrl& ctrl, const std::vector<fw::Observation>& observations)
     FUZZ_CHECK(fw::math::is_finite(cmd.thrust) && fw::math::is_finite(cmd.rcs));
     FUZZ_CHECK(cmd.status == expected_status(c, o));
     FUZZ_CHECK(within(cmd.thrust, p.thrust.a_min, p.thrust.a_max));
+    // The command as applied, in the world frame (the reader only accepts symmetric RCS ranges, so
+    // the mirrored one is inside too).
+    FUZZ_CHECK(within(cmd.rcs, p.rcs.a_min, p.rcs.a_max));
     if (cmd.status == fw::kControlOk) {
-      const double policy_rcs = o[fw::kX] < 0.0 ? -cmd.rcs : cmd.rcs;
-      FUZZ_CHECK(within(policy_rcs, p.rcs.a_min, p.rcs.a_max));
       any_valid = true;
       last = cmd;
     } else if (any_valid) {
       FUZZ_CHECK(cmd.thrust == last.thrust && cmd.rcs == last.rcs);
-    } else {
-      FUZZ_CHECK(within(cmd.rcs, p.rcs.a_min, p.rcs.a_max));
     }
   }
 }

@@ -41,7 +41,7 @@ inline constexpr Command kInitialFallback{1.622, 0.0, kControlOk};
 // Where a controller's tile-coder layout comes from. Static: a compile-time configuration type
 // (Config::value), the firmware case: capacities are constants and a blob for any other
 // configuration is refused. Adopted: the loaded blob's own configuration (host tools flying
-// policies of any configuration; the caller's index buffer must hold kMaxActive entries).
+// policies of any configuration; the caller's index buffer must hold kMaxAdoptedActive entries).
 template <class Config>
 struct StaticLayout {
   static constexpr Layout kLayout = make_layout(Config::value);
@@ -79,8 +79,9 @@ class BasicController {
 
   // `indices` is memory the controller works in (kCapacity entries), given by the caller: static
   // storage on a target.
+  // A non-finite fallback is replaced by kInitialFallback: no path may return a non-finite command.
   explicit BasicController(std::uint32_t* indices, Command fallback = kInitialFallback)
-      : indices_(indices), fallback_(fallback), last_(fallback) {}
+      : indices_(indices), fallback_(finite_or_initial(fallback)), last_(fallback_) {}
 
   // Validates the blob and binds to it (the bytes must outlive the controller). Stochastic mode needs
   // the sigma tables. On error the controller stays unloaded and step() returns the fallback.
@@ -174,6 +175,9 @@ class BasicController {
   using Accumulator = std::conditional_t<narrow_enough(), std::int32_t, std::int64_t>;
 
   static double clamp(double v, double lo, double hi) { return v < lo ? lo : (v > hi ? hi : v); }
+  static constexpr Command finite_or_initial(Command c) {
+    return math::is_finite(c.thrust) && math::is_finite(c.rcs) ? Command{c.thrust, c.rcs, kControlOk} : kInitialFallback;
+  }
 
   // A draw from the policy: sigma from its logistic, mu clamped to 3 sigma beyond the bounds.
   double sample(const ActionBounds& b, double mu_linear, double s_linear) {
@@ -216,6 +220,8 @@ using AdoptingController = BasicController<AdoptedLayout>;
 // tick (the first included) and holds that command in between. No clock: the tick count is the time.
 template <class Ctrl, std::uint32_t Divider = 10>
 class Schedule {
+  static_assert(Divider >= 1, "the controller runs on every Divider-th tick");
+
  public:
   explicit Schedule(Ctrl& controller) : controller_(controller) {}
   // obs is read only on decision ticks.

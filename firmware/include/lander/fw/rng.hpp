@@ -45,8 +45,13 @@ class Rng {
 
   // Uniform on [0, 1) with 53 random bits.
   constexpr double uniform() { return static_cast<double>(next() >> 11) * 0x1.0p-53; }
-  // Uniform on the open interval (0, 1): never 0, never 1.
-  constexpr double uniform_open() { return (static_cast<double>(next() >> 11) + 0.5) * 0x1.0p-53; }
+  // Uniform on the open interval (0, 1): never 0, never 1. (2^53 - 1) + 0.5 rounds to 2^53, so the
+  // top draw (probability 2^-53) is mapped to the largest double below 1; every other value, and so
+  // every stream the project has recorded, is unchanged.
+  constexpr double uniform_open() {
+    const double u = (static_cast<double>(next() >> 11) + 0.5) * 0x1.0p-53;
+    return u < 1.0 ? u : 0x1.fffffffffffffp-1;
+  }
   // Uniform on [lo, hi).
   constexpr double uniform(double lo, double hi) { return lo + (hi - lo) * uniform(); }
   constexpr bool coin() { return (next() >> 63) != 0; }

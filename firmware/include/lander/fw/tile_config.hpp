@@ -15,6 +15,9 @@ inline constexpr int kMaxFamilies = 64;  // every subset of the six variables
 inline constexpr int kMaxOffsets = 32;
 inline constexpr std::int32_t kMaxTiles = 1 << 16;
 inline constexpr std::int32_t kMaxHashBits = 30;
+// Features per state, over all families: far above the paper's 2,300, and low enough that no count
+// of a valid configuration (active, raw tiles) can overflow its integer.
+inline constexpr std::uint32_t kMaxActive = 1u << 20;
 inline constexpr std::uint32_t kHashMultiplier = 2654435761u;  // Knuth's multiplicative hash
 // A clamped variable's range must lie within this many tile widths of 0, so that the encoder's
 // floor(c / width) is a finite number that fits an int32 (a tiny width made it infinite: UB).
@@ -81,6 +84,7 @@ enum class ConfigError : std::uint8_t {
   bad_gamma,
   bad_threshold,
   too_many_tiles,
+  too_many_features,
 };
 
 constexpr const char* to_string(ConfigError e) {
@@ -97,6 +101,7 @@ constexpr const char* to_string(ConfigError e) {
     case ConfigError::bad_gamma: return "gamma must be in [0, 1]";
     case ConfigError::bad_threshold: return "trace threshold must be in (0, 1)";
     case ConfigError::too_many_tiles: return "a tiling has more than 2^32 tiles";
+    case ConfigError::too_many_features: return "a state has more than 2^20 active features";
   }
   return "unknown";
 }
@@ -295,9 +300,14 @@ constexpr CoderSize coder_size(const TileCoderConfig& c) {
       const VariableSpec& v = c.variables[static_cast<std::size_t>(vars[static_cast<std::size_t>(i)])];
       tilings *= static_cast<std::uint64_t>(v.offsets);
       tiles *= static_cast<std::uint64_t>(v.tiles);
+      // Checked after every factor: six factors of up to 2^16 would wrap a 64-bit product to 0.
+      if (tiles > 0xFFFFFFFFULL) {
+        z.error = ConfigError::too_many_tiles;
+        return false;
+      }
     }
-    if (tiles > 0xFFFFFFFFULL) {
-      z.error = ConfigError::too_many_tiles;
+    if (z.active + tilings > kMaxActive) {
+      z.error = ConfigError::too_many_features;
       return false;
     }
     ++z.family_count;
