@@ -449,6 +449,52 @@ TEST_CASE("train_to_directory: fresh, refuse to overwrite, resume, and its files
   std::filesystem::remove_all(dir);
 }
 
+TEST_CASE("train_to_directory: a failed resume changes nothing, a busy directory is refused") {
+  const auto dir = temp_dir("keep");
+  TrainOptions o = small_options(60);
+  o.checkpoint_every = 30;
+  train_to_directory(o, dir, RunMode::fresh, true);
+  const auto snapshot = [&] {
+    std::map<std::string, std::string> files;
+    for (const auto& e : std::filesystem::directory_iterator(dir)) files[e.path().filename().string()] = read_text_file(e.path());
+    return files;
+  };
+  const auto before = snapshot();
+  REQUIRE(before.count("summary.json") == 1);
+  // Fewer episodes than the run holds: refused before config.json is rewritten with them.
+  TrainOptions fewer = o;
+  fewer.episodes = 10;
+  CHECK_THROWS_WITH(train_to_directory(fewer, dir, RunMode::resume, true), Catch::Contains("already holds 60"));
+  CHECK(snapshot() == before);
+  // A corrupt checkpoint: refused, and the finished run's summary is still there.
+  std::string bytes = before.at("checkpoint");
+  bytes[bytes.size() / 3] ^= 0x04;
+  write_file_atomically(dir / "checkpoint", bytes);
+  CHECK_THROWS_WITH(train_to_directory(o, dir, RunMode::resume, true), Catch::Contains("CRC"));
+  auto after = snapshot();
+  after["checkpoint"] = before.at("checkpoint");
+  CHECK(after == before);
+  // A finished run whose checkpoint is gone cannot be resumed: starting again would replace it.
+  std::filesystem::remove(dir / "checkpoint");
+  CHECK_THROWS_WITH(train_to_directory(o, dir, RunMode::resume, true), Catch::Contains("no checkpoint"));
+  after = snapshot();
+  after["checkpoint"] = before.at("checkpoint");
+  CHECK(after == before);
+  write_file_atomically(dir / "checkpoint", before.at("checkpoint"));
+  // Another trainer holds the directory: every mode is refused, and nothing is touched.
+  {
+    const ExclusiveLock other(dir, "held by the test");
+    for (RunMode mode : {RunMode::resume, RunMode::force}) {
+      CHECK_THROWS_WITH(train_to_directory(o, dir, mode, true), Catch::Contains("in use by another `lander train`"));
+    }
+    CHECK(snapshot() == before);
+  }
+  TrainOptions more = o;
+  more.episodes = 90;
+  CHECK(train_to_directory(more, dir, RunMode::resume, true).summary.episodes == 90);  // released
+  std::filesystem::remove_all(dir);
+}
+
 TEST_CASE("a learner whose weights overflow stops with a clear error, one worker or several") {
   // 64 rows for 2,300 features at the paper's step sizes: the weights grow without bound and the
   // simulator refuses the first non-finite action. With workers the error must leave the threads.

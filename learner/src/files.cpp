@@ -1,6 +1,7 @@
 #include "lander/learn/files.hpp"
 
 #include <fcntl.h>
+#include <sys/file.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -77,5 +78,21 @@ std::string read_text_file(const std::filesystem::path& path) {
   ss << in.rdbuf();
   return ss.str();
 }
+
+ExclusiveLock::ExclusiveLock(const std::filesystem::path& path, const std::string& busy_message) {
+  const bool directory = std::filesystem::is_directory(path);
+  fd_ = directory ? ::open(path.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC)
+                  : ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+  if (fd_ < 0) throw_io_error("cannot open", path);
+  if (::flock(fd_, LOCK_EX | LOCK_NB) != 0) {
+    const int err = errno;
+    ::close(fd_);
+    if (err == EWOULDBLOCK) throw std::runtime_error(busy_message);
+    errno = err;
+    throw_io_error("cannot lock", path);
+  }
+}
+
+ExclusiveLock::~ExclusiveLock() { ::close(fd_); }
 
 }  // namespace lander::learn

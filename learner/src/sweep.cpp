@@ -3,7 +3,6 @@
 #include <fcntl.h>
 #include <signal.h>
 #include <spawn.h>
-#include <sys/file.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -70,27 +69,6 @@ std::string last_line(const fs::path& path) {
   if (cr != std::string::npos) line = line.substr(cr + 1);
   return line.size() > 200 ? line.substr(0, 200) + "..." : line;
 }
-
-// An exclusive lock on DIR/sweep.lock for the life of a local sweep: two sweeps in one directory
-// would run the same runs twice at once.
-class DirLock {
- public:
-  explicit DirLock(const fs::path& dir) {
-    const fs::path path = dir / "sweep.lock";
-    fd_ = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
-    if (fd_ < 0) throw_io_error("cannot open", path);
-    if (::flock(fd_, LOCK_EX | LOCK_NB) != 0) {
-      ::close(fd_);
-      throw std::runtime_error("another `lander sweep` is running in '" + dir.string() + "'");
-    }
-  }
-  ~DirLock() { ::close(fd_); }
-  DirLock(const DirLock&) = delete;
-  DirLock& operator=(const DirLock&) = delete;
-
- private:
-  int fd_ = -1;
-};
 
 pid_t spawn(const std::vector<std::string>& argv, const fs::path& log) {
   posix_spawn_file_actions_t fa;
@@ -172,7 +150,8 @@ SweepResult run_sweep(const Experiment& ex, const fs::path& dir_in, const SweepO
   using Clock = std::chrono::steady_clock;
   const auto t0 = Clock::now();
   const fs::path dir = absolute_dir(dir_in);
-  const DirLock lock(dir);
+  // Two sweeps in one directory would run the same runs twice at once.
+  const ExclusiveLock lock(dir / "sweep.lock", "another `lander sweep` is running in '" + dir.string() + "'");
   const std::vector<SweepRun> runs = sweep_runs(ex);
   SweepResult result;
   result.runs = runs.size();

@@ -538,34 +538,46 @@ RunResult train_to_directory(const TrainOptions& options, const fs::path& dir, R
   const bool exists = fs::exists(dir);
   if (exists && !fs::is_directory(dir)) throw std::runtime_error("'" + dir.string() + "' exists and is not a directory");
   const fs::path checkpoint = dir / "checkpoint";
-  bool resume = mode == RunMode::resume && fs::exists(checkpoint);
   if (mode == RunMode::resume && !fs::exists(dir / "config.json")) {
     throw std::runtime_error("'" + dir.string() + "' holds no run to resume (no config.json)");
   }
-  if (mode == RunMode::fresh && exists && !fs::is_empty(dir)) {
-    throw std::runtime_error("run directory '" + dir.string() +
-                             "' is not empty: use --resume to continue it or --force to overwrite it");
-  }
+  const std::string not_empty = "run directory '" + dir.string() +
+                                "' is not empty: use --resume to continue it or --force to overwrite it";
+  if (mode == RunMode::fresh && exists && !fs::is_empty(dir)) throw std::runtime_error(not_empty);
+  fs::create_directories(dir);
+  // Two trainers in one directory would interleave their rows and checkpoints. The directory itself
+  // is locked (no lock file), and everything below is decided under the lock.
+  const ExclusiveLock lock(dir, "run directory '" + dir.string() + "' is in use by another `lander train`");
+  if (mode == RunMode::fresh && !fs::is_empty(dir)) throw std::runtime_error(not_empty);
   if (mode == RunMode::force) {
     for (const char* f : kRunFiles) fs::remove(dir / f);
   }
-  fs::create_directories(dir);
-  if (mode == RunMode::resume && !resume && !quiet) {
-    std::fprintf(stderr, "lander: %s has no checkpoint yet: starting the run from the beginning\n", dir.c_str());
+  const bool resume = mode == RunMode::resume && fs::exists(checkpoint);
+  if (mode == RunMode::resume && !resume) {
+    // A finished run always has its checkpoint: without it there is nothing to continue from, and
+    // starting again would replace the run's results.
+    if (fs::exists(dir / "summary.json")) {
+      throw std::runtime_error("'" + dir.string() +
+                               "' holds a finished run but no checkpoint: it cannot be resumed (--force runs it again)");
+    }
+    if (!quiet) std::fprintf(stderr, "lander: %s has no checkpoint yet: starting the run from the beginning\n", dir.c_str());
   }
-  if (mode == RunMode::resume) fs::remove(dir / "summary.json");  // no longer finished
-  write_file_atomically(dir / "config.json", config_json(options));
 
+  // Everything a resume needs is read and checked before anything in the directory changes: a
+  // corrupt or foreign checkpoint, or an --episodes below what it holds, leaves the run as it was.
   Trainer trainer(options);
   std::uint64_t csv_bytes = 0;
   if (resume) {
     const CheckpointInfo info = read_checkpoint(checkpoint, trainer);
     csv_bytes = info.csv_bytes;
-    const std::string csv = read_text_file(dir / "episodes.csv");
-    if (csv.size() < csv_bytes) throw std::runtime_error("episodes.csv is shorter than its checkpoint says");
+    const fs::path csv_path = dir / "episodes.csv";
+    const std::string csv = read_text_file(csv_path);
+    if (csv.size() < csv_bytes) throw std::runtime_error(csv_path.string() + " is shorter than its checkpoint says");
     // Rows written after the checkpoint are dropped: the resumed run writes them again.
     trainer.restore_records(parse_episodes_csv(csv.substr(0, csv_bytes), info.episodes));
   }
+  if (mode == RunMode::resume) fs::remove(dir / "summary.json");  // no longer finished
+  write_file_atomically(dir / "config.json", config_json(options));
   EpisodeLog log(dir / "episodes.csv", csv_bytes, !resume);
   const std::uint64_t decisions_before = trainer.decisions();
   Progress progress(options.episodes, trainer.episodes_done(), quiet);

@@ -33,4 +33,18 @@ std::string read_text_file(const std::filesystem::path& path);  // throws std::r
 void sync_path(const std::filesystem::path& path);
 [[noreturn]] void throw_io_error(std::string_view what, const std::filesystem::path& path);
 
+// An exclusive advisory lock (flock) held for the object's life, on PATH: an existing directory is
+// locked itself (nothing is added to it), anything else is a lock file, created if missing. When
+// another process holds it, the constructor throws std::runtime_error(busy_message).
+class ExclusiveLock {
+ public:
+  ExclusiveLock(const std::filesystem::path& path, const std::string& busy_message);
+  ~ExclusiveLock();
+  ExclusiveLock(const ExclusiveLock&) = delete;
+  ExclusiveLock& operator=(const ExclusiveLock&) = delete;
+
+ private:
+  int fd_ = -1;
+};
+
 }  // namespace lander::learn
