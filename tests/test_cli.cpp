@@ -228,3 +228,14 @@ TEST_CASE("bench learner --independent runs one-worker trainers side by side, ea
         first["decisions"].get<std::uint64_t>() + second["decisions"].get<std::uint64_t>());
   CHECK(run("--episodes 11 --seed 3 --independent")["decisions"] == first["decisions"]);
 }
+
+TEST_CASE("a directory or an unreadable file where a blob belongs: the path and the reason") {
+  const test::TempDir dir("cli-blob-path");
+  const std::string d = dir.path.string();
+  require_one_line_error(run_lander("inspect " + q(dir.path), dir), "lander: error: " + d + ": is a directory");
+  require_one_line_error(run_lander("fly " + q(dir.path), dir), "lander: error: " + d + ": is a directory");
+  require_one_line_error(run_lander("golden controller --policy " + q(dir.path), dir), "--policy: " + d + ": is a directory");
+  require_one_line_error(run_lander("bench controller --policy " + q(dir.path), dir), "--policy: " + d + ": is a directory");
+  require_one_line_error(run_lander("inspect " + q(dir.path / "absent.llpb"), dir),
+                         (dir.path / "absent.llpb").string() + ": cannot read: No such file or directory");
+}

@@ -2,6 +2,7 @@
 #pragma once
 #include <CLI/CLI.hpp>
 #include <array>
+#include <cstdint>
 #include <stdexcept>
 #include <string>
 #include <string_view>
@@ -21,6 +22,9 @@ std::vector<double> parse_numbers(std::string_view option, const std::string& te
 sim::Variant parse_variant_option(const std::string& text);
 // Adds --variant original|strict to a subcommand.
 void add_variant_option(CLI::App& cmd, std::string& target);
+
+// A file's bytes, or a UsageError "[WHAT: ]PATH: is a directory" / "...: cannot read: REASON".
+std::vector<std::uint8_t> read_input_file(const std::string& path, const std::string& what = "");
 
 // Each registers one subcommand (its options and its callback) on the top-level app.
 void register_drop(CLI::App& app);

@@ -20,7 +20,6 @@
 #if defined(__x86_64__)
 #include <immintrin.h>
 #endif
-#include <fstream>
 
 namespace lander::cli {
 
@@ -151,9 +150,7 @@ void bench_controller(std::uint64_t steps, const std::string& policy_path, const
       for (int o = 0; o < learn::kParamCount; ++o) table.data()[i].p[o] = rng.uniform(-0.3, 0.6);
     blob = learn::make_blob(fw::kPaperConfig, table, true, {dtype == "i16" ? learn::Dtype::i16 : learn::Dtype::f32, false});
   } else {
-    std::ifstream in(policy_path, std::ios::binary);
-    if (!in) throw UsageError("--policy: cannot read '" + policy_path + "'");
-    blob.assign(std::istreambuf_iterator<char>(in), {});
+    blob = read_input_file(policy_path, "--policy");
   }
   static fw::Controller<fw::PaperConfig>::Workspace ws;
   fw::Controller<fw::PaperConfig> ctrl(ws);

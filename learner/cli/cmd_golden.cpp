@@ -2,8 +2,6 @@
 #include <cstdio>
 
 #include "cli.hpp"
-#include <fstream>
-
 #include "lander/learn/golden.hpp"
 #include "lander/learn/golden_controller.hpp"
 
@@ -21,9 +19,7 @@ void register_golden(CLI::App& app) {
     if (*kind == "tiles") text = learn::golden_tiles();
     if (*kind == "sim") text = learn::golden_sim();
     if (*kind == "controller") {
-      std::ifstream in(*policy, std::ios::binary);
-      if (!in) throw UsageError("--policy: cannot read '" + *policy + "'");
-      text = learn::golden_controller(std::vector<std::uint8_t>(std::istreambuf_iterator<char>(in), {}));
+      text = learn::golden_controller(read_input_file(*policy, "--policy"));
     }
     std::fputs(text.c_str(), stdout);
   });

@@ -22,12 +22,6 @@ namespace fs = std::filesystem;
 
 namespace {
 
-std::vector<std::uint8_t> read_bytes(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw UsageError("cannot read '" + path + "'");
-  return std::vector<std::uint8_t>(std::istreambuf_iterator<char>(in), {});
-}
-
 std::string hex64(std::uint64_t v) {
   char buf[20];
   std::snprintf(buf, sizeof buf, "%016" PRIx64, v);
@@ -41,7 +35,7 @@ struct LoadedPolicy {
   fw::AdoptingController controller{indices.data()};
 
   explicit LoadedPolicy(const std::string& path, bool stochastic = false, std::uint64_t seed = 0)
-      : bytes(read_bytes(path)) {
+      : bytes(read_input_file(path)) {
     const fw::BlobError e = controller.load(
         bytes.data(), bytes.size(), stochastic ? fw::AdoptingController::Mode::stochastic : fw::AdoptingController::Mode::greedy,
         seed);
@@ -93,7 +87,7 @@ void register_export(CLI::App& app) {
     if (fs::is_regular_file(a->run)) {
       // An existing blob: validated, then written again (--out) and/or as C++ (--cpp) unchanged.
       if (cmd->count("--dtype") || a->with_sigma) throw UsageError("export: --dtype and --with-sigma need a run directory");
-      blob = read_bytes(a->run);
+      blob = read_input_file(a->run);
       fw::PolicyView v;
       const fw::BlobError e = fw::read_blob(blob.data(), blob.size(), v);
       if (e != fw::BlobError::ok) throw std::runtime_error("'" + a->run + "' is not a valid policy: " + fw::to_string(e));
@@ -137,7 +131,7 @@ void register_inspect(CLI::App& app) {
   CLI::App* cmd = app.add_subcommand("inspect", "Print a policy blob's header as JSON and whether it is valid");
   cmd->add_option("policy", *path, "Blob file (.llpb)")->required();
   cmd->callback([path] {
-    const std::vector<std::uint8_t> bytes = read_bytes(*path);
+    const std::vector<std::uint8_t> bytes = read_input_file(*path);
     fw::PolicyView v;
     const fw::BlobError e = fw::read_blob(bytes.data(), bytes.size(), v);
     learn::JsonLine j;

@@ -5,6 +5,7 @@
 #include <vector>
 
 #include "cli.hpp"
+#include "lander/learn/files.hpp"
 
 namespace lander::cli {
 
@@ -45,6 +46,14 @@ void add_variant_option(CLI::App& cmd, std::string& target) {
   cmd.add_option("--variant", target, "Episode semantics: original (the paper's figures) or strict")
       ->check(CLI::IsMember({"original", "strict"}))
       ->default_val("original");
+}
+
+std::vector<std::uint8_t> read_input_file(const std::string& path, const std::string& what) {
+  try {
+    return learn::read_binary_file(path);
+  } catch (const std::runtime_error& e) {
+    throw UsageError((what.empty() ? "" : what + ": ") + e.what());
+  }
 }
 
 }  // namespace lander::cli

@@ -2,6 +2,7 @@
 
 #include <fcntl.h>
 #include <sys/file.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -94,5 +95,37 @@ ExclusiveLock::ExclusiveLock(const std::filesystem::path& path, const std::strin
 }
 
 ExclusiveLock::~ExclusiveLock() { ::close(fd_); }
+
+std::vector<std::uint8_t> read_binary_file(const std::filesystem::path& path) {
+  // Plain read(2), not an ifstream: a directory opens as a stream and then fails with a message
+  // that names neither the file nor the problem.
+  const auto fail = [&path](int error) {
+    throw std::runtime_error(path.string() + ": " + (error == EISDIR ? std::string("is a directory")
+                                                                     : "cannot read: " + std::string(std::strerror(error))));
+  };
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) fail(errno);
+  struct stat st {};
+  if (::fstat(fd, &st) != 0 || S_ISDIR(st.st_mode)) {
+    const int e = S_ISDIR(st.st_mode) ? EISDIR : errno;
+    ::close(fd);
+    fail(e);
+  }
+  std::vector<std::uint8_t> bytes;
+  std::uint8_t buf[1 << 16];
+  while (true) {
+    const ssize_t n = ::read(fd, buf, sizeof buf);
+    if (n == 0) break;
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      const int e = errno;
+      ::close(fd);
+      fail(e);
+    }
+    bytes.insert(bytes.end(), buf, buf + n);
+  }
+  ::close(fd);
+  return bytes;
+}
 
 }  // namespace lander::learn

@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <string>
 #include <string_view>
+#include <vector>
 
 namespace lander::learn {
 
@@ -29,6 +30,8 @@ class AtomicFile {
 
 void write_file_atomically(const std::filesystem::path& path, std::string_view content);
 std::string read_text_file(const std::filesystem::path& path);  // throws std::runtime_error
+// The whole file as bytes. Throws std::runtime_error "PATH: is a directory" or "PATH: cannot read: REASON".
+std::vector<std::uint8_t> read_binary_file(const std::filesystem::path& path);
 // fsync of a file or directory, throwing on failure.
 void sync_path(const std::filesystem::path& path);
 [[noreturn]] void throw_io_error(std::string_view what, const std::filesystem::path& path);
