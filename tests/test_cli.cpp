@@ -229,6 +229,27 @@ TEST_CASE("bench learner --independent runs one-worker trainers side by side, ea
   CHECK(run("--episodes 11 --seed 3 --independent")["decisions"] == first["decisions"]);
 }
 
+TEST_CASE("sim --commands needs a regular file with a command row; its errors stay printable") {
+  const test::TempDir dir("cli-sim-commands");
+  const std::string sim = "sim --state 0,10,0,0,0,0 --commands ";
+  const fs::path empty = dir.path / "empty.csv", header = dir.path / "header.csv", binary = dir.path / "binary.csv",
+                 one = dir.path / "one.csv";
+  std::ofstream(empty).flush();
+  std::ofstream(header) << "thrust,rcs\n# nothing yet\n";
+  std::ofstream(binary, std::ios::binary) << std::string("\x01\x02\x1b[31m\xff\xfe\xc2\x85\xc3\xa9,1\n", 15);
+  std::ofstream(one) << "thrust,rcs\n1.6,0\n";
+  require_one_line_error(run_lander(sim + q(dir.path), dir), "--commands: " + dir.path.string() + ": is a directory");
+  require_one_line_error(run_lander(sim + q(empty), dir), "--commands: " + empty.string() + ": no thrust,rcs rows");
+  require_one_line_error(run_lander(sim + q(header), dir), "no thrust,rcs rows");
+  require_one_line_error(run_lander(sim + "/dev/null", dir), "--commands: /dev/null: not a regular file");
+  require_one_line_error(run_lander(sim + q(dir.path / "absent.csv"), dir), "absent.csv: cannot read: No such file or directory");
+  // Control characters and stray bytes become '?'; well-formed UTF-8 (é) stays.
+  require_one_line_error(run_lander(sim + q(binary), dir), ":1: --commands: '???[31m????é' is not a finite number");
+  const Ran r = run_lander(sim + q(one), dir);
+  CHECK(r.status == 0);
+  CHECK(last_json(r)["t"] == 0.5);
+}
+
 TEST_CASE("a directory or an unreadable file where a blob belongs: the path and the reason") {
   const test::TempDir dir("cli-blob-path");
   const std::string d = dir.path.string();

@@ -8,6 +8,7 @@
 #include <string_view>
 #include <vector>
 
+#include "lander/learn/experiment.hpp"
 #include "lander/sim/episode.hpp"
 
 namespace lander::cli {

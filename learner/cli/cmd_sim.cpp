@@ -1,7 +1,7 @@
 // `lander drop` and `lander sim`: the simulator on its own, for reference checks and debugging.
 #include <cstdio>
-#include <fstream>
-#include <iostream>
+#include <filesystem>
+#include <sstream>
 
 #include "cli.hpp"
 #include "lander/learn/json_line.hpp"
@@ -10,6 +10,7 @@
 namespace lander::cli {
 
 using learn::JsonLine;
+namespace fs = std::filesystem;
 
 void register_drop(CLI::App& app) {
   struct Args {
@@ -49,8 +50,14 @@ void register_sim(CLI::App& app) {
   add_variant_option(*cmd, args->variant);
   cmd->callback([args] {
     const std::vector<double> s = parse_numbers("--state", args->state, 6);
-    std::ifstream in(args->commands);
-    if (!in) throw UsageError("--commands: cannot open '" + args->commands + "'");
+    // A regular file only: a directory or a device would read as no rows (or never end).
+    std::error_code ec;
+    const fs::file_status st = fs::status(args->commands, ec);
+    if (fs::exists(st) && !fs::is_regular_file(st) && !fs::is_directory(st)) {
+      throw UsageError("--commands: " + args->commands + ": not a regular file");
+    }
+    const std::vector<std::uint8_t> bytes = read_input_file(args->commands, "--commands");
+    std::istringstream in(std::string(bytes.begin(), bytes.end()));
     std::vector<sim::Action> rows;
     std::string line;
     int line_no = 0;
@@ -67,6 +74,8 @@ void register_sim(CLI::App& app) {
       }
       rows.push_back({v[0], v[1]});
     }
+    // No rows would print nothing and succeed, like a run that was never made.
+    if (rows.empty()) throw UsageError("--commands: " + args->commands + ": no thrust,rcs rows");
     sim::Episode ep(parse_variant_option(args->variant), sim::Frame::world);
     ep.reset(sim::Pose{s[0], s[1], s[2], s[3], s[4], s[5]});
     for (const sim::Action& a : rows) {

@@ -23,7 +23,7 @@ std::vector<double> parse_numbers(std::string_view option, const std::string& te
       used = 0;
     }
     if (item.empty() || used != item.size() || !std::isfinite(v)) {
-      throw UsageError(std::string(option) + ": '" + item + "' is not a finite number");
+      throw UsageError(std::string(option) + ": '" + learn::printable(item) + "' is not a finite number");
     }
     out.push_back(v);
     if (comma == std::string::npos) break;
