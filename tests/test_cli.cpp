@@ -250,6 +250,19 @@ TEST_CASE("sim --commands needs a regular file with a command row; its errors st
   CHECK(last_json(r)["t"] == 0.5);
 }
 
+TEST_CASE("golden controller fails on a policy it cannot load, and on output it cannot write") {
+  const test::TempDir dir("cli-golden");
+  const fs::path empty = dir.path / "empty.llpb";
+  std::ofstream(empty).flush();
+  const Ran r = run_lander("golden controller --policy " + q(empty), dir);
+  require_one_line_error(r, "lander: error: '" + empty.string() + "' is not a valid policy: truncated");
+  CHECK(r.status == 1);
+  // A redirect to a full disk is not a success either.
+  const Ran full = run_lander("golden tiles >/dev/full", dir);
+  require_one_line_error(full, "lander: error: cannot write the output");
+  CHECK(full.status == 1);
+}
+
 TEST_CASE("a directory or an unreadable file where a blob belongs: the path and the reason") {
   const test::TempDir dir("cli-blob-path");
   const std::string d = dir.path.string();

@@ -19,7 +19,11 @@ void register_golden(CLI::App& app) {
     if (*kind == "tiles") text = learn::golden_tiles();
     if (*kind == "sim") text = learn::golden_sim();
     if (*kind == "controller") {
-      text = learn::golden_controller(read_input_file(*policy, "--policy"));
+      try {
+        text = learn::golden_controller(read_input_file(*policy, "--policy"));
+      } catch (const std::invalid_argument& e) {
+        throw std::runtime_error("'" + *policy + "' is " + e.what());
+      }
     }
     std::fputs(text.c_str(), stdout);
   });

@@ -1,5 +1,7 @@
 // `lander`: one executable, one subcommand per job (see `lander --help`).
+#include <cerrno>
 #include <cstdio>
+#include <cstring>
 #include <exception>
 #include <string_view>
 #include <vector>
@@ -120,6 +122,13 @@ int main(int argc, char** argv) {
     return 2;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "lander: error: %s\n", e.what());
+    return 1;
+  }
+  // Output redirected to a full disk must not end in success (`lander golden ... > file`).
+  const bool flushed = std::fflush(stdout) == 0;
+  const int error = errno;
+  if (!flushed || std::ferror(stdout)) {
+    std::fprintf(stderr, "lander: error: cannot write the output%s%s\n", flushed ? "" : ": ", flushed ? "" : std::strerror(error));
     return 1;
   }
   return 0;

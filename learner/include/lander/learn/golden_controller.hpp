@@ -2,6 +2,7 @@
 // controller under its own flags (-O0 and -O2 must agree bit for bit). `lander golden controller`
 // prints it for tests/golden/policy_h15.llpb.
 #pragma once
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -11,11 +12,14 @@
 
 namespace lander::learn {
 
-// One line per episode: seed, decisions, outcome, and a digest of every command's bits.
+// One line per episode: seed, decisions, outcome, and a digest of every command's bits. Throws
+// std::invalid_argument "not a valid policy: REASON" for a blob the controller refuses (a text in
+// place of the golden lines would be written into the golden file as if it were one).
 inline std::string golden_controller(const std::vector<std::uint8_t>& blob) {
   std::vector<std::uint32_t> indices(fw::kMaxAdoptedActive);
   fw::AdoptingController ctrl(indices.data());
-  if (ctrl.load(blob.data(), blob.size()) != fw::BlobError::ok) return "invalid policy\n";
+  const fw::BlobError e = ctrl.load(blob.data(), blob.size());
+  if (e != fw::BlobError::ok) throw std::invalid_argument(std::string("not a valid policy: ") + fw::to_string(e));
   std::string text = "# lander golden controller: episode decisions outcome | FNV-1a of every command's bits\n";
   for (std::uint64_t e = 0; e < 16; ++e) {
     Digest d;
