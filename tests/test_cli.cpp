@@ -263,6 +263,24 @@ TEST_CASE("golden controller fails on a policy it cannot load, and on output it 
   CHECK(full.status == 1);
 }
 
+TEST_CASE("export --cpp --namespace takes C++ namespace names only, and writes nothing otherwise") {
+  const test::TempDir dir("cli-namespace");
+  const std::string policy = q(kGolden / "policy_h15.llpb");
+  const fs::path blob = dir.path / "p.llpb", cpp = dir.path / "p.cpp";
+  const std::string files = " --out " + q(blob) + " --cpp " + q(cpp) + " --namespace ";
+  for (const std::string ns : {"a b", "1x", "int", "a::", "::a", "a:::b", "ok::class", "x-y", "a;b"}) {
+    INFO(ns);
+    require_one_line_error(run_lander("export " + policy + files + learn::shell_quote(ns), dir),
+                           "--namespace: '" + ns + "' is not a C++ namespace name");
+    CHECK(!fs::exists(blob));
+    CHECK(!fs::exists(cpp));
+  }
+  require_one_line_error(run_lander("export " + policy + files + "''", dir), "--namespace: '' is not a C++ namespace name");
+  const Ran r = run_lander("export " + policy + files + "flight::_policy2", dir);
+  REQUIRE(r.status == 0);
+  CHECK(learn::read_text_file(cpp).find("namespace flight::_policy2 {") != std::string::npos);
+}
+
 TEST_CASE("a directory or an unreadable file where a blob belongs: the path and the reason") {
   const test::TempDir dir("cli-blob-path");
   const std::string d = dir.path.string();

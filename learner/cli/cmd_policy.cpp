@@ -113,12 +113,21 @@ void register_export(CLI::App& app) {
       blob = learn::make_blob(config, trainer.table(), options.agent.truncated, eo);
       j.add("episodes", info.episodes).add("dtype", a->dtype).add("with_sigma", a->with_sigma);
     }
+    // The C++ first: a bad --namespace is refused before either file is written.
+    std::string source;
+    if (!a->cpp.empty()) {
+      try {
+        source = learn::make_cpp_source(blob, config, a->ns);
+      } catch (const std::invalid_argument& e) {
+        throw UsageError(std::string("--namespace: ") + e.what());
+      }
+    }
     if (!a->out.empty()) {
       learn::write_file_atomically(a->out, std::string_view(reinterpret_cast<const char*>(blob.data()), blob.size()));
       j.add("out", a->out);
     }
     if (!a->cpp.empty()) {
-      learn::write_file_atomically(a->cpp, learn::make_cpp_source(blob, config, a->ns));
+      learn::write_file_atomically(a->cpp, source);
       j.add("cpp", a->cpp);
     }
     j.add("bytes", static_cast<std::uint64_t>(blob.size())).add("fingerprint", hex64(fw::config_fingerprint(config)));

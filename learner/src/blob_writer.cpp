@@ -5,8 +5,10 @@
 #include <cstdio>
 #include <cstring>
 #include <stdexcept>
+#include <string_view>
 
 #include "lander/fw/crc32.hpp"
+#include "lander/learn/experiment.hpp"
 #include "lander/learn/golden.hpp"
 
 namespace lander::learn {
@@ -28,6 +30,37 @@ void put_bounds(std::vector<std::uint8_t>& b, std::size_t at, const ActorBounds&
 }
 
 std::size_t align_up(std::size_t v, std::size_t a) { return (v + a - 1) / a * a; }
+
+// identifier(::identifier)*, no identifier a keyword: the name is pasted into `namespace NS {`.
+bool is_namespace_name(std::string_view ns) {
+  static constexpr std::string_view kKeywords[] = {
+      "alignas", "alignof", "and", "and_eq", "asm", "auto", "bitand", "bitor", "bool", "break", "case", "catch",
+      "char", "char8_t", "char16_t", "char32_t", "class", "compl", "concept", "const", "consteval", "constexpr",
+      "constinit", "const_cast", "continue", "co_await", "co_return", "co_yield", "decltype", "default", "delete",
+      "do", "double", "dynamic_cast", "else", "enum", "explicit", "export", "extern", "false", "float", "for",
+      "friend", "goto", "if", "inline", "int", "long", "mutable", "namespace", "new", "noexcept", "not", "not_eq",
+      "nullptr", "operator", "or", "or_eq", "private", "protected", "public", "register", "reinterpret_cast",
+      "requires", "return", "short", "signed", "sizeof", "static", "static_assert", "static_cast", "struct",
+      "switch", "template", "this", "thread_local", "throw", "true", "try", "typedef", "typeid", "typename",
+      "union", "unsigned", "using", "virtual", "void", "volatile", "wchar_t", "while", "xor", "xor_eq"};
+  auto ident_char = [](char c, bool first) {
+    return c == '_' || (c >= 'A' && c <= 'Z') || (c >= 'a' && c <= 'z') || (!first && c >= '0' && c <= '9');
+  };
+  std::size_t start = 0;
+  while (true) {
+    const std::size_t sep = ns.find("::", start);
+    const std::string_view id = ns.substr(start, sep == std::string_view::npos ? std::string_view::npos : sep - start);
+    if (id.empty() || !ident_char(id[0], true)) return false;
+    for (char c : id) {
+      if (!ident_char(c, false)) return false;
+    }
+    for (std::string_view k : kKeywords) {
+      if (id == k) return false;
+    }
+    if (sep == std::string_view::npos) return true;
+    start = sep + 2;
+  }
+}
 
 }  // namespace
 
@@ -119,6 +152,9 @@ std::vector<std::uint8_t> make_blob(const fw::TileCoderConfig& config, const Par
 }
 
 std::string make_cpp_source(const std::vector<std::uint8_t>& blob, const fw::TileCoderConfig& c, const std::string& ns) {
+  if (!is_namespace_name(ns)) {
+    throw std::invalid_argument("'" + printable(ns) + "' is not a C++ namespace name (identifiers joined by ::, no keywords)");
+  }
   auto d = [](double v) { return hex_double(v); };
   std::string s;
   char buf[256];

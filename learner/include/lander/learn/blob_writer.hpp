@@ -29,7 +29,8 @@ double i16_scale(const ParamRow* rows, std::uint32_t count, int param);
 //   struct Config { static constexpr lander::fw::TileCoderConfig value; };
 //   extern const unsigned char* const blob; extern const std::size_t blob_size;
 // and a check that fails to compile when built for a controller of another configuration
-// (define LANDER_CONTROLLER_CONFIG to that configuration's type).
+// (define LANDER_CONTROLLER_CONFIG to that configuration's type). Throws std::invalid_argument unless
+// `ns` is identifier(::identifier)* with no C++ keyword among them.
 std::string make_cpp_source(const std::vector<std::uint8_t>& blob, const fw::TileCoderConfig& config,
                             const std::string& ns);
 
