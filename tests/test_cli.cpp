@@ -12,6 +12,7 @@
 #include "command_runner.hpp"
 #include "lander/learn/experiment.hpp"
 #include "lander/learn/files.hpp"
+#include "lander/learn/trainer.hpp"
 
 using namespace lander;
 using test::Ran;
@@ -21,8 +22,9 @@ namespace {
 
 const fs::path kGolden = fs::path(LANDER_TESTS_DIR) / "golden";
 
+// Runs in `dir`, so that relative paths (and anything a bug would create) stay in it.
 Ran run_lander(const std::string& args, const test::TempDir& dir) {
-  return test::sh(learn::shell_quote(LANDER_EXE) + " " + args, dir.path);
+  return test::sh("cd " + learn::shell_quote(dir.path.string()) + " && " + learn::shell_quote(LANDER_EXE) + " " + args, dir.path);
 }
 
 std::string q(const fs::path& p) { return learn::shell_quote(p.string()); }
@@ -47,6 +49,12 @@ void require_one_line_error(const Ran& r, const std::string& fragment) {
   REQUIRE(r.out.empty());
   REQUIRE(r.err.find(fragment) != std::string::npos);
   REQUIRE(r.err.find('\n') == r.err.size() - 1);
+}
+
+// An executable shell script `name` in `dir` (a stand-in for gnuplot).
+void write_script(const fs::path& path, const std::string& body) {
+  std::ofstream(path) << "#!/bin/sh\n" << body;
+  fs::permissions(path, fs::perms::owner_all);
 }
 
 }  // namespace
@@ -227,6 +235,67 @@ TEST_CASE("bench learner --independent runs one-worker trainers side by side, ea
   CHECK(both["decisions"].get<std::uint64_t>() ==
         first["decisions"].get<std::uint64_t>() + second["decisions"].get<std::uint64_t>());
   CHECK(run("--episodes 11 --seed 3 --independent")["decisions"] == first["decisions"]);
+}
+
+TEST_CASE("replay: --out quoted for gnuplot, gnuplot's messages on stderr, a missing gnuplot named") {
+  const test::TempDir dir("cli-replay");
+  const std::string policy = q(kGolden / "policy_h15.llpb");
+  const fs::path fake = dir.path / "fake", none = dir.path / "none";
+  fs::create_directories(fake);
+  fs::create_directories(none);
+  // A gnuplot that keeps its script, talks on stdout, and exits with $FAKE_STATUS.
+  write_script(fake / "gnuplot", "cp \"$1\" " + q(dir.path / "seen.gp") + "\necho 'fake gnuplot: line 2: bad'\nexit ${FAKE_STATUS:-0}\n");
+  const std::string in_dir = "cd " + q(dir.path) + " && ";
+  const std::string with_fake = in_dir + "PATH=" + q(fake) + ":/usr/bin:/bin ";
+  const std::string evil = "x.png'; system('touch PWNED'); print '.png";
+  const Ran ok = test::sh(with_fake + learn::shell_quote(LANDER_EXE) + " replay " + policy + " --out " + learn::shell_quote(evil), dir.path);
+  INFO(ok.err);
+  REQUIRE(ok.status == 0);
+  // Doubled quotes: the whole name stays one gnuplot string.
+  CHECK(learn::read_text_file(dir.path / "seen.gp").find("set output 'x.png''; system(''touch PWNED''); print ''.png'\n") !=
+        std::string::npos);
+  CHECK(ok.out.find("fake gnuplot") == std::string::npos);  // stdout is the JSON line only
+  CHECK(last_json(ok)["out"] == evil);
+  CHECK(ok.err.find("fake gnuplot: line 2: bad") != std::string::npos);
+  // The end of a line ends any gnuplot string: no quoting holds a newline, so it is refused.
+  const std::string newline = "x\nsystem(\"touch PWNED\")\nprint \".png";
+  require_one_line_error(run_lander("replay " + policy + " --out " + learn::shell_quote(newline), dir),
+                         "--out: 'x?system(\"touch PWNED\")?print \".png' has a control character");
+  CHECK(!fs::exists(dir.path / "PWNED"));
+
+  // gnuplot refusing the script: its own message, then lander's one line; no installation advice.
+  const Ran bad = test::sh(in_dir + "FAKE_STATUS=1 PATH=" + q(fake) + ":/usr/bin:/bin " + learn::shell_quote(LANDER_EXE) + " replay " + policy + " --out a.png",
+                           dir.path);
+  CHECK(bad.status == 1);
+  CHECK(bad.out.empty());
+  CHECK(bad.err == "fake gnuplot: line 2: bad\nlander: error: gnuplot failed on 'a.png' (exit status 1)\n");
+  require_one_line_error(test::sh(in_dir + "PATH=" + q(none) + " " + learn::shell_quote(LANDER_EXE) + " replay " + policy + " --out a.png",
+                                  dir.path),
+                         "cannot run 'gnuplot' (is gnuplot-nox installed?)");
+
+  // The real gnuplot, when there is one, runs nothing from the name either.
+  if (test::sh("command -v gnuplot", dir.path).status == 0) {
+    const Ran real = run_lander("replay " + policy + " --out " + learn::shell_quote(evil), dir);
+    INFO(real.err);
+    CHECK(real.status == 0);
+    CHECK(fs::exists(dir.path / evil));
+    CHECK(!fs::exists(dir.path / "PWNED"));
+  }
+
+  // lander report runs gnuplot the same way: its chatter stays off stdout.
+  const fs::path sweep = dir.path / "sweep", run = sweep / "runs" / "a" / "seed-1";
+  fs::create_directories(run);
+  std::string csv = learn::kEpisodesHeader;
+  for (std::uint64_t e = 1; e <= 20; ++e) csv += learn::episode_row(e, learn::EpisodeRecord{});
+  learn::write_file_atomically(run / "episodes.csv", csv);
+  learn::write_file_atomically(run / "summary.json", "{}\n");
+  const Ran rep = test::sh(with_fake + learn::shell_quote(LANDER_EXE) + " report " + q(sweep) + " --window 5 --late 5", dir.path);
+  INFO(rep.err);
+  REQUIRE(rep.status == 0);
+  CHECK(rep.out.find("fake gnuplot") == std::string::npos);
+  CHECK(rep.out.find('\n') == rep.out.size() - 1);
+  require_one_line_error(test::sh(in_dir + "PATH=" + q(none) + " " + learn::shell_quote(LANDER_EXE) + " report " + q(sweep), dir.path),
+                         "cannot run 'gnuplot' (is gnuplot installed? --no-figures skips the figures)");
 }
 
 TEST_CASE("sim --commands needs a regular file with a command row; its errors stay printable") {

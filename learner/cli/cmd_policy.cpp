@@ -14,6 +14,7 @@
 #include "lander/learn/files.hpp"
 #include "lander/learn/flight.hpp"
 #include "lander/learn/json_line.hpp"
+#include "lander/learn/report.hpp"
 #include "lander/learn/trainer.hpp"
 
 namespace lander::cli {
@@ -290,9 +291,23 @@ void register_replay(CLI::App& app) {
   cmd->callback([a] {
     const std::string ext = fs::path(a->out).extension().string();
     if (ext != ".png" && ext != ".svg") throw UsageError("--out: the picture must end in .png or .svg");
+    // Quoted for gnuplot: an --out of x.png'; system('...'); print '.png ran a command.
+    std::string out;
+    try {
+      out = learn::gnuplot_quote(a->out);
+    } catch (const std::invalid_argument& e) {
+      throw UsageError(std::string("--out: ") + e.what());
+    }
     LoadedPolicy policy(a->policy);
     const fs::path dir = fs::temp_directory_path() / ("lander-replay-" + std::to_string(::getpid()));
     fs::create_directories(dir);
+    struct RemoveDir {
+      fs::path p;
+      ~RemoveDir() {
+        std::error_code ignored;
+        fs::remove_all(p, ignored);
+      }
+    } remove_dir{dir};
     const fs::path data = dir / "trace.csv", script = dir / "plot.gp";
     learn::FlightRecord rec;
     {
@@ -302,28 +317,27 @@ void register_replay(CLI::App& app) {
       rec = learn::fly_episode(policy.as_flight_controller(), parse_variant_option(a->variant),
                                fw::derive_seed(a->seed, 0), 0, &trace);
     }
+    const std::string csv = learn::gnuplot_quote(data.string());
     std::ostringstream gp;
     gp << (ext == ".png" ? "set terminal pngcairo size 1200,900 font ',10'\n" : "set terminal svg size 1200,900 font ',10'\n");
-    gp << "set output '" << a->out << "'\nset datafile separator ','\nset key autotitle columnhead\n"
+    gp << "set output " << out << "\nset datafile separator ','\nset key autotitle columnhead\n"
        << "set multiplot layout 2,2 title 'lander replay: seed " << a->seed << ", "
        << sim::to_string(rec.outcome) << ", return " << rec.ret << ", final |x| " << rec.abs_x << " m'\n"
        << "set grid\nset title 'trajectory'\nset xlabel 'x (m)'\nset ylabel 'y (m)'\n"
-       << "plot '" << data.string() << "' using 4:5 with linespoints pt 7 ps 0.4 title 'centre of mass', "
+       << "plot " << csv << " using 4:5 with linespoints pt 7 ps 0.4 title 'centre of mass', "
        << "0 with lines lw 2 lc rgb 'gray40' title 'ground'\n"
        << "set title 'attitude'\nset xlabel 't (s)'\nset ylabel 'rad, rad/s'\n"
-       << "plot '" << data.string() << "' using 3:8 with lines title 'theta', '' using 3:9 with lines title 'omega'\n"
+       << "plot " << csv << " using 3:8 with lines title 'theta', '' using 3:9 with lines title 'omega'\n"
        << "set title 'thrust'\nset ylabel 'm/s^2'\n"
-       << "plot '" << data.string() << "' using 3:10 with steps title 'thrust', " << sim::constants::kGravity
+       << "plot " << csv << " using 3:10 with steps title 'thrust', " << sim::constants::kGravity
        << " with lines dt 2 title 'lunar g'\n"
        << "set title 'RCS and velocity'\nset ylabel 'rad/s^2, m/s'\nset y2tics\n"
-       << "plot '" << data.string() << "' using 3:11 with steps title 'rcs', '' using 3:6 with lines axes x1y2 title 'vx', "
+       << "plot " << csv << " using 3:11 with steps title 'rcs', '' using 3:6 with lines axes x1y2 title 'vx', "
        << "'' using 3:7 with lines axes x1y2 title 'vy'\n"
        << "unset multiplot\n";
     learn::write_file_atomically(script, gp.str());
-    const std::string command = "gnuplot '" + script.string() + "' 2>&1";
-    const int rc = std::system(command.c_str());
-    fs::remove_all(dir);
-    if (rc != 0) throw std::runtime_error("gnuplot failed (is gnuplot-nox installed?)");
+    // Run in the current directory, so that a relative --out lands where the user is.
+    learn::run_gnuplot("gnuplot", ".", script.string(), "is gnuplot-nox installed?", "'" + a->out + "'");
     learn::JsonLine j;
     j.add("out", a->out).add("seed", a->seed).add("outcome", sim::to_string(rec.outcome)).add("return", rec.ret)
         .add("decisions", rec.decisions).add("final_abs_x", rec.abs_x).add("peak_impact", rec.peak_impact);

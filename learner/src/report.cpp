@@ -158,16 +158,6 @@ Prefix prefix(const ReportVariant& v, std::uint64_t episodes) {
 
 const char* const kColours[] = {"#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f"};
 
-// A gnuplot single-quoted string: '' stands for one quote, nothing else is special.
-std::string gp_quote(const std::string& s) {
-  std::string out = "'";
-  for (char c : s) {
-    if (c == '\'') out += "''";
-    else out += c;
-  }
-  return out + "'";
-}
-
 struct Series {
   std::string label, colour;
   std::vector<std::array<double, 4>> points;  // x, y, lower, upper
@@ -186,7 +176,7 @@ std::string gnuplot_script(const std::string& name, const std::string& title, co
     }
     s += "EOD\n";
   }
-  s += "set title " + gp_quote(title) + " noenhanced\nset xlabel 'episode'\nset ylabel " + gp_quote(ylabel) +
+  s += "set title " + gnuplot_quote(title) + " noenhanced\nset xlabel 'episode'\nset ylabel " + gnuplot_quote(ylabel) +
        "\nset key " + key + " noenhanced\nset grid\nset format x '%.0f'\nset style fill transparent solid 0.22 noborder\n";
   if (!series.empty() && series[0].points.size() == 1) {  // one full window only: give the axis a width
     const double x = series[0].points[0][0];
@@ -197,35 +187,14 @@ std::string gnuplot_script(const std::string& name, const std::string& title, co
   std::string plot = "plot ";
   for (std::size_t i = 0; i < series.size(); ++i) {
     const std::string v = "$v" + std::to_string(i);
-    const std::string c = gp_quote(series[i].colour);
+    const std::string c = gnuplot_quote(series[i].colour);
     if (i) plot += ", \\\n     ";
     plot += v + " using 1:3:4 with filledcurves lc rgb " + c + " notitle, \\\n     " + v +
-            " using 1:2 " + style + " lc rgb " + c + " title " + gp_quote(series[i].label);
+            " using 1:2 " + style + " lc rgb " + c + " title " + gnuplot_quote(series[i].label);
   }
   s += "set terminal pngcairo size 960,600 noenhanced font ',11'\nset output '" + name + ".png'\n" + plot + "\n";
   s += "set terminal svg size 960,600 noenhanced font ',11'\nset output '" + name + ".svg'\nreplot\nunset output\n";
   return s;
-}
-
-void run_gnuplot(const std::string& gnuplot, const fs::path& dir, const std::string& script) {
-  const pid_t pid = ::fork();
-  if (pid < 0) throw std::runtime_error(std::string("cannot start gnuplot: ") + std::strerror(errno));
-  if (pid == 0) {
-    // Relative output names keep the .gp files free of this machine's paths.
-    if (::chdir(dir.c_str()) != 0) ::_exit(126);
-    ::execlp(gnuplot.c_str(), gnuplot.c_str(), script.c_str(), static_cast<char*>(nullptr));
-    ::_exit(127);
-  }
-  int status = 0;
-  while (::waitpid(pid, &status, 0) < 0) {
-    if (errno != EINTR) throw std::runtime_error(std::string("waiting for gnuplot: ") + std::strerror(errno));
-  }
-  if (WIFEXITED(status) && WEXITSTATUS(status) == 127) {
-    throw std::runtime_error("cannot run '" + gnuplot + "' (is gnuplot installed? --no-figures skips the figures)");
-  }
-  if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
-    throw std::runtime_error("gnuplot failed on " + (dir / script).string());
-  }
 }
 
 // Every `stride`-th point and the last: a figure needs no more than about 1,000 points a curve.
@@ -472,8 +441,50 @@ void write_report(const Report& rep, const fs::path& out, const ReportOptions& o
   for (int i = 0; i < 3; ++i) {
     const std::string script = figs[i][0] + ".gp";
     write_file_atomically(out / script, gnuplot_script(figs[i][0], title, figs[i][1], figs[i][2], *series[i]));
-    run_gnuplot(options.gnuplot, out, script);
+    run_gnuplot(options.gnuplot, out, script, "is gnuplot installed? --no-figures skips the figures",
+                (out / script).string());
   }
+}
+
+// '' stands for one quote inside a single-quoted gnuplot string; nothing else is special there but
+// the end of the line, which ends the string and lets the rest run as commands.
+std::string gnuplot_quote(std::string_view text) {
+  std::string out = "'";
+  for (char c : text) {
+    if (static_cast<unsigned char>(c) < 0x20 || c == 0x7f) {
+      throw std::invalid_argument("'" + printable(text) + "' has a control character, which no gnuplot string can hold");
+    }
+    if (c == '\'') out += "''";
+    else out += c;
+  }
+  return out + "'";
+}
+
+void run_gnuplot(const std::string& gnuplot, const fs::path& dir, const std::string& script, std::string_view hint,
+                 const std::string& what) {
+  const pid_t pid = ::fork();
+  if (pid < 0) throw std::runtime_error(std::string("cannot start gnuplot: ") + std::strerror(errno));
+  if (pid == 0) {
+    // Relative output names keep the .gp files free of this machine's paths.
+    if (::chdir(dir.c_str()) != 0) ::_exit(126);
+    // gnuplot's messages are for the user, and stdout is for lander's JSON line.
+    if (::dup2(2, 1) < 0) ::_exit(126);
+    ::execlp(gnuplot.c_str(), gnuplot.c_str(), script.c_str(), static_cast<char*>(nullptr));
+    ::_exit(127);
+  }
+  int status = 0;
+  while (::waitpid(pid, &status, 0) < 0) {
+    if (errno != EINTR) throw std::runtime_error(std::string("waiting for gnuplot: ") + std::strerror(errno));
+  }
+  if (WIFEXITED(status) && WEXITSTATUS(status) == 0) return;
+  // Only 127 (the exec above failed) means gnuplot is missing; any other failure is gnuplot refusing
+  // the script, and its own messages on stderr say why.
+  if (WIFEXITED(status) && WEXITSTATUS(status) == 127) {
+    throw std::runtime_error("cannot run '" + gnuplot + "' (" + std::string(hint) + ")");
+  }
+  const std::string how = WIFEXITED(status) ? "exit status " + std::to_string(WEXITSTATUS(status))
+                                            : "signal " + std::to_string(WTERMSIG(status));
+  throw std::runtime_error("gnuplot failed on " + what + " (" + how + ")");
 }
 
 std::string report_summary_json(const Report& rep, const fs::path& out) {

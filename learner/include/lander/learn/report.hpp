@@ -13,6 +13,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace lander::learn {
@@ -48,5 +49,14 @@ void write_report(const Report& report, const std::filesystem::path& out, const 
 std::string report_json(const Report& report, const ReportOptions& options);
 // One line for stdout: where the report is and what it covers.
 std::string report_summary_json(const Report& report, const std::filesystem::path& out);
+
+// `text` as a single-quoted gnuplot string (so that no path or title can end the string early and
+// run gnuplot commands such as system()). Throws std::invalid_argument for a control character.
+std::string gnuplot_quote(std::string_view text);
+// Runs `GNUPLOT SCRIPT` in `dir` (SCRIPT relative to it, or absolute), gnuplot's output going to
+// stderr. Throws std::runtime_error: "cannot run 'GNUPLOT' (HINT)" when it could not be started, else
+// "gnuplot failed on WHAT (exit status N)".
+void run_gnuplot(const std::string& gnuplot, const std::filesystem::path& dir, const std::string& script,
+                 std::string_view hint, const std::string& what);
 
 }  // namespace lander::learn
