@@ -3,11 +3,18 @@
 // blob, a blob without σ tables asked to sample, out-of-range options, an existing run directory):
 // a one-line error and a non-zero exit, nothing written.
 #include <catch2/catch.hpp>
+#include <fcntl.h>
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <csignal>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <set>
 #include <string>
+#include <vector>
 
 #include "command_runner.hpp"
 #include "lander/learn/experiment.hpp"
@@ -49,6 +56,37 @@ void require_one_line_error(const Ran& r, const std::string& fragment) {
   REQUIRE(r.out.empty());
   REQUIRE(r.err.find(fragment) != std::string::npos);
   REQUIRE(r.err.find('\n') == r.err.size() - 1);
+}
+
+// Runs lander with `args` under a file-size limit of `limit` bytes (RLIMIT_FSIZE, SIGXFSZ ignored:
+// a write past it fails with EFBIG, as on a full disk), as test_crash_safety.cpp does.
+Ran run_lander_limited(const std::vector<std::string>& args, const test::TempDir& dir, rlim_t limit) {
+  std::vector<std::string> full = {LANDER_EXE};
+  full.insert(full.end(), args.begin(), args.end());
+  std::vector<char*> argv;
+  for (std::string& a : full) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  const std::string out = (dir.path / "limited.out").string(), err = (dir.path / "limited.err").string();
+  const pid_t pid = ::fork();
+  REQUIRE(pid >= 0);
+  if (pid == 0) {
+    const int fo = ::open(out.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    const int fe = ::open(err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    const rlimit rl{limit, limit};
+    if (fo < 0 || fe < 0 || ::chdir(dir.path.c_str()) != 0 || ::setrlimit(RLIMIT_FSIZE, &rl) != 0) ::_exit(126);
+    ::signal(SIGXFSZ, SIG_IGN);
+    ::dup2(fo, 1);
+    ::dup2(fe, 2);
+    ::execv(argv[0], argv.data());
+    ::_exit(127);
+  }
+  int raw = 0;
+  REQUIRE(::waitpid(pid, &raw, 0) == pid);
+  Ran r;
+  r.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : 128 + WTERMSIG(raw);
+  r.out = learn::read_text_file(out);
+  r.err = learn::read_text_file(err);
+  return r;
 }
 
 // An executable shell script `name` in `dir` (a stand-in for gnuplot).
@@ -296,6 +334,26 @@ TEST_CASE("replay: --out quoted for gnuplot, gnuplot's messages on stderr, a mis
   CHECK(rep.out.find('\n') == rep.out.size() - 1);
   require_one_line_error(test::sh(in_dir + "PATH=" + q(none) + " " + learn::shell_quote(LANDER_EXE) + " report " + q(sweep), dir.path),
                          "cannot run 'gnuplot' (is gnuplot installed? --no-figures skips the figures)");
+}
+
+TEST_CASE("a trace whose writes fail (a full disk) is an error naming the file, the final flush included") {
+  const test::TempDir dir("cli-trace-full");
+  const std::string policy = (kGolden / "policy_h15.llpb").string();
+  const std::vector<std::vector<std::string>> commands = {{"baseline", "--episodes", "20"},
+                                                          {"fly", policy, "--episodes", "3"}};
+  for (std::vector<std::string> args : commands) {
+    args.insert(args.end(), {"--trace", "t.csv"});
+    const Ran full = run_lander_limited(args, dir, RLIM_INFINITY);
+    REQUIRE(full.status == 0);
+    const auto size = static_cast<rlim_t>(fs::file_size(dir.path / "t.csv"));
+    // One byte short: every write succeeds but the last one, which empties the stream's buffer at the end.
+    for (const rlim_t limit : {size - 1, rlim_t{4096}}) {
+      INFO(args[0] << " with a limit of " << limit << " bytes");
+      const Ran r = run_lander_limited(args, dir, limit);
+      require_one_line_error(r, "lander: error: --trace: cannot write 't.csv': File too large");
+      CHECK(r.status == 1);
+    }
+  }
 }
 
 TEST_CASE("sim --commands needs a regular file with a command row; its errors stay printable") {

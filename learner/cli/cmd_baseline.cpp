@@ -1,7 +1,6 @@
 // `lander baseline`: the classical feedback controller (host_sim/baseline.hpp) flown over the standard
 // initial states; prints one JSON line with the flight summary.
 #include <cstdio>
-#include <fstream>
 #include <memory>
 
 #include "cli.hpp"
@@ -34,14 +33,9 @@ void register_baseline(CLI::App& app) {
     options.episodes = args->episodes;
     options.seed = args->seed;
     options.variant = parse_variant_option(args->variant);
-    std::ofstream trace;
-    if (!args->trace.empty()) {
-      trace.open(args->trace);
-      if (!trace) throw UsageError("--trace: cannot open '" + args->trace + "' for writing");
-      options.trace = &trace;
-    }
     const sim::BaselineController controller;
-    const learn::FlightSummary s = learn::fly([&](const sim::Observation& o) { return controller.step(o); }, options);
+    const learn::FlightSummary s =
+        fly_traced([&](const sim::Observation& o) { return controller.step(o); }, options, args->trace);
     learn::JsonLine j;
     j.add("episodes", s.episodes)
         .add("landing_rate", s.landing_rate)

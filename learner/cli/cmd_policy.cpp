@@ -4,7 +4,6 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
-#include <fstream>
 #include <limits>
 #include <sstream>
 
@@ -209,13 +208,7 @@ void register_fly(CLI::App& app) {
     fo.episodes = a->episodes;
     fo.seed = a->seed;
     fo.variant = parse_variant_option(a->variant);
-    std::ofstream trace;
-    if (!a->trace.empty()) {
-      trace.open(a->trace);
-      if (!trace) throw UsageError("--trace: cannot write '" + a->trace + "'");
-      fo.trace = &trace;
-    }
-    print_summary(learn::fly(policy.as_flight_controller(), fo));
+    print_summary(fly_traced(policy.as_flight_controller(), fo, a->trace));
   });
 }
 
@@ -311,11 +304,12 @@ void register_replay(CLI::App& app) {
     const fs::path data = dir / "trace.csv", script = dir / "plot.gp";
     learn::FlightRecord rec;
     {
-      std::ofstream trace(data);
-      learn::write_trace_header(trace);
+      CheckedFile trace("replay", data.string());
+      learn::write_trace_header(trace.stream());
       // The first episode of `lander fly POLICY --seed S`.
       rec = learn::fly_episode(policy.as_flight_controller(), parse_variant_option(a->variant),
-                               fw::derive_seed(a->seed, 0), 0, &trace);
+                               fw::derive_seed(a->seed, 0), 0, &trace.stream());
+      trace.finish();
     }
     const std::string csv = learn::gnuplot_quote(data.string());
     std::ostringstream gp;

@@ -1,4 +1,7 @@
 // `lander`: one executable, one subcommand per job (see `lander --help`).
+#include <fcntl.h>
+#include <unistd.h>
+
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
@@ -56,6 +59,69 @@ std::vector<std::uint8_t> read_input_file(const std::string& path, const std::st
   } catch (const std::runtime_error& e) {
     throw UsageError((what.empty() ? "" : what + ": ") + e.what());
   }
+}
+
+CheckedFile::CheckedFile(std::string what, std::string path) : what_(std::move(what)), path_(std::move(path)) {
+  fd_ = ::open(path_.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd_ < 0) throw UsageError(what_ + ": cannot write '" + path_ + "': " + std::strerror(errno));
+  setp(buffer_.data(), buffer_.data() + buffer_.size());
+}
+
+CheckedFile::~CheckedFile() {
+  if (fd_ >= 0) ::close(fd_);
+}
+
+bool CheckedFile::drain() {
+  if (error_ != 0) return false;
+  const char* p = pbase();
+  while (p < pptr()) {
+    const ssize_t n = ::write(fd_, p, static_cast<std::size_t>(pptr() - p));
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      error_ = errno;
+      return false;
+    }
+    p += n;
+  }
+  setp(buffer_.data(), buffer_.data() + buffer_.size());
+  return true;
+}
+
+int CheckedFile::overflow(int c) {
+  if (!drain()) return traits_type::eof();
+  if (traits_type::eq_int_type(c, traits_type::eof())) return traits_type::not_eof(c);
+  *pptr() = traits_type::to_char_type(c);
+  pbump(1);
+  return c;
+}
+
+int CheckedFile::sync() { return drain() ? 0 : -1; }
+
+void CheckedFile::check() const {
+  if (error_ != 0) throw std::runtime_error(what_ + ": cannot write '" + path_ + "': " + std::strerror(error_));
+}
+
+void CheckedFile::finish() {
+  stream_.flush();
+  if (fd_ >= 0 && ::close(fd_) != 0 && error_ == 0) error_ = errno;
+  fd_ = -1;
+  check();
+}
+
+learn::FlightSummary fly_traced(const learn::Controller& controller, learn::FlightOptions options,
+                                const std::string& trace_path) {
+  if (trace_path.empty()) return learn::fly(controller, options);
+  CheckedFile trace("--trace", trace_path);
+  options.trace = &trace.stream();
+  learn::FlightSummary s;
+  try {
+    s = learn::fly(controller, options);
+  } catch (const std::exception&) {
+    trace.check();  // the file's own reason rather than fly's "writing the trace failed"
+    throw;
+  }
+  trace.finish();
+  return s;
 }
 
 }  // namespace lander::cli

@@ -98,8 +98,10 @@ FlightSummary fly(const Controller& controller, const FlightOptions& options) {
     if (options.begin_episode) options.begin_episode(i);
     records.push_back(fly_episode(controller, options.variant,
                                   fw::derive_seed(options.seed, static_cast<std::uint64_t>(i)), i, options.trace));
+    if (options.trace && !*options.trace) throw std::runtime_error("fly: writing the trace failed");  // stop early
   }
-  if (options.trace && !*options.trace) throw std::runtime_error("fly: writing the trace failed");
+  // The last rows are still in the stream's buffer: only the flush shows whether they were written.
+  if (options.trace && !options.trace->flush()) throw std::runtime_error("fly: writing the trace failed");
   return summarise(records);
 }
 

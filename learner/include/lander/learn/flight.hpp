@@ -56,7 +56,8 @@ FlightRecord fly_episode(const Controller& controller, sim::Variant variant, std
                          int episode = 0, std::ostream* trace = nullptr);
 
 // Flies options.episodes episodes (> 0, else std::invalid_argument) and summarises them; writes the
-// trace header first when tracing.
+// trace header first when tracing, flushes the trace at the end, and throws std::runtime_error as
+// soon as the trace stream has failed.
 FlightSummary fly(const Controller& controller, const FlightOptions& options);
 
 // The summary of a set of records (the arithmetic of fly(), exposed for tests).
