@@ -356,6 +356,46 @@ TEST_CASE("a trace whose writes fail (a full disk) is an error naming the file, 
   }
 }
 
+TEST_CASE("integer options take base-10 digits in their range only") {
+  const test::TempDir dir("cli-integers");
+  const std::string policy = q(kGolden / "policy_h15.llpb"), out = q(dir.path / "out");
+  // Every integer option of every subcommand, with whatever else the subcommand requires.
+  const std::vector<std::pair<std::string, std::vector<std::string>>> options = {
+      {"train --out " + out, {"--episodes", "--seed", "--workers", "--hash-bits", "--checkpoint-every"}},
+      {"tiles", {"--hash-bits"}},
+      {"baseline", {"--episodes", "--seed"}},
+      {"fly " + policy, {"--episodes", "--seed"}},
+      {"record " + policy + " --out " + out, {"--episodes", "--seed"}},
+      {"replay " + policy + " --out " + q(dir.path / "r.png"), {"--seed"}},
+      {"bench learner", {"--steps", "--repeat", "--episodes", "--workers", "--seed", "--pretrain"}},
+      {"sweep " + q(fs::path(LANDER_TESTS_DIR) / "sweep" / "tiny.json") + " --out " + out, {"--jobs", "--episodes"}},
+      {"report " + out, {"--window", "--late"}}};
+  // strtoull in base 0 read these as 2^64 - 1, octal 8, 16, 1, saturated, 0 (and 1000 for 1e3 nowhere).
+  const std::vector<std::pair<std::string, std::string>> bad = {
+      {"-1", "is outside ["},         {"010", "is not a base-10 integer in ["}, {"0x10", "is not a base-10 integer in ["},
+      {"+1", "is not a base-10 integer in ["}, {"99999999999999999999", "is outside ["},
+      {"abc", "is not a base-10 integer in ["}, {"1e3", "is not a base-10 integer in ["}, {"' 7'", "is not a base-10 integer in ["}};
+  for (const auto& [command, names] : options) {
+    for (const std::string& name : names) {
+      for (const auto& [value, message] : bad) {
+        INFO(command << " " << name << "=" << value);
+        require_one_line_error(run_lander(command + " " + name + "=" + value, dir), name + ": ");
+        require_one_line_error(run_lander(command + " " + name + "=" + value, dir), message);
+      }
+    }
+  }
+  CHECK(!fs::exists(dir.path / "out"));
+  // The messages name the range, and the whole range is there: the largest seed flies.
+  require_one_line_error(run_lander("fly " + policy + " --episodes abc", dir),
+                         "--episodes: 'abc' is not a base-10 integer in [1, 100000000]");
+  require_one_line_error(run_lander("baseline --episodes=010", dir), "--episodes: '010' is not a base-10 integer in [1, 100000000]");
+  require_one_line_error(run_lander("fly " + policy + " --seed -1", dir), "--seed: -1 is outside [0, 18446744073709551615]");
+  require_one_line_error(run_lander("train --checkpoint-every=-1 --out " + out, dir), "--checkpoint-every: -1 is outside [1, ");
+  const Ran top = run_lander("fly " + policy + " --episodes 1 --seed 18446744073709551615", dir);
+  CHECK(top.status == 0);
+  CHECK(run_lander("baseline --episodes 1 --seed 0", dir).status == 0);
+}
+
 TEST_CASE("sim --commands needs a regular file with a command row; its errors stay printable") {
   const test::TempDir dir("cli-sim-commands");
   const std::string sim = "sim --state 0,10,0,0,0,0 --commands ";

@@ -1,13 +1,17 @@
 // Shared pieces of the `lander` subcommands.
 #pragma once
 #include <CLI/CLI.hpp>
+#include <algorithm>
 #include <array>
+#include <charconv>
 #include <cstdint>
+#include <limits>
 #include <ostream>
 #include <stdexcept>
 #include <streambuf>
 #include <string>
 #include <string_view>
+#include <type_traits>
 #include <vector>
 
 #include "lander/learn/experiment.hpp"
@@ -26,6 +30,39 @@ std::vector<double> parse_numbers(std::string_view option, const std::string& te
 sim::Variant parse_variant_option(const std::string& text);
 // Adds --variant original|strict to a subcommand.
 void add_variant_option(CLI::App& cmd, std::string& target);
+
+// An integer option's check: base-10 digits only, in [lo, hi]. CLI11 2.1 itself converts with
+// strtoull/strtoll in base 0, which takes "-1" for an unsigned as 2^64 - 1, "010" as octal 8, "0x10"
+// as 16 and saturates out-of-range values; a value that passes this check converts exactly.
+template <class T>
+CLI::Validator integer_in(T lo, T hi) {
+  static_assert(std::is_integral_v<T>);
+  const std::string range = "[" + std::to_string(lo) + ", " + std::to_string(hi) + "]";
+  return CLI::Validator(
+      [lo, hi, range](std::string& text) -> std::string {
+        // -?[1-9][0-9]* or 0: no '+', no leading zeros, no 0x, no spaces.
+        const std::size_t d = !text.empty() && text[0] == '-' ? 1 : 0;
+        const bool decimal = text.size() > d && std::all_of(text.begin() + static_cast<std::ptrdiff_t>(d), text.end(),
+                                                            [](char c) { return c >= '0' && c <= '9'; }) &&
+                             (text[d] != '0' || (text.size() == 1 && d == 0));
+        if (!decimal) return "'" + learn::printable(text) + "' is not a base-10 integer in " + range;
+        T v{};
+        const auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), v);
+        if (ec != std::errc() || end != text.data() + text.size() || v < lo || v > hi) {
+          return learn::printable(text) + " is outside " + range;  // also a '-' for an unsigned option
+        }
+        return std::string();
+      },
+      "in " + range);
+}
+
+// Adds an integer option checked by integer_in (the whole range of its type by default).
+template <class T>
+CLI::Option* add_integer_option(CLI::App& cmd, const std::string& name, T& target, const std::string& help,
+                                std::type_identity_t<T> lo = std::numeric_limits<T>::min(),
+                                std::type_identity_t<T> hi = std::numeric_limits<T>::max()) {
+  return cmd.add_option(name, target, help)->check(integer_in<T>(lo, hi));
+}
 
 // A file's bytes, or a UsageError "[WHAT: ]PATH: is a directory" / "...: cannot read: REASON".
 std::vector<std::uint8_t> read_input_file(const std::string& path, const std::string& what = "");

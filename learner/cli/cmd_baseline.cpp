@@ -20,12 +20,8 @@ void register_baseline(CLI::App& app) {
   auto args = std::make_shared<Args>();
   CLI::App* cmd = app.add_subcommand(
       "baseline", "Fly the classical feedback controller over N episodes (episode i seeded derive_seed(S, i))");
-  cmd->add_option("--episodes", args->episodes, "Number of episodes")
-      ->check(CLI::Range(1, 100'000'000))
-      ->capture_default_str();
-  cmd->add_option("--seed", args->seed, "Base seed of the initial states")
-      ->check(CLI::NonNegativeNumber)
-      ->capture_default_str();
+  add_integer_option(*cmd, "--episodes", args->episodes, "Number of episodes", 1, 100'000'000)->capture_default_str();
+  add_integer_option(*cmd, "--seed", args->seed, "Base seed of the initial states")->capture_default_str();
   add_variant_option(*cmd, args->variant);
   cmd->add_option("--trace", args->trace, "Write a per-decision CSV trace to this file");
   cmd->callback([args] {

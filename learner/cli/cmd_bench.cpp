@@ -233,15 +233,15 @@ void register_bench(CLI::App& app) {
   auto a = std::make_shared<Args>();
   CLI::App* cmd = app.add_subcommand("bench", "Time a fixed workload: sim, learner, controller");
   cmd->add_option("kind", a->kind, "sim, learner or controller")->required()->check(CLI::IsMember({"sim", "learner", "controller"}));
-  cmd->add_option("--steps", a->steps, "controller: steps per mode")->check(CLI::Range(100, 100000000))->capture_default_str();
+  add_integer_option(*cmd, "--steps", a->steps, "controller: steps per mode", 100, 100000000)->capture_default_str();
   cmd->add_option("--policy", a->policy, "controller: a paper-configuration blob (default: random weights)");
   cmd->add_option("--dtype", a->dtype, "controller: f32 or i16 for the default policy")->check(CLI::IsMember({"f32", "i16"}))->capture_default_str();
-  cmd->add_option("--repeat", a->repeat, "Repeats (the median is reported)")->check(CLI::Range(1, 1000))->capture_default_str();
-  cmd->add_option("--episodes", a->episodes, "learner: episodes of the workload")->check(CLI::Range(1, 1000000))->capture_default_str();
-  cmd->add_option("--workers", a->workers, "learner: workers")->check(CLI::Range(1, 64))->capture_default_str();
-  cmd->add_option("--seed", a->seed, "learner: seed")->capture_default_str();
-  cmd->add_option("--pretrain", a->pretrain, "learner: start from the table one worker learns in this many episodes (untimed)")
-      ->check(CLI::Range(0, 1000000))->capture_default_str();
+  add_integer_option(*cmd, "--repeat", a->repeat, "Repeats (the median is reported)", 1, 1000)->capture_default_str();
+  add_integer_option(*cmd, "--episodes", a->episodes, "learner: episodes of the workload", 1, 1000000)->capture_default_str();
+  add_integer_option(*cmd, "--workers", a->workers, "learner: workers", 1, 64)->capture_default_str();
+  add_integer_option(*cmd, "--seed", a->seed, "learner: seed")->capture_default_str();
+  add_integer_option(*cmd, "--pretrain", a->pretrain, "learner: start from the table one worker learns in this many episodes (untimed)",
+                     0, 1000000)->capture_default_str();
   cmd->add_option("--simd", a->simd, "learner: the hot loops' instructions, auto (what the CPU has), baseline or avx2")
       ->check(CLI::IsMember({"auto", "baseline", "avx2"}))->capture_default_str();
   cmd->add_flag("--independent", a->independent,

@@ -196,8 +196,8 @@ void register_fly(CLI::App& app) {
   auto a = std::make_shared<Args>();
   CLI::App* cmd = app.add_subcommand("fly", "Fly a policy blob in the loop: the firmware controller at 2 Hz in the 20 Hz simulator");
   cmd->add_option("policy", a->policy, "Blob file (.llpb)")->required();
-  cmd->add_option("--episodes", a->episodes, "Episodes")->check(CLI::Range(1, 100000000))->capture_default_str();
-  cmd->add_option("--seed", a->seed, "Seed of the initial states")->capture_default_str();
+  add_integer_option(*cmd, "--episodes", a->episodes, "Episodes", 1, 100000000)->capture_default_str();
+  add_integer_option(*cmd, "--seed", a->seed, "Seed of the initial states")->capture_default_str();
   cmd->add_option("--trace", a->trace, "Write every decision to this CSV file");
   cmd->add_flag("--stochastic", a->stochastic,
                 "Sample the policy (the controller's seeded stochastic mode; needs a blob exported --with-sigma)");
@@ -224,8 +224,8 @@ void register_record(CLI::App& app) {
   auto a = std::make_shared<Args>();
   CLI::App* cmd = app.add_subcommand("record", "Record a controller-in-the-loop stream (observations and commands) for PIL replay");
   cmd->add_option("policy", a->policy, "Blob file (.llpb)")->required();
-  cmd->add_option("--episodes", a->episodes, "Episodes flown")->check(CLI::Range(1, 100000))->capture_default_str();
-  cmd->add_option("--seed", a->seed, "Seed of the initial states")->capture_default_str();
+  add_integer_option(*cmd, "--episodes", a->episodes, "Episodes flown", 1, 100000)->capture_default_str();
+  add_integer_option(*cmd, "--seed", a->seed, "Seed of the initial states")->capture_default_str();
   cmd->add_option("--out", a->out, "Stream file to write")->required();
   add_variant_option(*cmd, a->variant);
   cmd->callback([a] {
@@ -278,7 +278,7 @@ void register_replay(CLI::App& app) {
   auto a = std::make_shared<Args>();
   CLI::App* cmd = app.add_subcommand("replay", "Draw one descent flown by a policy (trajectory, attitude, thrust) with gnuplot");
   cmd->add_option("policy", a->policy, "Blob file (.llpb)")->required();
-  cmd->add_option("--seed", a->seed, "Seed of the episode's initial state")->capture_default_str();
+  add_integer_option(*cmd, "--seed", a->seed, "Seed of the episode's initial state")->capture_default_str();
   cmd->add_option("--out", a->out, "Picture to write: .png or .svg")->required();
   add_variant_option(*cmd, a->variant);
   cmd->callback([a] {

@@ -64,10 +64,9 @@ void register_sweep(CLI::App& app) {
   cmd->add_option("experiment", a->experiment, "Experiment file (JSON), e.g. learner/experiments/fig2-truncation.json")
       ->required();
   cmd->add_option("--out", a->out, "Sweep directory (experiment.json, runs/<variant>/seed-<S>/, commands.txt)")->required();
-  cmd->add_option("--jobs", a->jobs, "Runs at a time (local); with --emit slurm: array tasks at a time")
-      ->check(CLI::Range(1, 1024))
+  add_integer_option(*cmd, "--jobs", a->jobs, "Runs at a time (local); with --emit slurm: array tasks at a time", 1, 1024)
       ->capture_default_str();
-  cmd->add_option("--episodes", a->episodes, "Episodes per run (overrides the file)");
+  add_integer_option(*cmd, "--episodes", a->episodes, "Episodes per run (overrides the file)", 1, 1'000'000'000);
   cmd->add_option("--seeds", a->seeds, "Seeds of every variant, e.g. 1-10 or 1,2,5 (overrides the file)");
   cmd->add_option("--emit", a->emit, "Write the sweep for another engine instead of running it")
       ->check(CLI::IsMember({"slurm", "parallel"}));
@@ -124,11 +123,9 @@ void register_report(CLI::App& app) {
   CLI::App* cmd = app.add_subcommand("report", "Curves, figures and Welch tests of a sweep directory");
   cmd->add_option("dir", *dir, "Sweep directory (reads runs/*/seed-*/episodes.csv)")->required();
   cmd->add_option("--out", *out, "Report directory (default: DIR/report)");
-  cmd->add_option("--window", opt->window, "Episodes of the rolling landing-rate and return curves")
-      ->check(CLI::Range(std::uint64_t{1}, std::uint64_t{1'000'000}))
+  add_integer_option(*cmd, "--window", opt->window, "Episodes of the rolling landing-rate and return curves", 1, 1'000'000)
       ->capture_default_str();
-  cmd->add_option("--late", opt->late, "Episodes at the end whose mean return is compared")
-      ->check(CLI::Range(std::uint64_t{1}, std::uint64_t{1'000'000'000}))
+  add_integer_option(*cmd, "--late", opt->late, "Episodes at the end whose mean return is compared", 1, 1'000'000'000)
       ->capture_default_str();
   cmd->add_flag("--no-figures", *no_figures, "Only the tables (no gnuplot)");
   cmd->callback([dir, out, opt, no_figures] {

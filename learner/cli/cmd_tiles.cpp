@@ -18,7 +18,8 @@ void register_tiles(CLI::App& app) {
   cmd->add_option("--exponent", args->coder.exponent, "Weighting exponent p (tilings weighted n^-p)")->capture_default_str();
   cmd->add_option("--lambda", args->coder.lambda, "Trace decay lambda")->capture_default_str();
   cmd->add_option("--threshold", args->coder.threshold, "Trace cut-off threshold")->capture_default_str();
-  cmd->add_option("--hash-bits", args->coder.hash_bits, "Hashed table of 2^B entries")->capture_default_str();
+  add_integer_option(*cmd, "--hash-bits", args->coder.hash_bits, "Hashed table of 2^B entries", 1, fw::kMaxHashBits)
+      ->capture_default_str();
   cmd->add_option("--encode", args->encode, "Agent observation X,Y,VX,VY,THETA,OMEGA (already mirrored)");
   cmd->callback([args] {
     fw::TileCoderConfig config;

@@ -50,19 +50,21 @@ void register_train(CLI::App& app) {
   CLI::App* cmd = app.add_subcommand("train", "Train the actor-critic agent into a run directory");
   learn::TrainOptions& o = a->options;
   cmd->add_option("--out", a->out, "Run directory (episodes.csv, config.json, checkpoint, summary.json)")->required();
-  cmd->add_option("--episodes", o.episodes, "Episodes to train")->capture_default_str();
-  cmd->add_option("--seed", o.seed, "Random seed")->capture_default_str();
-  cmd->add_option("--workers", o.workers, "Parallel workers sharing the table (1 is bit-reproducible)")->capture_default_str();
+  // The ranges of learn::validate, so that a malformed number is told the range it needs.
+  add_integer_option(*cmd, "--episodes", o.episodes, "Episodes to train", 1, 1'000'000'000)->capture_default_str();
+  add_integer_option(*cmd, "--seed", o.seed, "Random seed")->capture_default_str();
+  add_integer_option(*cmd, "--workers", o.workers, "Parallel workers sharing the table (1 is bit-reproducible)", 1,
+                     learn::kMaxWorkers)->capture_default_str();
   cmd->add_option("--lambda", o.coder.lambda, "Trace decay lambda in [0, 1]")->capture_default_str();
   cmd->add_option("--alpha-v", o.agent.alpha_v, "Critic step size")->capture_default_str();
   cmd->add_option("--alpha-u", o.agent.alpha_u, "Actor step size")->capture_default_str();
   cmd->add_flag("--no-truncation", a->no_truncation, "Plain normal policy; the simulator clips actions");
   cmd->add_option("--subsets", o.coder.subsets, "Tile-coder subset sizes, e.g. 1,2,6")->capture_default_str();
   cmd->add_option("--exponent", o.coder.exponent, "Tiling weight exponent p (0 = unweighted)")->capture_default_str();
-  cmd->add_option("--hash-bits", o.coder.hash_bits, "Hashed table of 2^B rows")->capture_default_str();
+  add_integer_option(*cmd, "--hash-bits", o.coder.hash_bits, "Hashed table of 2^B rows", 1, 26)->capture_default_str();
   cmd->add_option("--threshold", o.coder.threshold, "Trace cut-off threshold")->capture_default_str();
   add_variant_option(*cmd, a->variant);
-  cmd->add_option("--checkpoint-every", o.checkpoint_every, "Episodes between checkpoints")->capture_default_str();
+  add_integer_option(*cmd, "--checkpoint-every", o.checkpoint_every, "Episodes between checkpoints", 1)->capture_default_str();
   cmd->add_flag("--resume", a->resume, "Continue the run in --out from its checkpoint");
   cmd->add_flag("--force", a->force, "Overwrite an existing run in --out");
   cmd->add_flag("--quiet", a->quiet, "No progress bar");
