@@ -396,6 +396,19 @@ TEST_CASE("integer options take base-10 digits in their range only") {
   CHECK(run_lander("baseline --episodes 1 --seed 0", dir).status == 0);
 }
 
+TEST_CASE("floating-point options with a range refuse NaN and infinities") {
+  const test::TempDir dir("cli-finite");
+  for (const std::string option : {"--speed", "--theta", "--omega"}) {
+    for (const std::string value : {"nan", "NaN", "-nan", "inf", "-inf", "infinity"}) {
+      INFO(option << " " << value);
+      const std::string speed = option == "--speed" ? "" : "--speed 1 ";
+      require_one_line_error(run_lander("drop " + speed + option + "=" + value, dir), option + ": '" + value + "' is not a finite number in [");
+    }
+  }
+  require_one_line_error(run_lander("drop --speed 2000", dir), "--speed: 2000 is outside [0, 1000]");
+  CHECK(run_lander("drop --speed 1000 --theta -1000 --omega 1e3", dir).status == 0);
+}
+
 TEST_CASE("sim --commands needs a regular file with a command row; its errors stay printable") {
   const test::TempDir dir("cli-sim-commands");
   const std::string sim = "sim --state 0,10,0,0,0,0 --commands ";

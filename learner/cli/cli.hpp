@@ -64,6 +64,10 @@ CLI::Option* add_integer_option(CLI::App& cmd, const std::string& name, T& targe
   return cmd.add_option(name, target, help)->check(integer_in<T>(lo, hi));
 }
 
+// A floating-point option's check: a finite number in [lo, hi] (CLI::Range lets NaN through: every
+// comparison with it is false).
+CLI::Validator finite_in(double lo, double hi);
+
 // A file's bytes, or a UsageError "[WHAT: ]PATH: is a directory" / "...: cannot read: REASON".
 std::vector<std::uint8_t> read_input_file(const std::string& path, const std::string& what = "");
 

@@ -19,9 +19,9 @@ void register_drop(CLI::App& app) {
   };
   auto args = std::make_shared<Args>();
   CLI::App* cmd = app.add_subcommand("drop", "SPEC 1.4 drop test: feet on the ground, falling at --speed, no thrust, 2 s");
-  cmd->add_option("--speed", args->speed, "Downward speed at the impact, m/s")->required()->check(CLI::Range(0.0, 1000.0));
-  cmd->add_option("--theta", args->theta, "Attitude, rad")->check(CLI::Range(-1e3, 1e3));
-  cmd->add_option("--omega", args->omega, "Angular velocity, rad/s")->check(CLI::Range(-1e3, 1e3));
+  cmd->add_option("--speed", args->speed, "Downward speed at the impact, m/s")->required()->check(finite_in(0.0, 1000.0));
+  cmd->add_option("--theta", args->theta, "Attitude, rad")->check(finite_in(-1e3, 1e3));
+  cmd->add_option("--omega", args->omega, "Angular velocity, rad/s")->check(finite_in(-1e3, 1e3));
   add_variant_option(*cmd, args->variant);
   cmd->callback([args] {
     const sim::DropResult r = sim::drop_test(args->speed, args->theta, args->omega, parse_variant_option(args->variant));

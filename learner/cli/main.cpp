@@ -3,9 +3,12 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <exception>
+#include <sstream>
 #include <string_view>
 #include <vector>
 
@@ -51,6 +54,24 @@ void add_variant_option(CLI::App& cmd, std::string& target) {
   cmd.add_option("--variant", target, "Episode semantics: original (the paper's figures) or strict")
       ->check(CLI::IsMember({"original", "strict"}))
       ->default_val("original");
+}
+
+CLI::Validator finite_in(double lo, double hi) {
+  std::ostringstream r;
+  r << "[" << lo << ", " << hi << "]";
+  const std::string range = r.str();
+  return CLI::Validator(
+      [lo, hi, range](std::string& text) -> std::string {
+        // The same conversion CLI11 then makes (strtold, all of the text).
+        char* end = nullptr;
+        const long double v = text.empty() ? 0.0L : std::strtold(text.c_str(), &end);
+        if (text.empty() || end != text.c_str() + text.size() || !std::isfinite(v)) {
+          return "'" + learn::printable(text) + "' is not a finite number in " + range;
+        }
+        if (v < lo || v > hi) return learn::printable(text) + " is outside " + range;
+        return std::string();
+      },
+      "in " + range);
 }
 
 std::vector<std::uint8_t> read_input_file(const std::string& path, const std::string& what) {
