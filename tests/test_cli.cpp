@@ -455,7 +455,7 @@ TEST_CASE("export --cpp --namespace takes C++ namespace names only, and writes n
     CHECK(!fs::exists(blob));
     CHECK(!fs::exists(cpp));
   }
-  require_one_line_error(run_lander("export " + policy + files + "''", dir), "--namespace: '' is not a C++ namespace name");
+  require_one_line_error(run_lander("export " + policy + files + "''", dir), "--namespace: an empty value");
   const Ran r = run_lander("export " + policy + files + "flight::_policy2", dir);
   REQUIRE(r.status == 0);
   CHECK(learn::read_text_file(cpp).find("namespace flight::_policy2 {") != std::string::npos);
@@ -470,4 +470,21 @@ TEST_CASE("a directory or an unreadable file where a blob belongs: the path and 
   require_one_line_error(run_lander("bench controller --policy " + q(dir.path), dir), "--policy: " + d + ": is a directory");
   require_one_line_error(run_lander("inspect " + q(dir.path / "absent.llpb"), dir),
                          (dir.path / "absent.llpb").string() + ": cannot read: No such file or directory");
+}
+
+TEST_CASE("string options refuse an empty value and the next option taken as one") {
+  const test::TempDir dir("cli-strings");
+  const std::string policy = q(kGolden / "policy_h15.llpb");
+  // `--out= --quiet` used to train into a directory named --quiet.
+  require_one_line_error(run_lander("train --episodes 1 --out= --quiet", dir), "--out: '--quiet' is an option, not a value");
+  CHECK(!fs::exists(dir.path / "--quiet"));
+  require_one_line_error(run_lander("train --subsets= --quiet --out run", dir), "--subsets: '--quiet' is an option, not a value");
+  require_one_line_error(run_lander("train --subsets '' --out run", dir), "--subsets: an empty value");
+  require_one_line_error(run_lander("fly " + policy + " --trace ''", dir), "--trace: an empty value");
+  require_one_line_error(run_lander("baseline --trace= --episodes 1", dir), "--trace: '--episodes' is an option, not a value");
+  require_one_line_error(run_lander("golden controller --policy ''", dir), "--policy: an empty value");
+  require_one_line_error(run_lander("bench controller --policy=", dir), "--policy");
+  require_one_line_error(run_lander("record " + policy + " --out ''", dir), "--out: an empty value");
+  require_one_line_error(run_lander("replay " + policy + " --out ''", dir), "--out: an empty value");
+  CHECK(!fs::exists(dir.path / "run"));
 }

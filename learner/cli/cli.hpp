@@ -68,6 +68,10 @@ CLI::Option* add_integer_option(CLI::App& cmd, const std::string& name, T& targe
 // comparison with it is false).
 CLI::Validator finite_in(double lo, double hi);
 
+// A string option's check: not empty, and not the next option taken as the value
+// (`--subsets= --quiet` made "--quiet" the subset list).
+CLI::Validator given_value();
+
 // A file's bytes, or a UsageError "[WHAT: ]PATH: is a directory" / "...: cannot read: REASON".
 std::vector<std::uint8_t> read_input_file(const std::string& path, const std::string& what = "");
 

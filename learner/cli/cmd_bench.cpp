@@ -234,7 +234,7 @@ void register_bench(CLI::App& app) {
   CLI::App* cmd = app.add_subcommand("bench", "Time a fixed workload: sim, learner, controller");
   cmd->add_option("kind", a->kind, "sim, learner or controller")->required()->check(CLI::IsMember({"sim", "learner", "controller"}));
   add_integer_option(*cmd, "--steps", a->steps, "controller: steps per mode", 100, 100000000)->capture_default_str();
-  cmd->add_option("--policy", a->policy, "controller: a paper-configuration blob (default: random weights)");
+  cmd->add_option("--policy", a->policy, "controller: a paper-configuration blob (default: random weights)")->check(given_value());
   cmd->add_option("--dtype", a->dtype, "controller: f32 or i16 for the default policy")->check(CLI::IsMember({"f32", "i16"}))->capture_default_str();
   add_integer_option(*cmd, "--repeat", a->repeat, "Repeats (the median is reported)", 1, 1000)->capture_default_str();
   add_integer_option(*cmd, "--episodes", a->episodes, "learner: episodes of the workload", 1, 1000000)->capture_default_str();

@@ -13,7 +13,7 @@ void register_golden(CLI::App& app) {
   CLI::App* cmd = app.add_subcommand("golden", "Print the fresh contents of a golden file (tiles, sim, controller)");
   cmd->add_option("kind", *kind, "Which golden file: tiles, sim or controller")
       ->required()->check(CLI::IsMember({"tiles", "sim", "controller"}));
-  cmd->add_option("--policy", *policy, "controller: the policy blob flown")->capture_default_str();
+  cmd->add_option("--policy", *policy, "controller: the policy blob flown")->check(given_value())->capture_default_str();
   cmd->callback([kind, policy] {
     std::string text;
     if (*kind == "tiles") text = learn::golden_tiles();

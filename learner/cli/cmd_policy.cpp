@@ -72,13 +72,14 @@ void register_export(CLI::App& app) {
   };
   auto a = std::make_shared<Args>();
   CLI::App* cmd = app.add_subcommand("export", "Export a trained run's policy as a blob (and optionally C++)");
-  cmd->add_option("run", a->run, "Run directory of `lander train` (or a .llpb blob, to write its C++ with --cpp)")->required();
-  cmd->add_option("--out", a->out, "Blob file to write (.llpb)");
+  cmd->add_option("run", a->run, "Run directory of `lander train` (or a .llpb blob, to write its C++ with --cpp)")
+      ->required()->check(given_value());
+  cmd->add_option("--out", a->out, "Blob file to write (.llpb)")->check(given_value());
   cmd->add_option("--dtype", a->dtype, "Weight type: f32 or i16 (per-table scale)")
       ->check(CLI::IsMember({"f32", "i16"}))->capture_default_str();
   cmd->add_flag("--with-sigma", a->with_sigma, "Include the sigma tables (the controller's stochastic mode)");
-  cmd->add_option("--cpp", a->cpp, "Also write a C++ source embedding the blob and its configuration");
-  cmd->add_option("--namespace", a->ns, "Namespace of the generated C++")->capture_default_str();
+  cmd->add_option("--cpp", a->cpp, "Also write a C++ source embedding the blob and its configuration")->check(given_value());
+  cmd->add_option("--namespace", a->ns, "Namespace of the generated C++")->check(given_value())->capture_default_str();
   cmd->callback([a, cmd] {
     if (a->out.empty() && a->cpp.empty()) throw UsageError("export: give --out, --cpp or both");
     std::vector<std::uint8_t> blob;
@@ -138,7 +139,7 @@ void register_export(CLI::App& app) {
 void register_inspect(CLI::App& app) {
   auto path = std::make_shared<std::string>();
   CLI::App* cmd = app.add_subcommand("inspect", "Print a policy blob's header as JSON and whether it is valid");
-  cmd->add_option("policy", *path, "Blob file (.llpb)")->required();
+  cmd->add_option("policy", *path, "Blob file (.llpb)")->required()->check(given_value());
   cmd->callback([path] {
     const std::vector<std::uint8_t> bytes = read_input_file(*path);
     fw::PolicyView v;
@@ -195,10 +196,10 @@ void register_fly(CLI::App& app) {
   };
   auto a = std::make_shared<Args>();
   CLI::App* cmd = app.add_subcommand("fly", "Fly a policy blob in the loop: the firmware controller at 2 Hz in the 20 Hz simulator");
-  cmd->add_option("policy", a->policy, "Blob file (.llpb)")->required();
+  cmd->add_option("policy", a->policy, "Blob file (.llpb)")->required()->check(given_value());
   add_integer_option(*cmd, "--episodes", a->episodes, "Episodes", 1, 100000000)->capture_default_str();
   add_integer_option(*cmd, "--seed", a->seed, "Seed of the initial states")->capture_default_str();
-  cmd->add_option("--trace", a->trace, "Write every decision to this CSV file");
+  cmd->add_option("--trace", a->trace, "Write every decision to this CSV file")->check(given_value());
   cmd->add_flag("--stochastic", a->stochastic,
                 "Sample the policy (the controller's seeded stochastic mode; needs a blob exported --with-sigma)");
   add_variant_option(*cmd, a->variant);
@@ -223,10 +224,10 @@ void register_record(CLI::App& app) {
   };
   auto a = std::make_shared<Args>();
   CLI::App* cmd = app.add_subcommand("record", "Record a controller-in-the-loop stream (observations and commands) for PIL replay");
-  cmd->add_option("policy", a->policy, "Blob file (.llpb)")->required();
+  cmd->add_option("policy", a->policy, "Blob file (.llpb)")->required()->check(given_value());
   add_integer_option(*cmd, "--episodes", a->episodes, "Episodes flown", 1, 100000)->capture_default_str();
   add_integer_option(*cmd, "--seed", a->seed, "Seed of the initial states")->capture_default_str();
-  cmd->add_option("--out", a->out, "Stream file to write")->required();
+  cmd->add_option("--out", a->out, "Stream file to write")->required()->check(given_value());
   add_variant_option(*cmd, a->variant);
   cmd->callback([a] {
     LoadedPolicy policy(a->policy);
@@ -277,9 +278,9 @@ void register_replay(CLI::App& app) {
   };
   auto a = std::make_shared<Args>();
   CLI::App* cmd = app.add_subcommand("replay", "Draw one descent flown by a policy (trajectory, attitude, thrust) with gnuplot");
-  cmd->add_option("policy", a->policy, "Blob file (.llpb)")->required();
+  cmd->add_option("policy", a->policy, "Blob file (.llpb)")->required()->check(given_value());
   add_integer_option(*cmd, "--seed", a->seed, "Seed of the episode's initial state")->capture_default_str();
-  cmd->add_option("--out", a->out, "Picture to write: .png or .svg")->required();
+  cmd->add_option("--out", a->out, "Picture to write: .png or .svg")->required()->check(given_value());
   add_variant_option(*cmd, a->variant);
   cmd->callback([a] {
     const std::string ext = fs::path(a->out).extension().string();

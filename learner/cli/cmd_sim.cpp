@@ -45,8 +45,9 @@ void register_sim(CLI::App& app) {
   CLI::App* cmd = app.add_subcommand(
       "sim", "Scripted flight: one JSON line per decision of the thrust,rcs rows of a CSV file (world frame)");
   cmd->add_option("--state", args->state, "Initial pose X,Y,VX,VY,THETA,OMEGA (use --state=-1,... for a negative x)")
-      ->required();
-  cmd->add_option("--commands", args->commands, "CSV file of thrust,rcs rows, one per decision")->required();
+      ->required()->check(given_value());
+  cmd->add_option("--commands", args->commands, "CSV file of thrust,rcs rows, one per decision")
+      ->required()->check(given_value());
   add_variant_option(*cmd, args->variant);
   cmd->callback([args] {
     const std::vector<double> s = parse_numbers("--state", args->state, 6);

@@ -62,15 +62,16 @@ void register_sweep(CLI::App& app) {
   auto a = std::make_shared<SweepArgs>();
   CLI::App* cmd = app.add_subcommand("sweep", "Run every (variant, seed) of an experiment file, resumably");
   cmd->add_option("experiment", a->experiment, "Experiment file (JSON), e.g. learner/experiments/fig2-truncation.json")
-      ->required();
-  cmd->add_option("--out", a->out, "Sweep directory (experiment.json, runs/<variant>/seed-<S>/, commands.txt)")->required();
+      ->required()->check(given_value());
+  cmd->add_option("--out", a->out, "Sweep directory (experiment.json, runs/<variant>/seed-<S>/, commands.txt)")
+      ->required()->check(given_value());
   add_integer_option(*cmd, "--jobs", a->jobs, "Runs at a time (local); with --emit slurm: array tasks at a time", 1, 1024)
       ->capture_default_str();
   add_integer_option(*cmd, "--episodes", a->episodes, "Episodes per run (overrides the file)", 1, 1'000'000'000);
-  cmd->add_option("--seeds", a->seeds, "Seeds of every variant, e.g. 1-10 or 1,2,5 (overrides the file)");
+  cmd->add_option("--seeds", a->seeds, "Seeds of every variant, e.g. 1-10 or 1,2,5 (overrides the file)")->check(given_value());
   cmd->add_option("--emit", a->emit, "Write the sweep for another engine instead of running it")
       ->check(CLI::IsMember({"slurm", "parallel"}));
-  cmd->add_option("--lander", a->lander, "Executable the runs use (default: this one)");
+  cmd->add_option("--lander", a->lander, "Executable the runs use (default: this one)")->check(given_value());
   cmd->add_flag("--quiet", a->quiet, "No progress lines");
   cmd->callback([a, cmd] {
     const learn::Experiment ex = load_experiment(*a, *cmd);
@@ -121,8 +122,8 @@ void register_report(CLI::App& app) {
   auto opt = std::make_shared<learn::ReportOptions>();
   auto no_figures = std::make_shared<bool>(false);
   CLI::App* cmd = app.add_subcommand("report", "Curves, figures and Welch tests of a sweep directory");
-  cmd->add_option("dir", *dir, "Sweep directory (reads runs/*/seed-*/episodes.csv)")->required();
-  cmd->add_option("--out", *out, "Report directory (default: DIR/report)");
+  cmd->add_option("dir", *dir, "Sweep directory (reads runs/*/seed-*/episodes.csv)")->required()->check(given_value());
+  cmd->add_option("--out", *out, "Report directory (default: DIR/report)")->check(given_value());
   add_integer_option(*cmd, "--window", opt->window, "Episodes of the rolling landing-rate and return curves", 1, 1'000'000)
       ->capture_default_str();
   add_integer_option(*cmd, "--late", opt->late, "Episodes at the end whose mean return is compared", 1, 1'000'000'000)

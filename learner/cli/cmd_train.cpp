@@ -49,7 +49,8 @@ void register_train(CLI::App& app) {
   auto a = std::make_shared<TrainArgs>();
   CLI::App* cmd = app.add_subcommand("train", "Train the actor-critic agent into a run directory");
   learn::TrainOptions& o = a->options;
-  cmd->add_option("--out", a->out, "Run directory (episodes.csv, config.json, checkpoint, summary.json)")->required();
+  cmd->add_option("--out", a->out, "Run directory (episodes.csv, config.json, checkpoint, summary.json)")
+      ->required()->check(given_value());
   // The ranges of learn::validate, so that a malformed number is told the range it needs.
   add_integer_option(*cmd, "--episodes", o.episodes, "Episodes to train", 1, 1'000'000'000)->capture_default_str();
   add_integer_option(*cmd, "--seed", o.seed, "Random seed")->capture_default_str();
@@ -59,7 +60,7 @@ void register_train(CLI::App& app) {
   cmd->add_option("--alpha-v", o.agent.alpha_v, "Critic step size")->capture_default_str();
   cmd->add_option("--alpha-u", o.agent.alpha_u, "Actor step size")->capture_default_str();
   cmd->add_flag("--no-truncation", a->no_truncation, "Plain normal policy; the simulator clips actions");
-  cmd->add_option("--subsets", o.coder.subsets, "Tile-coder subset sizes, e.g. 1,2,6")->capture_default_str();
+  cmd->add_option("--subsets", o.coder.subsets, "Tile-coder subset sizes, e.g. 1,2,6")->check(given_value())->capture_default_str();
   cmd->add_option("--exponent", o.coder.exponent, "Tiling weight exponent p (0 = unweighted)")->capture_default_str();
   add_integer_option(*cmd, "--hash-bits", o.coder.hash_bits, "Hashed table of 2^B rows", 1, 26)->capture_default_str();
   cmd->add_option("--threshold", o.coder.threshold, "Trace cut-off threshold")->capture_default_str();

@@ -74,6 +74,16 @@ CLI::Validator finite_in(double lo, double hi) {
       "in " + range);
 }
 
+CLI::Validator given_value() {
+  return CLI::Validator(
+      [](std::string& text) -> std::string {
+        if (text.empty()) return "an empty value";
+        if (text.rfind("--", 0) == 0) return "'" + learn::printable(text) + "' is an option, not a value";
+        return std::string();
+      },
+      "");
+}
+
 std::vector<std::uint8_t> read_input_file(const std::string& path, const std::string& what) {
   try {
     return learn::read_binary_file(path);
