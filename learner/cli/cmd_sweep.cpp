@@ -67,7 +67,7 @@ void register_sweep(CLI::App& app) {
       ->required()->check(given_value());
   add_integer_option(*cmd, "--jobs", a->jobs, "Runs at a time (local); with --emit slurm: array tasks at a time", 1, 1024)
       ->capture_default_str();
-  add_integer_option(*cmd, "--episodes", a->episodes, "Episodes per run (overrides the file)", 1, 1'000'000'000);
+  add_integer_option(*cmd, "--episodes", a->episodes, "Episodes per run (overrides the file)", 1, learn::kMaxEpisodes);
   cmd->add_option("--seeds", a->seeds, "Seeds of every variant, e.g. 1-10 or 1,2,5 (overrides the file)")->check(given_value());
   cmd->add_option("--emit", a->emit, "Write the sweep for another engine instead of running it")
       ->check(CLI::IsMember({"slurm", "parallel"}));
@@ -126,7 +126,7 @@ void register_report(CLI::App& app) {
   cmd->add_option("--out", *out, "Report directory (default: DIR/report)")->check(given_value());
   add_integer_option(*cmd, "--window", opt->window, "Episodes of the rolling landing-rate and return curves", 1, 1'000'000)
       ->capture_default_str();
-  add_integer_option(*cmd, "--late", opt->late, "Episodes at the end whose mean return is compared", 1, 1'000'000'000)
+  add_integer_option(*cmd, "--late", opt->late, "Episodes at the end whose mean return is compared", 1, learn::kMaxEpisodes)
       ->capture_default_str();
   cmd->add_flag("--no-figures", *no_figures, "Only the tables (no gnuplot)");
   cmd->callback([dir, out, opt, no_figures] {

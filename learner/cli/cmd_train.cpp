@@ -52,7 +52,7 @@ void register_train(CLI::App& app) {
   cmd->add_option("--out", a->out, "Run directory (episodes.csv, config.json, checkpoint, summary.json)")
       ->required()->check(given_value());
   // The ranges of learn::validate, so that a malformed number is told the range it needs.
-  add_integer_option(*cmd, "--episodes", o.episodes, "Episodes to train", 1, 1'000'000'000)->capture_default_str();
+  add_integer_option(*cmd, "--episodes", o.episodes, "Episodes to train", 1, learn::kMaxEpisodes)->capture_default_str();
   add_integer_option(*cmd, "--seed", o.seed, "Random seed")->capture_default_str();
   add_integer_option(*cmd, "--workers", o.workers, "Parallel workers sharing the table (1 is bit-reproducible)", 1,
                      learn::kMaxWorkers)->capture_default_str();
@@ -62,7 +62,7 @@ void register_train(CLI::App& app) {
   cmd->add_flag("--no-truncation", a->no_truncation, "Plain normal policy; the simulator clips actions");
   cmd->add_option("--subsets", o.coder.subsets, "Tile-coder subset sizes, e.g. 1,2,6")->check(given_value())->capture_default_str();
   cmd->add_option("--exponent", o.coder.exponent, "Tiling weight exponent p (0 = unweighted)")->capture_default_str();
-  add_integer_option(*cmd, "--hash-bits", o.coder.hash_bits, "Hashed table of 2^B rows", 1, 26)->capture_default_str();
+  add_integer_option(*cmd, "--hash-bits", o.coder.hash_bits, "Hashed table of 2^B rows", 1, learn::kMaxTrainHashBits)->capture_default_str();
   cmd->add_option("--threshold", o.coder.threshold, "Trace cut-off threshold")->capture_default_str();
   add_variant_option(*cmd, a->variant);
   add_integer_option(*cmd, "--checkpoint-every", o.checkpoint_every, "Episodes between checkpoints", 1)->capture_default_str();

@@ -36,13 +36,13 @@ namespace fs = std::filesystem;
 
 void validate(const TrainOptions& o) {
   auto fail = [](const std::string& m) { throw std::invalid_argument(m); };
-  if (o.episodes < 1 || o.episodes > 1'000'000'000ULL) fail("--episodes must be in [1, 1e9]");
+  if (o.episodes < 1 || o.episodes > kMaxEpisodes) fail("--episodes must be in [1, 1e9]");
   if (o.workers < 1 || o.workers > kMaxWorkers) fail("--workers must be in [1, 64]");
   if (!(o.coder.lambda >= 0.0 && o.coder.lambda <= 1.0)) fail("--lambda must be in [0, 1]");
   if (!(o.agent.alpha_v > 0.0) || !std::isfinite(o.agent.alpha_v)) fail("--alpha-v must be a finite number > 0");
   if (!(o.agent.alpha_u > 0.0) || !std::isfinite(o.agent.alpha_u)) fail("--alpha-u must be a finite number > 0");
   if (!(o.coder.threshold > 0.0 && o.coder.threshold < 1.0)) fail("--threshold must be in (0, 1)");
-  if (o.coder.hash_bits < 1 || o.coder.hash_bits > 26) fail("--hash-bits must be in [1, 26] (2^26 rows is 2.5 GiB)");
+  if (o.coder.hash_bits < 1 || o.coder.hash_bits > kMaxTrainHashBits) fail("--hash-bits must be in [1, 26] (2^26 rows is 2.5 GiB)");
   if (!std::isfinite(o.coder.exponent)) fail("--exponent must be finite");
   if (o.checkpoint_every < 1) fail("--checkpoint-every must be at least 1");
   make_config(o.coder);  // subsets and the rest of the tile coder (throws with the reason)

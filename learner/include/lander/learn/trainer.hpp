@@ -26,6 +26,9 @@ struct TrainOptions {
 };
 
 inline constexpr int kMaxWorkers = 64;
+// The bounds validate() enforces, which `lander train`'s options state too.
+inline constexpr std::uint64_t kMaxEpisodes = 1'000'000'000;
+inline constexpr int kMaxTrainHashBits = 26;  // 2^26 rows is 2.5 GiB
 inline constexpr std::uint64_t kSummaryWindow = 2000;
 
 // Throws std::invalid_argument naming the offending option.
