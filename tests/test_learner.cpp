@@ -541,6 +541,12 @@ TEST_CASE("bad options and bad checkpoints give clear errors") {
   CHECK_THROWS_WITH(read_checkpoint(dir / "checkpoint", t3), Catch::Contains("truncated"));
   write_file_atomically(dir / "checkpoint", "hello");
   CHECK_THROWS_WITH(read_checkpoint(dir / "checkpoint", t3), Catch::Contains("truncated"));
+  // A directory where a text file belongs (config.json, an experiment) says so, not "empty".
+  std::filesystem::create_directories(dir / "config.json");
+  CHECK_THROWS_WITH(read_text_file(dir / "config.json"), Catch::Contains("Is a directory"));
+  std::filesystem::remove(dir / "checkpoint");
+  std::filesystem::create_directories(dir / "checkpoint");
+  CHECK_THROWS_WITH(read_checkpoint(dir / "checkpoint", t3), Catch::Contains("Is a directory"));
   std::filesystem::remove_all(dir);
 }
 

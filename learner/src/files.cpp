@@ -73,10 +73,17 @@ void write_file_atomically(const std::filesystem::path& path, std::string_view c
 }
 
 std::string read_text_file(const std::filesystem::path& path) {
+  // A directory opens as an ifstream and reads as empty: it would be reported as an empty file.
+  std::error_code ec;
+  if (std::filesystem::is_directory(path, ec)) {
+    errno = EISDIR;
+    throw_io_error("cannot read", path);
+  }
   std::ifstream in(path, std::ios::binary);
   if (!in) throw_io_error("cannot read", path);
   std::ostringstream ss;
   ss << in.rdbuf();
+  if (in.bad()) throw_io_error("cannot read", path);
   return ss.str();
 }
 

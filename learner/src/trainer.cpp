@@ -3,6 +3,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <cerrno>
 #include <cinttypes>
 #include <cmath>
 #include <csignal>
@@ -394,6 +395,11 @@ void write_checkpoint(const fs::path& path, const Trainer& trainer, std::uint64_
 }
 
 CheckpointInfo read_checkpoint(const fs::path& path, Trainer& trainer) {
+  std::error_code ec;
+  if (fs::is_directory(path, ec)) {  // it would open, and read as a truncated checkpoint
+    errno = EISDIR;
+    throw_io_error("cannot read checkpoint", path);
+  }
   std::ifstream in(path, std::ios::binary);
   if (!in) throw_io_error("cannot read checkpoint", path);
   std::uint32_t crc = 0;
