@@ -104,16 +104,8 @@ CheckedFile::~CheckedFile() {
 
 bool CheckedFile::drain() {
   if (error_ != 0) return false;
-  const char* p = pbase();
-  while (p < pptr()) {
-    const ssize_t n = ::write(fd_, p, static_cast<std::size_t>(pptr() - p));
-    if (n < 0) {
-      if (errno == EINTR) continue;
-      error_ = errno;
-      return false;
-    }
-    p += n;
-  }
+  error_ = learn::write_all(fd_, pbase(), static_cast<std::size_t>(pptr() - pbase()));
+  if (error_ != 0) return false;
   setp(buffer_.data(), buffer_.data() + buffer_.size());
   return true;
 }

@@ -40,16 +40,33 @@ AtomicFile::~AtomicFile() {
   if (!committed_) ::unlink(tmp_.c_str());
 }
 
-void AtomicFile::write(const void* data, std::size_t size) {
+int write_all(int fd, const void* data, std::size_t size) {
   const char* p = static_cast<const char*>(data);
   while (size > 0) {
-    const ssize_t n = ::write(fd_, p, size);
+    const ssize_t n = ::write(fd, p, size);
     if (n < 0) {
       if (errno == EINTR) continue;
-      throw_io_error("cannot write", tmp_);
+      return errno;
     }
     p += n;
     size -= static_cast<std::size_t>(n);
+  }
+  return 0;
+}
+
+void refuse_directory(std::string_view what, const std::filesystem::path& path) {
+  std::error_code ec;
+  if (std::filesystem::is_directory(path, ec)) {
+    errno = EISDIR;
+    throw_io_error(what, path);
+  }
+}
+
+void AtomicFile::write(const void* data, std::size_t size) {
+  const int error = write_all(fd_, data, size);
+  if (error != 0) {
+    errno = error;
+    throw_io_error("cannot write", tmp_);
   }
 }
 
@@ -73,12 +90,7 @@ void write_file_atomically(const std::filesystem::path& path, std::string_view c
 }
 
 std::string read_text_file(const std::filesystem::path& path) {
-  // A directory opens as an ifstream and reads as empty: it would be reported as an empty file.
-  std::error_code ec;
-  if (std::filesystem::is_directory(path, ec)) {
-    errno = EISDIR;
-    throw_io_error("cannot read", path);
-  }
+  refuse_directory("cannot read", path);
   std::ifstream in(path, std::ios::binary);
   if (!in) throw_io_error("cannot read", path);
   std::ostringstream ss;

@@ -3,7 +3,6 @@
 #include <unistd.h>
 
 #include <chrono>
-#include <cerrno>
 #include <cinttypes>
 #include <cmath>
 #include <csignal>
@@ -395,11 +394,7 @@ void write_checkpoint(const fs::path& path, const Trainer& trainer, std::uint64_
 }
 
 CheckpointInfo read_checkpoint(const fs::path& path, Trainer& trainer) {
-  std::error_code ec;
-  if (fs::is_directory(path, ec)) {  // it would open, and read as a truncated checkpoint
-    errno = EISDIR;
-    throw_io_error("cannot read checkpoint", path);
-  }
+  refuse_directory("cannot read checkpoint", path);  // it would read as a truncated checkpoint
   std::ifstream in(path, std::ios::binary);
   if (!in) throw_io_error("cannot read checkpoint", path);
   std::uint32_t crc = 0;

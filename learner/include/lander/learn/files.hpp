@@ -35,6 +35,12 @@ std::vector<std::uint8_t> read_binary_file(const std::filesystem::path& path);
 // fsync of a file or directory, throwing on failure.
 void sync_path(const std::filesystem::path& path);
 [[noreturn]] void throw_io_error(std::string_view what, const std::filesystem::path& path);
+// Writes all `size` bytes to `fd` (retrying short writes and EINTR); returns 0, or the errno of the
+// write that failed.
+int write_all(int fd, const void* data, std::size_t size);
+// Throws "WHAT 'PATH': Is a directory" when PATH is one: an ifstream opens a directory and reads it
+// as empty.
+void refuse_directory(std::string_view what, const std::filesystem::path& path);
 
 // An exclusive advisory lock (flock) held for the object's life, on PATH: an existing directory is
 // locked itself (nothing is added to it), anything else is a lock file, created if missing. When
