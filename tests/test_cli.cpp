@@ -157,6 +157,28 @@ TEST_CASE("train, export (f32, i16 with sigma, C++), inspect and fly a tiny run"
   REQUIRE(s1.status == 0);
   CHECK(run_lander("fly " + q(i16) + " --stochastic --episodes 4 --seed 9", dir).out == s1.out);
   require_one_line_error(run_lander("fly " + q(f32) + " --stochastic --episodes 4", dir), "export it with --with-sigma");
+
+  // record --stochastic: the stream says its mode (header word 3) and the draws follow the seed.
+  const fs::path g = dir.path / "g.stream", r1 = dir.path / "r1.stream", r2 = dir.path / "r2.stream",
+                 r3 = dir.path / "r3.stream";
+  const Ran rg = run_lander("record " + q(i16) + " --episodes 3 --seed 9 --out " + q(g), dir);
+  REQUIRE(rg.status == 0);
+  CHECK(last_json(rg)["mode"] == "greedy");
+  const Ran rs = run_lander("record " + q(i16) + " --stochastic --episodes 3 --seed 9 --out " + q(r1), dir);
+  REQUIRE(rs.status == 0);
+  CHECK(last_json(rs)["mode"] == "stochastic");
+  REQUIRE(run_lander("record " + q(i16) + " --stochastic --episodes 3 --seed 9 --out " + q(r2), dir).status == 0);
+  REQUIRE(run_lander("record " + q(i16) + " --stochastic --episodes 3 --seed 10 --out " + q(r3), dir).status == 0);
+  const std::string greedy = learn::read_text_file(g), sampled = learn::read_text_file(r1);
+  REQUIRE(greedy.size() > 16);
+  REQUIRE(sampled.size() > 16);
+  CHECK(greedy.substr(12, 4) == std::string("\0\0\0\0", 4));
+  CHECK(sampled.substr(12, 4) == std::string("\1\0\0\0", 4));
+  CHECK(learn::read_text_file(r2) == sampled);
+  CHECK(learn::read_text_file(r3) != sampled);
+  require_one_line_error(run_lander("record " + q(f32) + " --stochastic --out " + q(dir.path / "x.stream"), dir),
+                         "export it with --with-sigma");
+  CHECK_FALSE(fs::exists(dir.path / "x.stream"));
 }
 
 TEST_CASE("a corrupt or missing blob: inspect says why and exits 1, fly refuses it") {

@@ -38,6 +38,10 @@ TEST_CASE("simulator golden trajectories are reproduced bit for bit") {
   compare_with_golden(lander::learn::golden_sim(), "sim.txt");
 }
 
+TEST_CASE("double arithmetic golden digests are reproduced bit for bit (the Cortex-M images check theirs)") {
+  compare_with_golden(lander::learn::golden_arith(), "arith.txt");
+}
+
 TEST_CASE("controller-in-the-loop golden commands are reproduced bit for bit") {
   std::ifstream in(std::string(LANDER_GOLDEN_DIR) + "/policy_h15.llpb", std::ios::binary);
   REQUIRE(in);

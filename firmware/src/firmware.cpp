@@ -1,4 +1,5 @@
 // Compiles every firmware header under the target's rules (-fno-exceptions -fno-rtti).
+#include "lander/fw/arith_check.hpp"
 #include "lander/fw/blob.hpp"
 #include "lander/fw/controller.hpp"
 #include "lander/fw/crc32.hpp"
@@ -6,6 +7,7 @@
 #include "lander/fw/ring_buffer.hpp"
 #include "lander/fw/rng.hpp"
 #include "lander/fw/samplers.hpp"
+#include "lander/fw/soft_double.hpp"
 #include "lander/fw/tile_coder.hpp"
 #include "lander/fw/tile_config.hpp"
 

@@ -85,6 +85,16 @@ lander_target_test(target_runtime pil/runtime_check.cpp)
 lander_target_test(target_golden_tiles pil/golden_tiles.cpp ${LANDER_GOLDEN_HEADER})
 target_include_directories(target_golden_tiles PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
 
+# The target's double arithmetic against the host's, group by group (tests/golden/arith.txt).
+set(LANDER_GOLDEN_ARITH_HEADER ${CMAKE_CURRENT_BINARY_DIR}/generated/golden_arith.hpp)
+add_custom_command(OUTPUT ${LANDER_GOLDEN_ARITH_HEADER}
+  COMMAND ${CMAKE_COMMAND} -DIN=${PROJECT_SOURCE_DIR}/tests/golden/arith.txt -DOUT=${LANDER_GOLDEN_ARITH_HEADER}
+    -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/golden_arith.cmake
+  DEPENDS ${PROJECT_SOURCE_DIR}/tests/golden/arith.txt ${CMAKE_CURRENT_SOURCE_DIR}/cmake/golden_arith.cmake
+  COMMENT "Generating golden_arith.hpp from tests/golden/arith.txt" VERBATIM)
+lander_target_test(target_arith pil/arith_check.cpp ${LANDER_GOLDEN_ARITH_HEADER})
+target_include_directories(target_arith PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
+
 # Instruction count and stack of one encode call (paper configuration): one JSON line.
 lander_target_test(target_encode_timing pil/encode_timing.cpp ${LANDER_GOLDEN_HEADER})
 target_include_directories(target_encode_timing PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
@@ -151,6 +161,29 @@ foreach(dtype f32 i16)
   lander_embed_policy(TARGET target_pil_${dtype} BLOB ${pil_blob_${dtype}} NAMESPACE lander_policy OUTPUT policy_src)
   target_compile_definitions(target_pil_${dtype} PRIVATE LANDER_POLICY_SOURCE="${policy_src}")
   lander_embed_file(TARGET target_pil_${dtype} FILE ${stream} SYMBOL lander_stream)
+endforeach()
+
+# The stochastic mode, bit for bit: a policy with sigma tables (hash bits 15, trained 2,000 episodes
+# at build time, so that mu and sigma vary from state to state), flown sampled on the host with the
+# controller seeded 7 and replayed on the target by a controller seeded the same.
+add_custom_command(OUTPUT ${lander_gen}/sigma_f32.llpb ${lander_gen}/sigma_i16.llpb
+  COMMAND ${LANDER_HOST_LANDER} train --hash-bits 15 --episodes 2000 --seed 1 --out ${lander_gen}/sigma-run --force --quiet
+  COMMAND ${LANDER_HOST_LANDER} export ${lander_gen}/sigma-run --with-sigma --out ${lander_gen}/sigma_f32.llpb
+  COMMAND ${LANDER_HOST_LANDER} export ${lander_gen}/sigma-run --with-sigma --out ${lander_gen}/sigma_i16.llpb --dtype i16
+  DEPENDS ${LANDER_HOST_LANDER}
+  COMMENT "Training and exporting a policy with sigma tables (hash bits 15, 2,000 episodes)" VERBATIM)
+foreach(dtype f32 i16)
+  set(blob ${lander_gen}/sigma_${dtype}.llpb)
+  set(stream ${lander_gen}/pil_stochastic_${dtype}.stream)
+  add_custom_command(OUTPUT ${stream}
+    COMMAND ${LANDER_HOST_LANDER} record ${blob} --stochastic --episodes 60 --seed 7 --out ${stream}
+    DEPENDS ${blob} ${LANDER_HOST_LANDER}
+    COMMENT "Recording the host stochastic controller-in-the-loop stream (${dtype})" VERBATIM)
+  set(test target_pil_stochastic_${dtype})
+  lander_target_test(${test} pil/controller_pil.cpp)
+  lander_embed_policy(TARGET ${test} BLOB ${blob} NAMESPACE lander_policy OUTPUT policy_src)
+  target_compile_definitions(${test} PRIVATE LANDER_POLICY_SOURCE="${policy_src}" LANDER_PIL_SEED=7)
+  lander_embed_file(TARGET ${test} FILE ${stream} SYMBOL lander_stream)
 endforeach()
 
 # A policy exported for another configuration must not compile into a controller of this one.

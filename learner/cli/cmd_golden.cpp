@@ -10,14 +10,15 @@ namespace lander::cli {
 void register_golden(CLI::App& app) {
   auto kind = std::make_shared<std::string>();
   auto policy = std::make_shared<std::string>("tests/golden/policy_h15.llpb");
-  CLI::App* cmd = app.add_subcommand("golden", "Print the fresh contents of a golden file (tiles, sim, controller)");
-  cmd->add_option("kind", *kind, "Which golden file: tiles, sim or controller")
-      ->required()->check(CLI::IsMember({"tiles", "sim", "controller"}));
+  CLI::App* cmd = app.add_subcommand("golden", "Print the fresh contents of a golden file (tiles, sim, controller, arith)");
+  cmd->add_option("kind", *kind, "Which golden file: tiles, sim, controller or arith")
+      ->required()->check(CLI::IsMember({"tiles", "sim", "controller", "arith"}));
   cmd->add_option("--policy", *policy, "controller: the policy blob flown")->check(given_value())->capture_default_str();
   cmd->callback([kind, policy] {
     std::string text;
     if (*kind == "tiles") text = learn::golden_tiles();
     if (*kind == "sim") text = learn::golden_sim();
+    if (*kind == "arith") text = learn::golden_arith();
     if (*kind == "controller") {
       try {
         text = learn::golden_controller(read_input_file(*policy, "--policy"));

@@ -215,12 +215,14 @@ void register_fly(CLI::App& app) {
 
 // The observation/command stream of a controller-in-the-loop run (docs/target.md), for
 // processor-in-the-loop replay on the target: little-endian, "LLOS", version 1, the record count,
-// then per decision the world observation (6 f64), the command (thrust, rcs: f64) and its status.
+// the mode (0 greedy, 1 stochastic: the controller seeded with --seed), then per decision the world
+// observation (6 f64), the command (thrust, rcs: f64) and its status.
 void register_record(CLI::App& app) {
   struct Args {
     std::string policy, out, variant = "original";
     int episodes = 20;
     std::uint64_t seed = 1;
+    bool stochastic = false;
   };
   auto a = std::make_shared<Args>();
   CLI::App* cmd = app.add_subcommand("record", "Record a controller-in-the-loop stream (observations and commands) for PIL replay");
@@ -228,9 +230,11 @@ void register_record(CLI::App& app) {
   add_integer_option(*cmd, "--episodes", a->episodes, "Episodes flown", 1, 100000)->capture_default_str();
   add_integer_option(*cmd, "--seed", a->seed, "Seed of the initial states")->capture_default_str();
   cmd->add_option("--out", a->out, "Stream file to write")->required()->check(given_value());
+  cmd->add_flag("--stochastic", a->stochastic,
+                "Sample the policy (the controller's stochastic mode seeded with --seed; needs a blob exported --with-sigma)");
   add_variant_option(*cmd, a->variant);
   cmd->callback([a] {
-    LoadedPolicy policy(a->policy);
+    LoadedPolicy policy(a->policy, a->stochastic, a->seed);
     struct Record {
       double obs[6], thrust, rcs;
       std::uint8_t status, pad[7];
@@ -262,11 +266,12 @@ void register_record(CLI::App& app) {
     auto u32 = [&bytes](std::uint32_t v) { bytes.append(reinterpret_cast<const char*>(&v), 4); };
     u32(1);
     u32(static_cast<std::uint32_t>(records.size()));
-    u32(0);
+    u32(a->stochastic ? 1 : 0);
     bytes.append(reinterpret_cast<const char*>(records.data()), records.size() * sizeof(Record));
     learn::write_file_atomically(a->out, bytes);
     learn::JsonLine j;
-    j.add("out", a->out).add("records", static_cast<std::uint64_t>(records.size())).add("episodes", a->episodes);
+    j.add("out", a->out).add("records", static_cast<std::uint64_t>(records.size())).add("episodes", a->episodes)
+        .add("mode", a->stochastic ? "stochastic" : "greedy");
     std::printf("%s\n", j.str().c_str());
   });
 }

@@ -8,6 +8,7 @@
 #include <stdexcept>
 #include <vector>
 
+#include "lander/fw/arith_check.hpp"
 #include "lander/fw/rng.hpp"
 #include "lander/learn/coder.hpp"
 #include "lander/sim/episode.hpp"
@@ -115,6 +116,20 @@ std::string golden_sim() {
             " | " + d.hex() + "\n";
   }
   return text;
+}
+
+std::string golden_arith() {
+  namespace ac = fw::arith_check;
+  std::uint64_t d[ac::kGroups];
+  ac::digests(ac::kPlatformOps, d);
+  std::string out = "# fw::arith_check: group, FNV-1a 64 digest of its " + std::to_string(ac::kCasesPerGroup) +
+                    " cases (IEEE 754 double, round to nearest even)\n";
+  for (int g = 0; g < ac::kGroups; ++g) {
+    char name[16], line[48];
+    std::snprintf(line, sizeof line, "%s %016" PRIx64 "\n", ac::group_name(g, name), d[g]);
+    out += line;
+  }
+  return out;
 }
 
 }  // namespace lander::learn

@@ -34,5 +34,8 @@ std::string golden_tiles();
 // One line per seed: a scripted policy flown in the agent frame; a digest of every decision's
 // observation and reward bits.
 std::string golden_sim();
+// One line per group of fw::arith_check: the digest of that group's double operations, computed by
+// this platform (the host: IEEE 754). The Cortex-M images check their own arithmetic against it.
+std::string golden_arith();
 
 }  // namespace lander::learn

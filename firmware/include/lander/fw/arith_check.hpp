@@ -1,0 +1,110 @@
+// A check of the platform's double arithmetic: digests of +, -, *, / and sqrt over seeded operands,
+// grouped so that a failing group says where the platform rounds differently. The controller's
+// commands equal the learner's bit for bit only if every basic operation is IEEE 754 round to
+// nearest even; on a core without a double-precision FPU (Cortex-M4F, M3, M33 without FPU) each
+// operation is a call into the compiler's soft-float library, which this checks. The expected
+// digests are computed on the host (tests/golden/arith.txt, `lander golden arith`).
+#pragma once
+#include <cstdint>
+#include <cstring>
+
+#include "lander/fw/rng.hpp"
+
+namespace lander::fw::arith_check {
+
+// Add and subtract: one group per exponent difference 0..kShifts-1 (alignment shifts are where
+// soft-float additions keep or lose their rounding bits); then multiply, divide and square root.
+inline constexpr int kShifts = 64;
+inline constexpr int kGroups = 2 * kShifts + 3;
+inline constexpr int kCasesPerGroup = 256;
+
+struct Digest {
+  std::uint64_t h = 1469598103934665603ULL;  // FNV-1a 64
+  void add(double v) {
+    std::uint64_t b;
+    std::memcpy(&b, &v, sizeof b);
+    if ((b & 0x7FF0000000000000ULL) == 0x7FF0000000000000ULL && (b & 0x000FFFFFFFFFFFFFULL) != 0) {
+      b = 0x7FF8000000000000ULL;  // a NaN's sign and payload are not specified by IEEE 754
+    }
+    for (int i = 0; i < 8; ++i) {
+      h ^= (b >> (8 * i)) & 0xFF;
+      h *= 1099511628211ULL;
+    }
+  }
+};
+
+// A significand with a bias toward the patterns that exercise rounding: all zeros (a power of two),
+// all ones, a single low bit, or random bits.
+inline std::uint64_t significand(Rng& rng) {
+  const std::uint64_t r = rng.next();
+  switch (r & 3) {
+    case 0: return (r >> 60) & 1 ? 0 : 0x000FFFFFFFFFFFFFULL;
+    case 1: return (rng.next() >> 12) & (0x000FFFFFFFFFFFFFULL >> ((r >> 2) & 31));
+    default: return rng.next() >> 12;
+  }
+}
+
+inline double make(std::uint64_t sign, std::uint64_t biased_exponent, std::uint64_t mantissa) {
+  const std::uint64_t bits = (sign << 63) | (biased_exponent << 52) | (mantissa & 0x000FFFFFFFFFFFFFULL);
+  double d;
+  std::memcpy(&d, &bits, sizeof d);
+  return d;
+}
+
+// Calls op(a, b) in the place of every operation so that the platform, not the compiler's constant
+// folder, computes it (the operands come from a generator at run time anyway).
+struct Ops {
+  double (*add)(double, double);
+  double (*sub)(double, double);
+  double (*mul)(double, double);
+  double (*div)(double, double);
+  double (*sqrt)(double);
+};
+
+// This platform's own operations, as the compiler emits them (hardware or soft-float calls).
+inline constexpr Ops kPlatformOps{[](double a, double b) { return a + b; }, [](double a, double b) { return a - b; },
+                                  [](double a, double b) { return a * b; }, [](double a, double b) { return a / b; },
+                                  [](double a) { return __builtin_sqrt(a); }};
+
+// The group digests, in order: add with shift 0..63, subtract with shift 0..63, multiply, divide, sqrt.
+inline void digests(const Ops& ops, std::uint64_t out[kGroups]) {
+  Rng rng(0x5EEDA417ULL);
+  for (int g = 0; g < kGroups; ++g) {
+    Digest d;
+    for (int i = 0; i < kCasesPerGroup; ++i) {
+      const std::uint64_t r = rng.next();
+      // Exponents from the subnormal range to near overflow; most cases in the middle.
+      const std::uint64_t e = (r & 7) == 0 ? (r >> 3) % 2047 : 900 + (r >> 3) % 240;
+      const double a = make((r >> 40) & 1, e == 0 ? 0 : e, significand(rng));
+      if (g < 2 * kShifts) {
+        const int shift = g % kShifts;
+        const std::uint64_t eb = e > static_cast<std::uint64_t>(shift) ? e - static_cast<std::uint64_t>(shift) : 0;
+        const double b = make((r >> 41) & 1, eb, significand(rng));
+        d.add(g < kShifts ? ops.add(a, b) : ops.sub(a, b));
+        d.add(g < kShifts ? ops.add(b, a) : ops.sub(b, a));
+      } else if (g == 2 * kShifts) {
+        d.add(ops.mul(a, make((r >> 41) & 1, 900 + (r >> 44) % 250, significand(rng))));
+      } else if (g == 2 * kShifts + 1) {
+        d.add(ops.div(a, make((r >> 41) & 1, 900 + (r >> 44) % 250, significand(rng))));
+      } else {
+        d.add(ops.sqrt(a < 0 ? -a : a));
+      }
+    }
+    out[g] = d.h;
+  }
+}
+
+inline const char* group_name(int g, char buffer[16]) {
+  const char* const fixed[] = {"mul", "div", "sqrt"};
+  if (g >= 2 * kShifts) return fixed[g - 2 * kShifts];
+  const int shift = g % kShifts;
+  buffer[0] = g < kShifts ? 'a' : 's';
+  buffer[1] = g < kShifts ? 'd' : 'u';
+  buffer[2] = g < kShifts ? 'd' : 'b';
+  buffer[3] = static_cast<char>('0' + shift / 10);
+  buffer[4] = static_cast<char>('0' + shift % 10);
+  buffer[5] = '\0';
+  return buffer;
+}
+
+}  // namespace lander::fw::arith_check
