@@ -256,6 +256,30 @@ TEST_CASE("drop and tiles print the JSON keys of their issue") {
   CHECK(last_json(e)["weights"].size() == 2300);
 }
 
+TEST_CASE("bench controller: warm and flushed latencies, greedy or stochastic, one JSON line") {
+  const test::TempDir dir("cli-bench-controller");
+  for (const char* mode : {"greedy", "stochastic"}) {
+    const Ran r = run_lander(std::string("bench controller --steps 200 --dtype i16") +
+                                 (std::string(mode) == "stochastic" ? " --stochastic" : ""), dir);
+    INFO(r.err);
+    REQUIRE(r.status == 0);
+    const nlohmann::json j = last_json(r);
+    CHECK(j["mode"] == mode);
+    CHECK(j["dtype"] == "i16");
+    for (const char* run : {"warm", "flushed"}) {
+      CHECK(j[run]["min_ns"].get<double>() <= j[run]["median_ns"].get<double>());
+      CHECK(j[run]["median_ns"].get<double>() <= j[run]["p99_ns"].get<double>());
+      CHECK(j[run]["p999_ns"].get<double>() <= j[run]["max_ns"].get<double>());
+    }
+  }
+  // A paper-configuration policy without sigma tables cannot be sampled.
+  const fs::path run = dir.path / "run", blob = dir.path / "p.llpb";
+  REQUIRE(run_lander("train --episodes 1 --quiet --out " + q(run), dir).status == 0);
+  REQUIRE(run_lander("export " + q(run) + " --dtype i16 --out " + q(blob), dir).status == 0);
+  require_one_line_error(run_lander("bench controller --steps 100 --stochastic --policy " + q(blob), dir),
+                         "export it with --with-sigma");
+}
+
 TEST_CASE("bench learner times a fresh table or one pretrained by one worker, the same decisions every time") {
   const test::TempDir dir("cli-bench");
   const auto decisions = [&dir](const std::string& extra) {

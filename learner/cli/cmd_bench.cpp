@@ -139,8 +139,9 @@ void bench_learner(int repeat, std::uint64_t episodes, int workers, std::uint64_
 // Latency of one controller step (paper configuration) over `steps` varied observations: warm,
 // and with every cache line the previous step touched (its table entries, the index workspace)
 // flushed first, so each step starts cold. Nanoseconds from steady_clock around each step; the
-// clock's own cost (an empty interval) is reported too.
-void bench_controller(std::uint64_t steps, const std::string& policy_path, const std::string& dtype) {
+// clock's own cost (an empty interval) is reported too. Stochastic: the seeded sampling mode (the
+// sigma tables are read and flushed too).
+void bench_controller(std::uint64_t steps, const std::string& policy_path, const std::string& dtype, bool stochastic) {
   std::vector<std::uint8_t> blob;
   if (policy_path.empty()) {
     learn::TileCoder coder(fw::kPaperConfig);
@@ -148,13 +149,15 @@ void bench_controller(std::uint64_t steps, const std::string& policy_path, const
     fw::Rng rng(17);  // varied weights, so that outputs vary and clamp both ways
     for (std::uint32_t i = 0; i < table.size(); ++i)
       for (int o = 0; o < learn::kParamCount; ++o) table.data()[i].p[o] = rng.uniform(-0.3, 0.6);
-    blob = learn::make_blob(fw::kPaperConfig, table, true, {dtype == "i16" ? learn::Dtype::i16 : learn::Dtype::f32, false});
+    blob = learn::make_blob(fw::kPaperConfig, table, true, {dtype == "i16" ? learn::Dtype::i16 : learn::Dtype::f32, stochastic});
   } else {
     blob = read_input_file(policy_path, "--policy");
   }
   static fw::Controller<fw::PaperConfig>::Workspace ws;
   fw::Controller<fw::PaperConfig> ctrl(ws);
-  const fw::BlobError e = ctrl.load(blob.data(), blob.size());
+  using Mode = fw::Controller<fw::PaperConfig>::Mode;
+  const fw::BlobError e = ctrl.load(blob.data(), blob.size(), stochastic ? Mode::stochastic : Mode::greedy, 1);
+  if (e == fw::BlobError::missing_table) throw std::runtime_error("--stochastic: the policy has no sigma tables: export it with --with-sigma");
   if (e != fw::BlobError::ok) throw std::runtime_error(std::string("policy: ") + fw::to_string(e));
   const fw::PolicyView& view = ctrl.policy();
 
@@ -170,7 +173,7 @@ void bench_controller(std::uint64_t steps, const std::string& policy_path, const
 #if defined(__x86_64__)
     for (std::uint32_t j = 0; j < fw::kPaperLayout.active; ++j) {
       const std::uint32_t h = ws.indices[j];
-      for (int t = 0; t < 2; ++t) {
+      for (int t = 0; t < (stochastic ? 4 : 2); ++t) {
         const fw::TableView& tv = view.tables[t];
         _mm_clflush(tv.data + (tv.type == fw::TableType::f32 ? 4u : 2u) * h);
       }
@@ -209,6 +212,7 @@ void bench_controller(std::uint64_t steps, const std::string& policy_path, const
   const std::string flushed = run(true);
   learn::JsonLine j;
   j.add("bench", "controller").add("steps", steps).add("dtype", view.tables[0].type == fw::TableType::f32 ? "f32" : "i16")
+      .add("mode", stochastic ? "stochastic" : "greedy")
       .add_raw("warm", warm).add_raw("flushed", flushed).add("clock_overhead_median_ns", empty[empty.size() / 2]);
 #if !defined(__x86_64__)
   j.add("flushed_is_warm", true);  // no portable cache flush here
@@ -228,7 +232,7 @@ void register_bench(CLI::App& app) {
     std::uint64_t pretrain = 0;
     std::uint64_t steps = 1000000;
     std::string policy, dtype = "f32", simd = "auto";
-    bool independent = false;
+    bool independent = false, stochastic = false;
   };
   auto a = std::make_shared<Args>();
   CLI::App* cmd = app.add_subcommand("bench", "Time a fixed workload: sim, learner, controller");
@@ -236,6 +240,7 @@ void register_bench(CLI::App& app) {
   add_integer_option(*cmd, "--steps", a->steps, "controller: steps per mode", 100, 100000000)->capture_default_str();
   cmd->add_option("--policy", a->policy, "controller: a paper-configuration blob (default: random weights)")->check(given_value());
   cmd->add_option("--dtype", a->dtype, "controller: f32 or i16 for the default policy")->check(CLI::IsMember({"f32", "i16"}))->capture_default_str();
+  cmd->add_flag("--stochastic", a->stochastic, "controller: the seeded sampling mode (the policy needs sigma tables)");
   add_integer_option(*cmd, "--repeat", a->repeat, "Repeats (the median is reported)", 1, 1000)->capture_default_str();
   add_integer_option(*cmd, "--episodes", a->episodes, "learner: episodes of the workload", 1, 1000000)->capture_default_str();
   add_integer_option(*cmd, "--workers", a->workers, "learner: workers", 1, 64)->capture_default_str();
@@ -249,7 +254,7 @@ void register_bench(CLI::App& app) {
   cmd->callback([a] {
     if (a->kind == "sim") bench_sim(a->repeat);
     if (a->kind == "learner") bench_learner(a->repeat, a->episodes, a->workers, a->seed, a->pretrain, a->simd, a->independent);
-    if (a->kind == "controller") bench_controller(a->steps, a->policy, a->dtype);
+    if (a->kind == "controller") bench_controller(a->steps, a->policy, a->dtype, a->stochastic);
   });
 }
 
