@@ -197,6 +197,9 @@ TEST_CASE("an experiment resolves, writes and reads back") {
   Experiment other = back;
   other.variants[0].options.coder.lambda = 0.25;
   CHECK(incompatibility(back, other).find("variant 'a'") != std::string::npos);
+  Experiment renamed = back;
+  renamed.name = "y";
+  CHECK(incompatibility(back, renamed) == "it is experiment 'x', this is 'y'");  // another experiment
 }
 
 TEST_CASE("seed lists") {
@@ -601,6 +604,33 @@ TEST_CASE("a sweep is resumable: finished runs are skipped, half-written ones re
   INFO(r.err);
   REQUIRE(r.status == 0);
   CHECK(nlohmann::json::parse(r.out)["started"] == 2);
+}
+
+TEST_CASE("a sweep directory holding another experiment is refused, even with other variant names") {
+  TempDir tmp("other-experiment");
+  const fs::path dir = tmp.path / "sweep";
+  const std::string tiny_json = shell_quote((kTests / "sweep" / "tiny.json").string());
+  Ran r = sh(lander_cmd("sweep " + tiny_json + " --out " + shell_quote(dir.string()) + " --emit parallel"), tmp.path);
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  const std::string saved = file(dir / "experiment.json"), commands = file(dir / "commands.txt");
+  // The same episodes and options, no variant name in common: `lander report DIR` would mix both.
+  write_file_atomically(tmp.path / "other.json", R"({"name":"other","episodes":200,"seeds":"1",
+    "options":{"hash_bits":12,"checkpoint_every":100},"variants":[{"name":"weighted"},{"name":"unweighted","options":{"exponent":0}}]})");
+  const std::string other = lander_cmd("sweep " + shell_quote((tmp.path / "other.json").string()) + " --out " +
+                                       shell_quote(dir.string()) + " --quiet");
+  for (const std::string& extra : {std::string(" --emit parallel"), std::string(" --emit slurm"), std::string()}) {
+    INFO("sweep other.json" << extra);
+    r = sh(other + extra, tmp.path);
+    CHECK(r.status == 1);
+    CHECK(r.err.find("holds another sweep (it is experiment 'tiny', this is 'other')") != std::string::npos);
+    CHECK(std::count(r.err.begin(), r.err.end(), '\n') == 1);
+  }
+  CHECK(file(dir / "experiment.json") == saved);
+  CHECK(file(dir / "commands.txt") == commands);
+  CHECK_FALSE(fs::exists(dir / "runs" / "weighted"));
+  CHECK_FALSE(fs::exists(dir / "logs" / "weighted"));
+  CHECK_FALSE(fs::exists(dir / "sweep.sbatch"));
 }
 
 TEST_CASE("emitted engine files run the same command lines as the local sweep") {

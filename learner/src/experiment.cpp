@@ -347,6 +347,10 @@ void override_seeds(Experiment& ex, const std::vector<std::uint64_t>& seeds) {
 }
 
 std::string incompatibility(const Experiment& existing, const Experiment& wanted) {
+  // Another experiment's runs would be mixed into this one's report (it reads every runs/*/seed-*).
+  if (existing.name != wanted.name) {
+    return "it is experiment '" + existing.name + "', this is '" + wanted.name + "'";
+  }
   if (existing.episodes != wanted.episodes) {
     return "its runs have " + std::to_string(existing.episodes) + " episodes, this experiment asks for " +
            std::to_string(wanted.episodes);

@@ -55,9 +55,10 @@ std::vector<std::uint64_t> parse_seed_list(std::string_view text);
 void override_episodes(Experiment& experiment, std::uint64_t episodes);
 void override_seeds(Experiment& experiment, const std::vector<std::uint64_t>& seeds);
 
-// Empty if every run that both experiments share a variant name for would be the same run (same
-// episodes, same learning options); otherwise a sentence saying what differs. Seeds, labels, titles
-// and added or removed variants do not matter: the finished runs of the other stay valid.
+// Empty if both are the same experiment (the same name) and every run that both share a variant
+// name for would be the same run (same episodes, same learning options); otherwise a sentence saying
+// what differs. Seeds, labels, titles and added or removed variants do not matter: the finished runs
+// of the other stay valid.
 std::string incompatibility(const Experiment& existing, const Experiment& wanted);
 
 struct SweepRun {
