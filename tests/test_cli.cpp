@@ -321,6 +321,26 @@ TEST_CASE("bench learner --independent runs one-worker trainers side by side, ea
   CHECK(run("--episodes 11 --seed 3 --independent")["decisions"] == first["decisions"]);
 }
 
+TEST_CASE("bench refuses an option of another kind instead of ignoring it") {
+  const test::TempDir dir("cli-bench-scope");
+  // `bench sim --steps 1000` used to time its fixed 2,000,000 steps and print "steps":2000000.
+  require_one_line_error(run_lander("bench sim --steps 1000", dir), "--steps applies to `bench controller`, not to `bench sim`");
+  require_one_line_error(run_lander("bench controller --repeat 2", dir),
+                         "--repeat applies to `bench sim` and `bench learner`, not to `bench controller`");
+  require_one_line_error(run_lander("bench sim --episodes 5", dir), "--episodes applies to `bench learner`, not to `bench sim`");
+  require_one_line_error(run_lander("bench controller --seed 2", dir), "--seed applies to `bench learner`");
+  require_one_line_error(run_lander("bench sim --independent", dir), "--independent applies to `bench learner`");
+  require_one_line_error(run_lander("bench learner --steps 100", dir), "--steps applies to `bench controller`");
+  require_one_line_error(run_lander("bench learner --dtype i16", dir), "--dtype applies to `bench controller`");
+  require_one_line_error(run_lander("bench sim --stochastic", dir), "--stochastic applies to `bench controller`");
+  CHECK(run_lander("bench learner --policy p.llpb", dir).status == 2);
+  // The options of the kind still work.
+  const Ran c = run_lander("bench controller --steps 200 --dtype i16", dir);
+  REQUIRE(c.status == 0);
+  CHECK(last_json(c)["steps"] == 200);
+  CHECK(last_json(c)["dtype"] == "i16");
+}
+
 TEST_CASE("replay: --out quoted for gnuplot, gnuplot's messages on stderr, a missing gnuplot named") {
   const test::TempDir dir("cli-replay");
   const std::string policy = q(kGolden / "policy_h15.llpb");

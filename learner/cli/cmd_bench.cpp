@@ -241,7 +241,7 @@ void register_bench(CLI::App& app) {
   cmd->add_option("--policy", a->policy, "controller: a paper-configuration blob (default: random weights)")->check(given_value());
   cmd->add_option("--dtype", a->dtype, "controller: f32 or i16 for the default policy")->check(CLI::IsMember({"f32", "i16"}))->capture_default_str();
   cmd->add_flag("--stochastic", a->stochastic, "controller: the seeded sampling mode (the policy needs sigma tables)");
-  add_integer_option(*cmd, "--repeat", a->repeat, "Repeats (the median is reported)", 1, 1000)->capture_default_str();
+  add_integer_option(*cmd, "--repeat", a->repeat, "sim, learner: repeats (the median is reported)", 1, 1000)->capture_default_str();
   add_integer_option(*cmd, "--episodes", a->episodes, "learner: episodes of the workload", 1, 1000000)->capture_default_str();
   add_integer_option(*cmd, "--workers", a->workers, "learner: workers", 1, 64)->capture_default_str();
   add_integer_option(*cmd, "--seed", a->seed, "learner: seed")->capture_default_str();
@@ -251,7 +251,23 @@ void register_bench(CLI::App& app) {
       ->check(CLI::IsMember({"auto", "baseline", "avx2"}))->capture_default_str();
   cmd->add_flag("--independent", a->independent,
                 "learner: the workers as one-worker trainers on tables of their own, the episodes split (the machine's scaling)");
-  cmd->callback([a] {
+  cmd->callback([a, cmd] {
+    // An option of another kind would be ignored without a word (`bench sim --steps 1000` timed its
+    // fixed 2,000,000 steps): refuse it.
+    struct Scope {
+      const char* option;
+      std::vector<std::string> kinds;
+    };
+    const Scope scopes[] = {{"--steps", {"controller"}},      {"--policy", {"controller"}},   {"--dtype", {"controller"}},
+                            {"--stochastic", {"controller"}}, {"--repeat", {"sim", "learner"}}, {"--episodes", {"learner"}},
+                            {"--workers", {"learner"}},       {"--seed", {"learner"}},        {"--pretrain", {"learner"}},
+                            {"--simd", {"learner"}},          {"--independent", {"learner"}}};
+    for (const Scope& s : scopes) {
+      if (cmd->count(s.option) == 0 || std::find(s.kinds.begin(), s.kinds.end(), a->kind) != s.kinds.end()) continue;
+      std::string kinds;
+      for (const std::string& k : s.kinds) kinds += (kinds.empty() ? "" : " and ") + ("`bench " + k + "`");
+      throw UsageError(std::string(s.option) + " applies to " + kinds + ", not to `bench " + a->kind + "`");
+    }
     if (a->kind == "sim") bench_sim(a->repeat);
     if (a->kind == "learner") bench_learner(a->repeat, a->episodes, a->workers, a->seed, a->pretrain, a->simd, a->independent);
     if (a->kind == "controller") bench_controller(a->steps, a->policy, a->dtype, a->stochastic);
