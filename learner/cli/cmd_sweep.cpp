@@ -126,7 +126,7 @@ void register_report(CLI::App& app) {
   cmd->add_option("--out", *out, "Report directory (default: DIR/report)")->check(given_value());
   add_integer_option(*cmd, "--window", opt->window, "Episodes of the rolling landing-rate and return curves", 1, 1'000'000)
       ->capture_default_str();
-  add_integer_option(*cmd, "--late", opt->late, "Episodes at the end whose mean return is compared", 1, learn::kMaxEpisodes)
+  add_integer_option(*cmd, "--late", opt->late, "Episodes at the end whose mean return and landing rate are compared", 1, learn::kMaxEpisodes)
       ->capture_default_str();
   cmd->add_flag("--no-figures", *no_figures, "Only the tables (no gnuplot)");
   cmd->callback([dir, out, opt, no_figures] {

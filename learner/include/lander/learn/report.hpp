@@ -3,8 +3,8 @@
 //   curves.csv    variant,episode,n,mean,se,lower,upper   mean cumulative return, lower/upper = mean -+ 2 SE
 //   landing.csv   variant,episode,n,rate,se               landing rate over the `window` episodes ending here
 //   returns.csv   variant,episode,n,mean,se               mean return over the same rolling window
-//   report.json   per variant: final cumulative return (mean, SE, n), late mean return and landing rate;
-//                 pairwise Welch t-tests (t, dof, p) of both
+//   report.json   per variant: final cumulative return, late mean return and landing rate (mean, SE,
+//                 SD, min, max, n); pairwise Welch t-tests (t, dof, p) of all three
 //   table.md      the same as Markdown tables
 //   cumulative|landing|returns .gp/.png/.svg   the figures (gnuplot; each .gp is self-contained)
 // SE = standard deviation over runs with ddof = 0, divided by sqrt(n), per episode index. The output
