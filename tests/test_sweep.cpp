@@ -633,6 +633,39 @@ TEST_CASE("a sweep directory holding another experiment is refused, even with ot
   CHECK_FALSE(fs::exists(dir / "sweep.sbatch"));
 }
 
+TEST_CASE("a sweep refused because another runs in its directory leaves that sweep's files alone") {
+  TempDir tmp("busy");
+  const fs::path dir = tmp.path / "sweep";
+  const std::string base = lander_cmd("sweep " + shell_quote((kTests / "sweep" / "tiny.json").string()) + " --out " +
+                                      shell_quote(dir.string()) + " --quiet");
+  Ran r = sh(base + " --emit parallel", tmp.path);
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  const std::string saved = file(dir / "experiment.json"), commands = file(dir / "commands.txt"), jobs = file(dir / "jobs.txt");
+  {
+    // What a running `lander sweep` holds (run_sweep).
+    const ExclusiveLock running(dir / "sweep.lock", "held by the test");
+    for (const std::string& extra : {std::string(" --seeds 1-5"), std::string(" --seeds 1-5 --emit parallel"),
+                                     std::string(" --seeds 1-5 --emit slurm")}) {
+      INFO("sweep tiny.json" << extra);
+      r = sh(base + extra, tmp.path);
+      CHECK(r.status == 1);
+      CHECK(r.err.find("another `lander sweep` is running in") != std::string::npos);
+      CHECK(std::count(r.err.begin(), r.err.end(), '\n') == 1);
+      // The running sweep's resolved experiment and commands are still its own (they said seeds 1-5).
+      CHECK(file(dir / "experiment.json") == saved);
+      CHECK(file(dir / "commands.txt") == commands);
+      CHECK(file(dir / "jobs.txt") == jobs);
+      CHECK_FALSE(fs::exists(dir / "sweep.sbatch"));
+      CHECK_FALSE(fs::exists(dir / "runs" / "truncated"));
+    }
+  }
+  r = sh(base + " --seeds 1-5 --emit parallel", tmp.path);  // free again
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  CHECK(file(dir / "commands.txt") != commands);
+}
+
 TEST_CASE("emitted engine files run the same command lines as the local sweep") {
   TempDir tmp("emit");
   const fs::path dir = tmp.path / "sweep";

@@ -14,6 +14,7 @@
 #include <cstring>
 #include <deque>
 #include <map>
+#include <optional>
 #include <stdexcept>
 #include <thread>
 
@@ -30,6 +31,8 @@ namespace fs = std::filesystem;
 namespace {
 
 fs::path absolute_dir(const fs::path& dir) { return fs::absolute(dir).lexically_normal(); }
+
+std::string busy_message(const fs::path& dir) { return "another `lander sweep` is running in '" + dir.string() + "'"; }
 
 fs::path log_path(const fs::path& dir, const Experiment& ex, const SweepRun& r) {
   return dir / "logs" / ex.variants[r.variant].name / ("seed-" + std::to_string(r.seed) + ".log");
@@ -121,6 +124,10 @@ void prepare_sweep(const Experiment& ex, const fs::path& dir_in, const std::stri
   } else if (fs::exists(dir) && !fs::is_empty(dir)) {
     throw std::runtime_error("'" + dir.string() + "' is not empty and holds no sweep (no experiment.json)");
   }
+  // A local sweep running here holds sweep.lock (run_sweep): refuse before rewriting the resolved
+  // experiment and the commands it is running (held while they are written).
+  std::optional<ExclusiveLock> busy;
+  if (fs::exists(dir / "sweep.lock")) busy.emplace(dir / "sweep.lock", busy_message(dir));
   fs::create_directories(dir / "runs");
   for (const ExperimentVariant& v : ex.variants) fs::create_directories(dir / "logs" / v.name);
   write_file_atomically(saved, experiment_json(ex));
@@ -151,7 +158,7 @@ SweepResult run_sweep(const Experiment& ex, const fs::path& dir_in, const SweepO
   const auto t0 = Clock::now();
   const fs::path dir = absolute_dir(dir_in);
   // Two sweeps in one directory would run the same runs twice at once.
-  const ExclusiveLock lock(dir / "sweep.lock", "another `lander sweep` is running in '" + dir.string() + "'");
+  const ExclusiveLock lock(dir / "sweep.lock", busy_message(dir));
   const std::vector<SweepRun> runs = sweep_runs(ex);
   SweepResult result;
   result.runs = runs.size();
