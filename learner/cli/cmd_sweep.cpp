@@ -65,7 +65,7 @@ void register_sweep(CLI::App& app) {
       ->required()->check(given_value());
   cmd->add_option("--out", a->out, "Sweep directory (experiment.json, runs/<variant>/seed-<S>/, commands.txt)")
       ->required()->check(given_value());
-  add_integer_option(*cmd, "--jobs", a->jobs, "Runs at a time (local); with --emit slurm: array tasks at a time", 1, 1024)
+  add_integer_option(*cmd, "--jobs", a->jobs, "Runs at a time (local); with --emit slurm: array tasks at a time; with --emit parallel: the -j of the printed command", 1, 1024)
       ->capture_default_str();
   add_integer_option(*cmd, "--episodes", a->episodes, "Episodes per run (overrides the file)", 1, learn::kMaxEpisodes);
   cmd->add_option("--seeds", a->seeds, "Seeds of every variant, e.g. 1-10 or 1,2,5 (overrides the file)")->check(given_value());
