@@ -186,7 +186,8 @@ std::string make_cpp_source(const std::vector<std::uint8_t>& blob, const fw::Til
   std::snprintf(buf, sizeof buf, "const std::size_t blob_size = %zu;\n", blob.size());
   s += buf;
   // The .tables section: firmware/target/ld/sections.ld places it in the board's large memory.
-  s += "namespace {\n__attribute__((section(\".tables\"), used)) alignas(64) const std::uint32_t words[] = {";
+  // alignas first: clang rejects it after a GNU attribute ("an attribute list cannot appear here").
+  s += "namespace {\nalignas(64) __attribute__((section(\".tables\"), used)) const std::uint32_t words[] = {";
   for (std::size_t i = 0; i < blob.size(); i += 4) {
     std::uint32_t w = 0;
     for (std::size_t b = 0; b < 4 && i + b < blob.size(); ++b) w |= static_cast<std::uint32_t>(blob[i + b]) << (8 * b);
