@@ -10,8 +10,15 @@ option(LANDER_FUZZ "Build the libFuzzer targets (clang only)" OFF)
 option(LANDER_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(LANDER_TSAN "Build with ThreadSanitizer (the Hogwild workers' shared table)" OFF)
 
-# Flags every target of the project shares: warnings are errors, and no floating-point contraction,
-# so that host (gcc, clang) and Cortex-M results agree bit for bit.
+# What every translation unit that includes the firmware headers needs, lander's own and those of a
+# project linking lander_fw: C++20, and no floating-point contraction, so that host (gcc, clang) and
+# Cortex-M commands agree bit for bit. Nothing else of lander's flags reaches such a project.
+add_library(lander_fw_flags INTERFACE)
+target_compile_features(lander_fw_flags INTERFACE cxx_std_20)
+target_compile_options(lander_fw_flags INTERFACE -ffp-contract=off)
+
+# Flags of lander's own targets, never passed on to a project linking lander_fw: warnings are
+# errors, no floating-point contraction (as above), no errno from math functions.
 add_library(lander_flags INTERFACE)
 target_compile_options(lander_flags INTERFACE
   -Wall -Wextra -Wpedantic -Werror -ffp-contract=off -fno-math-errno)

@@ -8,7 +8,7 @@
 #include <limits>
 
 // -ffast-math reorders and contracts: the controller would no longer match the learner bit for bit.
-// (-ffp-contract=off, also required, has no macro to test; lander_fw's users get it from lander_flags.)
+// (-ffp-contract=off, also required, has no macro to test; linking lander_fw gives it: lander_fw_flags.)
 #if defined(__FAST_MATH__)
 #error "lander's firmware must be compiled without -ffast-math (and with -ffp-contract=off)"
 #endif
