@@ -10,6 +10,17 @@ option(LANDER_FUZZ "Build the libFuzzer targets (clang only)" OFF)
 option(LANDER_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(LANDER_TSAN "Build with ThreadSanitizer (the Hogwild workers' shared table)" OFF)
 
+# Another project can add lander with add_subdirectory() (docs/policy-blob.md, "Embedding in
+# firmware"). It then gets only the firmware: lander_fw and lander_embed_policy()/lander_embed_file(),
+# no host tools, tests or their packages, unless it sets LANDER_FIRMWARE_ONLY to OFF.
+if(PROJECT_IS_TOP_LEVEL)
+  set(lander_firmware_only_default OFF)
+else()
+  set(lander_firmware_only_default ON)
+endif()
+option(LANDER_FIRMWARE_ONLY "Only the firmware library lander_fw and the embedding functions (no host tools, no tests)"
+  ${lander_firmware_only_default})
+
 # What every translation unit that includes the firmware headers needs, lander's own and those of a
 # project linking lander_fw: C++20, and no floating-point contraction, so that host (gcc, clang) and
 # Cortex-M commands agree bit for bit. Nothing else of lander's flags reaches such a project.
@@ -58,9 +69,15 @@ target_compile_options(lander_embedded_flags INTERFACE
 add_subdirectory(firmware)
 
 if(CMAKE_CROSSCOMPILING)
-  # Cross build for a Cortex-M: only the firmware and its processor-in-the-loop images.
-  enable_testing()
-  add_subdirectory(firmware/target)
+  # Cross build for a Cortex-M: only the firmware, and in lander's own cross presets its
+  # processor-in-the-loop images (they need lander's toolchain files and board linker scripts).
+  if(NOT LANDER_FIRMWARE_ONLY)
+    enable_testing()
+    add_subdirectory(firmware/target)
+  endif()
+  return()
+endif()
+if(LANDER_FIRMWARE_ONLY)
   return()
 endif()
 
@@ -71,6 +88,9 @@ find_package(Threads REQUIRED)
 add_subdirectory(host_sim)
 add_subdirectory(learner)
 
+if(NOT PROJECT_IS_TOP_LEVEL)
+  return()  # a project that adds lander with its host tools gets the `lander` command, not lander's tests
+endif()
 include(CTest)
 if(BUILD_TESTING)
   add_subdirectory(tests)

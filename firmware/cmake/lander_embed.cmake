@@ -1,4 +1,5 @@
-# Embedding policies and data files into any target (host or firmware).
+# Embedding policies and data files into any target (host or firmware), lander's own or those of a
+# project that adds lander with add_subdirectory() (which defines these functions).
 #
 #   lander_embed_policy(TARGET t BLOB policy.llpb [NAMESPACE ns] [OUTPUT var])
 #     Runs `lander export BLOB --cpp` at build time: a C++ source holding the blob as an aligned
@@ -8,31 +9,55 @@
 #     Defining LANDER_CONTROLLER_CONFIG (a configuration type) when compiling it turns a
 #     configuration mismatch into a compile error.
 #   lander_embed_file(TARGET t FILE data.bin SYMBOL name [SECTION .rodata.name])
-#     The bytes of any file through the assembler's .incbin (fast for megabytes):
-#     extern "C" const unsigned char name[]; extern "C" const unsigned int name_size;
+#     The bytes of any file through the assembler's .incbin (fast for megabytes; needs the ASM
+#     language): extern "C" const unsigned char name[]; extern "C" const unsigned int name_size;
 #
-# The `lander` tool is the host build's target when there is one, otherwise LANDER_HOST_LANDER (a
-# cross build uses the host release build's binary).
+# The `lander` tool lander_embed_policy runs is LANDER_HOST_LANDER when set, else the `lander`
+# target of this build (a host build of lander with its tools). A cross build cannot build it, so it
+# must be given: the path of a host build's lander (e.g. build/release/learner/lander).
+include_guard(GLOBAL)
 
-function(_lander_host_tool out)
-  if(TARGET lander)
-    set(${out} $<TARGET_FILE:lander> PARENT_SCOPE)
-  elseif(LANDER_HOST_LANDER AND EXISTS "${LANDER_HOST_LANDER}")
+set(LANDER_HOST_LANDER "" CACHE FILEPATH
+  "The host `lander` tool lander_embed_policy runs (empty: the lander target of this build)")
+
+function(_lander_host_tool out caller)
+  if(LANDER_HOST_LANDER)
+    if(NOT IS_ABSOLUTE "${LANDER_HOST_LANDER}")
+      message(FATAL_ERROR "${caller}: LANDER_HOST_LANDER is '${LANDER_HOST_LANDER}': give an absolute path")
+    elseif(NOT EXISTS "${LANDER_HOST_LANDER}" OR IS_DIRECTORY "${LANDER_HOST_LANDER}")
+      message(FATAL_ERROR "${caller}: LANDER_HOST_LANDER is '${LANDER_HOST_LANDER}', which is not a file: "
+        "give the `lander` of a host build of lander (its build/release/learner/lander)")
+    endif()
     set(${out} "${LANDER_HOST_LANDER}" PARENT_SCOPE)
+  elseif(TARGET lander)
+    set(${out} $<TARGET_FILE:lander> PARENT_SCOPE)
   else()
-    set(${out} "" PARENT_SCOPE)
+    message(FATAL_ERROR "${caller}: needs the host `lander` tool, which this build does not build "
+      "(a cross build, or LANDER_FIRMWARE_ONLY): set LANDER_HOST_LANDER to the `lander` of a host "
+      "build of lander, e.g. -DLANDER_HOST_LANDER=/path/to/lander/build/release/learner/lander")
+  endif()
+endfunction()
+
+# Misspelt or missing arguments would otherwise surface as an unrelated error at build time.
+function(_lander_check_arguments caller target unparsed)
+  if(unparsed)
+    message(FATAL_ERROR "${caller}: unexpected arguments: ${unparsed}")
+  endif()
+  if(NOT target OR NOT TARGET "${target}")
+    message(FATAL_ERROR "${caller}: TARGET '${target}' is not a target (define it first)")
   endif()
 endfunction()
 
 function(lander_embed_policy)
   cmake_parse_arguments(P "" "TARGET;BLOB;NAMESPACE;OUTPUT" "" ${ARGN})
+  _lander_check_arguments(lander_embed_policy "${P_TARGET}" "${P_UNPARSED_ARGUMENTS}")
+  if(NOT P_BLOB)
+    message(FATAL_ERROR "lander_embed_policy: no BLOB (the .llpb file to embed)")
+  endif()
   if(NOT P_NAMESPACE)
     set(P_NAMESPACE lander_policy)
   endif()
-  _lander_host_tool(tool)
-  if(NOT tool)
-    message(FATAL_ERROR "lander_embed_policy: no host `lander` (build the release preset first, or set LANDER_HOST_LANDER)")
-  endif()
+  _lander_host_tool(tool lander_embed_policy)
   get_filename_component(blob "${P_BLOB}" ABSOLUTE)
   set(source "${CMAKE_CURRENT_BINARY_DIR}/generated/${P_TARGET}_${P_NAMESPACE}.cpp")
   add_custom_command(OUTPUT "${source}"
@@ -50,6 +75,15 @@ endfunction()
 
 function(lander_embed_file)
   cmake_parse_arguments(E "" "TARGET;FILE;SYMBOL;SECTION" "" ${ARGN})
+  _lander_check_arguments(lander_embed_file "${E_TARGET}" "${E_UNPARSED_ARGUMENTS}")
+  if(NOT E_FILE OR NOT E_SYMBOL)
+    message(FATAL_ERROR "lander_embed_file: needs FILE and SYMBOL")
+  endif()
+  # Without ASM the generated .S would be dropped silently and the symbol be undefined at link time.
+  get_property(languages GLOBAL PROPERTY ENABLED_LANGUAGES)
+  if(NOT "ASM" IN_LIST languages)
+    message(FATAL_ERROR "lander_embed_file: enable the ASM language first (project(... ASM) or enable_language(ASM))")
+  endif()
   if(NOT E_SECTION)
     set(E_SECTION ".rodata.${E_SYMBOL}")
   endif()

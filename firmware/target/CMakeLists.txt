@@ -126,9 +126,10 @@ endforeach()
 # The frozen controller on the target. Its inputs come from the host tools (the release build's
 # `lander`): policies as `lander export --cpp` sources, and controller-in-the-loop streams recorded
 # on the host with `lander record`.
-include(${PROJECT_SOURCE_DIR}/firmware/cmake/lander_embed.cmake)
-set(LANDER_HOST_LANDER "${PROJECT_SOURCE_DIR}/build/release/learner/lander" CACHE FILEPATH
-  "The host build's lander tool, for the policies and streams the controller images embed")
+# LANDER_HOST_LANDER (the cache entry lander_embed.cmake declares) empty: the release preset's.
+if(NOT LANDER_HOST_LANDER)
+  set(LANDER_HOST_LANDER "${PROJECT_SOURCE_DIR}/build/release/learner/lander")
+endif()
 if(NOT EXISTS "${LANDER_HOST_LANDER}")
   message(WARNING "No host lander at ${LANDER_HOST_LANDER}: the controller PIL and timing images are not built. "
     "Build the release preset first (./test.sh does), or set LANDER_HOST_LANDER.")
