@@ -70,3 +70,18 @@ target_link_libraries(test_cli PRIVATE lander_catch_main lander_learn nlohmann_j
 target_compile_definitions(test_cli PRIVATE LANDER_EXE="$<TARGET_FILE:lander>" LANDER_TESTS_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
 add_dependencies(test_cli lander)
 catch_discover_tests(test_cli TEST_PREFIX "test_cli: " PROPERTIES TIMEOUT 300)
+# A firmware project's own CMake build that adds lander (tests/consumer, docs/policy-blob.md): in a
+# fresh directory with this build's compiler, nothing downloaded; it embeds the committed policy
+# and must give `lander record`'s commands bit for bit, with its own warning flags and lander_fw's
+# -ffp-contract=off. consumer_cortex_m7 cross-builds it with a project's own Cortex-M7 toolchain.
+set(lander_consumer_args -DLANDER_SOURCE_DIR=${PROJECT_SOURCE_DIR} -DLANDER_EXE=$<TARGET_FILE:lander>
+  -DGENERATOR=${CMAKE_GENERATOR} -DMAKE_PROGRAM=${CMAKE_MAKE_PROGRAM})
+add_test(NAME consumer_project COMMAND ${CMAKE_COMMAND} ${lander_consumer_args}
+  -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer -DC_COMPILER=${CMAKE_C_COMPILER} -DCXX_COMPILER=${CMAKE_CXX_COMPILER}
+  -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer.cmake)
+add_test(NAME consumer_cortex_m7 COMMAND ${CMAKE_COMMAND} ${lander_consumer_args}
+  -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer-cortex-m7
+  -DTOOLCHAIN=${CMAKE_CURRENT_SOURCE_DIR}/consumer/toolchain-cortex-m7.cmake
+  -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer.cmake)
+set_tests_properties(consumer_project consumer_cortex_m7 PROPERTIES TIMEOUT 300
+  SKIP_REGULAR_EXPRESSION "lander-test-skip:")

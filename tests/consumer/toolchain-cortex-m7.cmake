@@ -1,0 +1,16 @@
+# A firmware project's own toolchain file for a Cortex-M7 (not lander's toolchains/): CPU flags, no
+# exceptions or RTTI, and nothing about floating-point contraction, which lander_fw must bring.
+set(CMAKE_SYSTEM_NAME Generic)
+set(CMAKE_SYSTEM_PROCESSOR arm)
+set(CMAKE_C_COMPILER arm-none-eabi-gcc)
+set(CMAKE_CXX_COMPILER arm-none-eabi-g++)
+set(CMAKE_ASM_COMPILER arm-none-eabi-gcc)
+set(CMAKE_TRY_COMPILE_TARGET_TYPE STATIC_LIBRARY)
+set(_cpu "-mcpu=cortex-m7 -mfpu=fpv5-d16 -mfloat-abi=hard -mthumb")
+set(CMAKE_C_FLAGS_INIT "${_cpu}")
+set(CMAKE_CXX_FLAGS_INIT "${_cpu} -fno-exceptions -fno-rtti")
+set(CMAKE_ASM_FLAGS_INIT "${_cpu}")
+set(CMAKE_FIND_ROOT_PATH_MODE_PROGRAM NEVER)
+set(CMAKE_FIND_ROOT_PATH_MODE_LIBRARY ONLY)
+set(CMAKE_FIND_ROOT_PATH_MODE_INCLUDE ONLY)
+set(CMAKE_FIND_ROOT_PATH_MODE_PACKAGE ONLY)
