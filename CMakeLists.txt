@@ -71,7 +71,7 @@ add_subdirectory(firmware)
 if(CMAKE_CROSSCOMPILING)
   # Cross build for a Cortex-M: only the firmware, and in lander's own cross presets its
   # processor-in-the-loop images (they need lander's toolchain files and board linker scripts).
-  if(NOT LANDER_FIRMWARE_ONLY)
+  if(PROJECT_IS_TOP_LEVEL AND NOT LANDER_FIRMWARE_ONLY)
     enable_testing()
     add_subdirectory(firmware/target)
   endif()
