@@ -13,9 +13,12 @@
 namespace lander::fw::arith_check {
 
 // Add and subtract: one group per exponent difference 0..kShifts-1 (alignment shifts are where
-// soft-float additions keep or lose their rounding bits); then multiply, divide and square root.
+// soft-float additions keep or lose their rounding bits); then multiply, divide and square root;
+// then multiply and divide with results near and below the smallest normal (gradual underflow),
+// and the conversions the controller uses (float to double and back, double to and from int64).
 inline constexpr int kShifts = 64;
-inline constexpr int kGroups = 2 * kShifts + 3;
+inline constexpr int kFixedGroups = 9;
+inline constexpr int kGroups = 2 * kShifts + kFixedGroups;
 inline constexpr int kCasesPerGroup = 256;
 
 struct Digest {
@@ -51,6 +54,8 @@ inline double make(std::uint64_t sign, std::uint64_t biased_exponent, std::uint6
   return d;
 }
 
+inline int clamp_exponent(int e) { return e < 0 ? 0 : (e > 2046 ? 2046 : e); }
+
 // Calls op(a, b) in the place of every operation so that the platform, not the compiler's constant
 // folder, computes it (the operands come from a generator at run time anyway).
 struct Ops {
@@ -59,12 +64,20 @@ struct Ops {
   double (*mul)(double, double);
   double (*div)(double, double);
   double (*sqrt)(double);
+  float (*to_float)(double);
+  double (*from_float)(float);
+  std::int64_t (*to_int64)(double);  // truncation toward zero, |x| < 2^63
+  double (*from_int64)(std::int64_t);
 };
 
 // This platform's own operations, as the compiler emits them (hardware or soft-float calls).
 inline constexpr Ops kPlatformOps{[](double a, double b) { return a + b; }, [](double a, double b) { return a - b; },
                                   [](double a, double b) { return a * b; }, [](double a, double b) { return a / b; },
-                                  [](double a) { return __builtin_sqrt(a); }};
+                                  [](double a) { return __builtin_sqrt(a); },
+                                  [](double a) { return static_cast<float>(a); },
+                                  [](float a) { return static_cast<double>(a); },
+                                  [](double a) { return static_cast<std::int64_t>(a); },
+                                  [](std::int64_t a) { return static_cast<double>(a); }};
 
 // The group digests, in order: add with shift 0..63, subtract with shift 0..63, multiply, divide, sqrt.
 inline void digests(const Ops& ops, std::uint64_t out[kGroups]) {
@@ -86,8 +99,33 @@ inline void digests(const Ops& ops, std::uint64_t out[kGroups]) {
         d.add(ops.mul(a, make((r >> 41) & 1, 900 + (r >> 44) % 250, significand(rng))));
       } else if (g == 2 * kShifts + 1) {
         d.add(ops.div(a, make((r >> 41) & 1, 900 + (r >> 44) % 250, significand(rng))));
-      } else {
+      } else if (g == 2 * kShifts + 2) {
         d.add(ops.sqrt(a < 0 ? -a : a));
+      } else if (g == 2 * kShifts + 3) {  // product's exponent near 1 - 1023 and below
+        const int ea = 1 + static_cast<int>((r >> 3) % 1000);
+        const int eb = clamp_exponent(1023 - ea + 3 - static_cast<int>((r >> 44) % 60));
+        const double x = make((r >> 40) & 1, static_cast<std::uint64_t>(ea), significand(rng));  // one draw a statement:
+        const double y = make((r >> 41) & 1, static_cast<std::uint64_t>(eb), significand(rng));  // argument order is unspecified
+        d.add(ops.mul(x, y));
+      } else if (g == 2 * kShifts + 4) {  // quotient's exponent near 1 - 1023 and below
+        const int ea = 1 + static_cast<int>((r >> 3) % 1000);
+        const int eb = clamp_exponent(ea + 1023 - 3 + static_cast<int>((r >> 44) % 60));
+        const double x = make((r >> 40) & 1, static_cast<std::uint64_t>(ea), significand(rng));
+        const double y = make((r >> 41) & 1, static_cast<std::uint64_t>(eb), significand(rng));
+        d.add(ops.div(x, y));
+      } else if (g == 2 * kShifts + 5) {  // to float: exponents across float's normal and subnormal range
+        d.add(static_cast<double>(ops.to_float(make((r >> 40) & 1, 1023 - 160 + (r >> 3) % 300, significand(rng)))));
+      } else if (g == 2 * kShifts + 6) {
+        std::uint32_t fb = static_cast<std::uint32_t>(rng.next() >> 32);
+        if ((fb & 0x7F800000u) == 0x7F800000u) fb &= 0xBFFFFFFFu;  // no NaN or infinity
+        float f;
+        std::memcpy(&f, &fb, sizeof f);
+        d.add(ops.from_float(f));
+      } else if (g == 2 * kShifts + 7) {  // to int64: magnitudes 2^-2 .. 2^62
+        d.add(static_cast<double>(ops.to_int64(make((r >> 40) & 1, 1021 + (r >> 3) % 64, significand(rng)))));
+      } else {
+        const std::uint64_t v = rng.next() >> ((r >> 3) % 64);
+        d.add(ops.from_int64((r >> 40) & 1 ? -static_cast<std::int64_t>(v >> 1) : static_cast<std::int64_t>(v >> 1)));
       }
     }
     out[g] = d.h;
@@ -95,7 +133,7 @@ inline void digests(const Ops& ops, std::uint64_t out[kGroups]) {
 }
 
 inline const char* group_name(int g, char buffer[16]) {
-  const char* const fixed[] = {"mul", "div", "sqrt"};
+  const char* const fixed[kFixedGroups] = {"mul", "div", "sqrt", "mul_tiny", "div_tiny", "to_float", "from_float", "to_int64", "from_int64"};
   if (g >= 2 * kShifts) return fixed[g - 2 * kShifts];
   const int shift = g % kShifts;
   buffer[0] = g < kShifts ? 'a' : 's';
