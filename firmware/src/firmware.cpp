@@ -3,6 +3,7 @@
 #include "lander/fw/blob.hpp"
 #include "lander/fw/controller.hpp"
 #include "lander/fw/crc32.hpp"
+#include "lander/fw/fnv.hpp"
 #include "lander/fw/math.hpp"
 #include "lander/fw/ring_buffer.hpp"
 #include "lander/fw/rng.hpp"

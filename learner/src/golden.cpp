@@ -17,15 +17,12 @@ namespace lander::learn {
 
 void Digest::bytes(const void* data, std::size_t n) {
   const auto* p = static_cast<const unsigned char*>(data);
-  for (std::size_t i = 0; i < n; ++i) {
-    h_ ^= p[i];
-    h_ *= 0x100000001B3ULL;
-  }
+  for (std::size_t i = 0; i < n; ++i) fnv_.byte(p[i]);
 }
 
 std::string Digest::hex() const {
   char buf[20];
-  std::snprintf(buf, sizeof buf, "%016" PRIx64, h_);
+  std::snprintf(buf, sizeof buf, "%016" PRIx64, fnv_.h);
   return buf;
 }
 

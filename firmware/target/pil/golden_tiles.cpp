@@ -5,6 +5,7 @@
 #include <cstdint>
 
 #include "golden_tiles.hpp"
+#include "lander/fw/fnv.hpp"
 #include "lander/fw/tile_coder.hpp"
 #include "lander/target/runtime.hpp"
 
@@ -18,14 +19,9 @@ std::uint32_t g_indices[kLayout.active];  // .bss: the encoder's output is 9 KiB
 
 // FNV-1a 64 over the indices' bytes, little-endian as on the host (learner/src/golden.cpp).
 std::uint64_t digest(const std::uint32_t* v, std::uint32_t n) {
-  std::uint64_t h = 0xCBF29CE484222325ULL;
-  for (std::uint32_t i = 0; i < n; ++i) {
-    for (int b = 0; b < 4; ++b) {
-      h ^= (v[i] >> (8 * b)) & 0xFFu;
-      h *= 0x100000001B3ULL;
-    }
-  }
-  return h;
+  fw::Fnv1a64 fnv;
+  for (std::uint32_t i = 0; i < n; ++i) fnv.little_endian(v[i], 4);
+  return fnv.h;
 }
 
 void write_observation(const fw::Observation& o) {

@@ -8,6 +8,7 @@
 #include <cstdint>
 #include <cstring>
 
+#include "lander/fw/fnv.hpp"
 #include "lander/fw/rng.hpp"
 
 namespace lander::fw::arith_check {
@@ -21,18 +22,14 @@ inline constexpr int kFixedGroups = 9;
 inline constexpr int kGroups = 2 * kShifts + kFixedGroups;
 inline constexpr int kCasesPerGroup = 256;
 
-struct Digest {
-  std::uint64_t h = 1469598103934665603ULL;  // FNV-1a 64
+struct Digest : Fnv1a64 {
   void add(double v) {
     std::uint64_t b;
     std::memcpy(&b, &v, sizeof b);
     if ((b & 0x7FF0000000000000ULL) == 0x7FF0000000000000ULL && (b & 0x000FFFFFFFFFFFFFULL) != 0) {
       b = 0x7FF8000000000000ULL;  // a NaN's sign and payload are not specified by IEEE 754
     }
-    for (int i = 0; i < 8; ++i) {
-      h ^= (b >> (8 * i)) & 0xFF;
-      h *= 1099511628211ULL;
-    }
+    little_endian(b, 8);
   }
 };
 

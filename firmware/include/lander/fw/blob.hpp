@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <cstring>
 
+#include "lander/fw/fnv.hpp"
 #include "lander/fw/tile_config.hpp"
 
 namespace lander::fw {
@@ -89,13 +90,8 @@ struct PolicyView {
 // FNV-1a 64 over the configuration's fields in a fixed order (doubles by their bits): the
 // configuration's identity in blobs and generated sources, computable at compile time.
 constexpr std::uint64_t config_fingerprint(const TileCoderConfig& c) {
-  std::uint64_t h = 0xCBF29CE484222325ULL;
-  auto mix = [&h](std::uint64_t v, int bytes) {
-    for (int i = 0; i < bytes; ++i) {
-      h ^= (v >> (8 * i)) & 0xFFu;
-      h *= 0x100000001B3ULL;
-    }
-  };
+  Fnv1a64 fnv;
+  auto mix = [&fnv](std::uint64_t v, int bytes) { fnv.little_endian(v, bytes); };
   auto mixd = [&mix](double d) { mix(std::bit_cast<std::uint64_t>(d), 8); };
   for (const VariableSpec& v : c.variables) {
     mixd(v.width);
@@ -111,7 +107,7 @@ constexpr std::uint64_t config_fingerprint(const TileCoderConfig& c) {
   mixd(c.lambda);
   mixd(c.gamma);
   mixd(c.threshold);
-  return h;
+  return fnv.h;
 }
 
 // Field-by-field equality (fingerprints identify; this decides).

@@ -6,6 +6,7 @@
 #include <string_view>
 #include <vector>
 
+#include "lander/fw/fnv.hpp"
 #include "lander/fw/tile_coder.hpp"
 
 namespace lander::learn {
@@ -16,11 +17,11 @@ class Digest {
   void bytes(const void* data, std::size_t n);
   void f64(double v) { bytes(&v, sizeof v); }
   void u32(std::uint32_t v) { bytes(&v, sizeof v); }
-  std::uint64_t value() const { return h_; }
+  std::uint64_t value() const { return fnv_.h; }
   std::string hex() const;
 
  private:
-  std::uint64_t h_ = 0xCBF29CE484222325ULL;
+  fw::Fnv1a64 fnv_;
 };
 
 std::string hex_double(double v);         // "%a": exact and portable
