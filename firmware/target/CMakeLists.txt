@@ -148,25 +148,32 @@ endif()
 enable_language(ASM)
 set(lander_gen ${CMAKE_CURRENT_BINARY_DIR}/generated)
 
-# Processor-in-the-loop, bit for bit: the committed small policy (tests/golden, hash bits 15) in
-# f32 and i16, greedy; 20 recorded episodes plus clipped, wrapped and non-finite inputs.
+# lander_pil_test(NAME BLOB EPISODES [RECORD_ARGS...]): processor in the loop, bit for bit. The
+# host flies BLOB for EPISODES episodes (`lander record`, seed 7, plus clipped, wrapped and
+# non-finite inputs; RECORD_ARGS such as --stochastic), and the image replays the stream through
+# the controller built from BLOB's `export --cpp` source, seeded 7 as well.
+set(lander_pil_seed 7)
+function(lander_pil_test name blob episodes)
+  set(stream ${lander_gen}/${name}.stream)
+  add_custom_command(OUTPUT ${stream}
+    COMMAND ${LANDER_HOST_LANDER} record ${blob} ${ARGN} --episodes ${episodes} --seed ${lander_pil_seed} --out ${stream}
+    DEPENDS ${blob} ${LANDER_HOST_LANDER}
+    COMMENT "Recording the host controller-in-the-loop stream of ${name}" VERBATIM)
+  lander_target_test(${name} pil/controller_pil.cpp)
+  lander_embed_policy(TARGET ${name} BLOB ${blob} NAMESPACE lander_policy OUTPUT policy_src)
+  target_compile_definitions(${name} PRIVATE LANDER_POLICY_SOURCE="${policy_src}" LANDER_PIL_SEED=${lander_pil_seed})
+  lander_embed_file(TARGET ${name} FILE ${stream} SYMBOL lander_stream)
+endfunction()
+
+# Greedy: the committed small policy (tests/golden, hash bits 15) in f32 and i16, 20 episodes.
 set(pil_blob_f32 ${PROJECT_SOURCE_DIR}/tests/golden/policy_h15.llpb)
 set(pil_blob_i16 ${PROJECT_SOURCE_DIR}/tests/golden/policy_h15_i16.llpb)
 foreach(dtype f32 i16)
-  set(stream ${lander_gen}/pil_${dtype}.stream)
-  add_custom_command(OUTPUT ${stream}
-    COMMAND ${LANDER_HOST_LANDER} record ${pil_blob_${dtype}} --episodes 20 --seed 7 --out ${stream}
-    DEPENDS ${pil_blob_${dtype}} ${LANDER_HOST_LANDER}
-    COMMENT "Recording the host controller-in-the-loop stream (${dtype})" VERBATIM)
-  lander_target_test(target_pil_${dtype} pil/controller_pil.cpp)
-  lander_embed_policy(TARGET target_pil_${dtype} BLOB ${pil_blob_${dtype}} NAMESPACE lander_policy OUTPUT policy_src)
-  target_compile_definitions(target_pil_${dtype} PRIVATE LANDER_POLICY_SOURCE="${policy_src}")
-  lander_embed_file(TARGET target_pil_${dtype} FILE ${stream} SYMBOL lander_stream)
+  lander_pil_test(target_pil_${dtype} ${pil_blob_${dtype}} 20)
 endforeach()
 
-# The stochastic mode, bit for bit: a policy with sigma tables (hash bits 15, trained 2,000 episodes
-# at build time, so that mu and sigma vary from state to state), flown sampled on the host with the
-# controller seeded 7 and replayed on the target by a controller seeded the same.
+# The stochastic mode: a policy with sigma tables (hash bits 15, trained 2,000 episodes at build
+# time, so that mu and sigma vary from state to state), flown sampled for 60 episodes.
 add_custom_command(OUTPUT ${lander_gen}/sigma_f32.llpb ${lander_gen}/sigma_i16.llpb
   COMMAND ${LANDER_HOST_LANDER} train --hash-bits 15 --episodes 2000 --seed 1 --out ${lander_gen}/sigma-run --force --quiet
   COMMAND ${LANDER_HOST_LANDER} export ${lander_gen}/sigma-run --with-sigma --out ${lander_gen}/sigma_f32.llpb
@@ -174,17 +181,7 @@ add_custom_command(OUTPUT ${lander_gen}/sigma_f32.llpb ${lander_gen}/sigma_i16.l
   DEPENDS ${LANDER_HOST_LANDER}
   COMMENT "Training and exporting a policy with sigma tables (hash bits 15, 2,000 episodes)" VERBATIM)
 foreach(dtype f32 i16)
-  set(blob ${lander_gen}/sigma_${dtype}.llpb)
-  set(stream ${lander_gen}/pil_stochastic_${dtype}.stream)
-  add_custom_command(OUTPUT ${stream}
-    COMMAND ${LANDER_HOST_LANDER} record ${blob} --stochastic --episodes 60 --seed 7 --out ${stream}
-    DEPENDS ${blob} ${LANDER_HOST_LANDER}
-    COMMENT "Recording the host stochastic controller-in-the-loop stream (${dtype})" VERBATIM)
-  set(test target_pil_stochastic_${dtype})
-  lander_target_test(${test} pil/controller_pil.cpp)
-  lander_embed_policy(TARGET ${test} BLOB ${blob} NAMESPACE lander_policy OUTPUT policy_src)
-  target_compile_definitions(${test} PRIVATE LANDER_POLICY_SOURCE="${policy_src}" LANDER_PIL_SEED=7)
-  lander_embed_file(TARGET ${test} FILE ${stream} SYMBOL lander_stream)
+  lander_pil_test(target_pil_stochastic_${dtype} ${lander_gen}/sigma_${dtype}.llpb 60 --stochastic)
 endforeach()
 
 # A policy exported for another configuration must not compile into a controller of this one.

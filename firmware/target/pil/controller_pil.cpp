@@ -13,10 +13,8 @@
 #include "lander/fw/controller.hpp"
 #include "lander/target/runtime.hpp"
 #include "lander/target/timing.hpp"
+#include "timing_cases.hpp"
 
-#ifndef LANDER_PIL_SEED
-#define LANDER_PIL_SEED 0
-#endif
 
 extern "C" const unsigned char lander_stream[];
 extern "C" const unsigned int lander_stream_size;
@@ -26,6 +24,8 @@ namespace {
 using namespace lander;
 using namespace lander::target;
 using Ctrl = fw::Controller<lander_policy::Config>;
+using timing_cases::Range;
+using timing_cases::StepCall;
 
 Ctrl::Workspace g_workspace;
 
@@ -36,16 +36,6 @@ struct Record {
 static_assert(sizeof(Record) == 72);
 
 bool same_bits(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; }
-
-struct StepCall {
-  Ctrl* controller;
-  fw::Observation observation;
-  fw::Command command;
-};
-__attribute__((noinline)) void step_probe(void* context) {
-  auto* call = static_cast<StepCall*>(context);
-  call->command = call->controller->step(call->observation);
-}
 
 }  // namespace
 
@@ -73,14 +63,14 @@ int main() {
     write("\n");
     return kExitFailed;
   }
-  std::uint32_t mismatches = 0, faults = 0, min_instructions = 0xFFFFFFFFu, max_instructions = 0;
+  std::uint32_t mismatches = 0, faults = 0;
+  Range instructions;
   for (std::uint32_t i = 0; i < count; ++i) {
     Record r;
     std::memcpy(&r, lander_stream + 16 + i * sizeof(Record), sizeof r);
-    StepCall call{&controller, {r.obs[0], r.obs[1], r.obs[2], r.obs[3], r.obs[4], r.obs[5]}, {}};
-    const std::uint32_t n = measure_instructions(step_probe, &call);
-    min_instructions = n < min_instructions ? n : min_instructions;
-    max_instructions = n > max_instructions ? n : max_instructions;
+    const fw::Observation obs{r.obs[0], r.obs[1], r.obs[2], r.obs[3], r.obs[4], r.obs[5]};
+    StepCall<Ctrl> call{&controller, &obs, {}};
+    instructions.add(measure_instructions(StepCall<Ctrl>::probe, &call));
     const fw::Command& c = call.command;
     faults += c.status != fw::kControlOk;
     if (same_bits(c.thrust, r.thrust) && same_bits(c.rcs, r.rcs) && c.status == r.status) continue;
@@ -115,10 +105,8 @@ int main() {
   write_u64(faults);
   write(",\"mismatches\":");
   write_u64(mismatches);
-  write(",\"min_instructions\":");
-  write_u64(min_instructions);
-  write(",\"max_instructions\":");
-  write_u64(max_instructions);
+  timing_cases::write_field("min_instructions", instructions.min);
+  timing_cases::write_field("max_instructions", instructions.max);
   write("}\n");
   return mismatches == 0 && count > 0 && faults > 0 ? kExitOk : kExitFailed;
 }

@@ -24,15 +24,6 @@ using Ctrl = fw::Controller<fw::PaperConfig>;
 Ctrl::Workspace g_workspace;
 std::uint32_t g_encode_indices[Ctrl::kActive];
 
-struct StepCall {
-  Ctrl* controller;
-  const fw::Observation* observation;
-  fw::Command command;
-};
-__attribute__((noinline)) void step_probe(void* context) {
-  auto* call = static_cast<StepCall*>(context);
-  call->command = call->controller->step(*call->observation);
-}
 
 struct EncodeCall {
   fw::Observation observation;  // already mirrored, as step() hands it to the encoder
@@ -78,8 +69,8 @@ int main() {
   for (std::size_t c = 0; c < std::size(categories); ++c) {
     Range r;
     for (int i = 0; i < categories[c].count; ++i) {
-      StepCall call{&controller, &categories[c].state(i), {}};
-      const std::uint32_t n = measure_instructions(step_probe, &call);
+      StepCall<Ctrl> call{&controller, &categories[c].state(i), {}};
+      const std::uint32_t n = measure_instructions(StepCall<Ctrl>::probe, &call);
       r.add(n);
       step_all.add(n);
       statuses |= 1u << call.command.status;

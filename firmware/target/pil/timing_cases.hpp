@@ -1,10 +1,11 @@
 // Observations that take every path of the encoder and the controller, for the timing images:
 // in range, clipped, mirrored (x < 0), wrapped and beyond-wrap theta, non-finite; plus the small
-// bookkeeping both timing images share.
+// bookkeeping the timing and processor-in-the-loop images share.
 #pragma once
 #include <cstdint>
 #include <iterator>
 
+#include "lander/fw/controller.hpp"
 #include "lander/fw/math.hpp"
 #include "lander/fw/tile_coder.hpp"
 #include "lander/target/runtime.hpp"
@@ -64,6 +65,18 @@ struct Range {
     min = v < min ? v : min;
     max = v > max ? v : max;
     ++count;
+  }
+};
+
+// One control step as a probe for measure_instructions (called through a function pointer).
+template <class Ctrl>
+struct StepCall {
+  Ctrl* controller;
+  const Observation* observation;
+  fw::Command command;
+  __attribute__((noinline)) static void probe(void* context) {
+    auto* call = static_cast<StepCall*>(context);
+    call->command = call->controller->step(*call->observation);
   }
 };
 
