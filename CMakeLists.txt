@@ -28,11 +28,18 @@ add_library(lander_fw_flags INTERFACE)
 target_compile_features(lander_fw_flags INTERFACE cxx_std_20)
 target_compile_options(lander_fw_flags INTERFACE -ffp-contract=off)
 
-# Flags of lander's own targets, never passed on to a project linking lander_fw: warnings are
-# errors, no floating-point contraction (as above), no errno from math functions.
+# Warnings are errors in lander's own builds. In a project that adds lander they are reported but
+# do not stop its build: another compiler release may warn where this one does not.
+option(LANDER_WARNINGS_AS_ERRORS "Compile lander's own sources with -Werror" ${PROJECT_IS_TOP_LEVEL})
+
+# Flags of lander's own targets, never passed on to a project linking lander_fw: warnings (as errors,
+# above), no floating-point contraction (as above), no errno from math functions.
 add_library(lander_flags INTERFACE)
 target_compile_options(lander_flags INTERFACE
-  -Wall -Wextra -Wpedantic -Werror -ffp-contract=off -fno-math-errno)
+  -Wall -Wextra -Wpedantic -ffp-contract=off -fno-math-errno)
+if(LANDER_WARNINGS_AS_ERRORS)
+  target_compile_options(lander_flags INTERFACE -Werror)
+endif()
 # GCC 12 reports false -Wrestrict overlaps inside std::string's operator+ at -O2/-O3 (GCC bugs
 # 105329 and 105651, fixed in GCC 13); the warning stays on everywhere else.
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)

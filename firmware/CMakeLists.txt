@@ -6,6 +6,7 @@ if(NOT TARGET lander_fw_flags)
     "(LANDER_FIRMWARE_ONLY; docs/policy-blob.md, \"Embedding in firmware\")")
 endif()
 add_library(lander_fw STATIC src/firmware.cpp src/blob.cpp src/soft_double.cpp)
+add_library(lander::fw ALIAS lander_fw)  # the name to link: a typo in it is a configure error
 target_include_directories(lander_fw PUBLIC include)
 # Users get only what the controller's bit-exactness needs (lander_fw_flags); lander's warnings as
 # errors and sanitizer compile flags stay on lander's own code. (A static library's private

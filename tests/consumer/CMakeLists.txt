@@ -26,7 +26,7 @@ else()
 endif()
 # This project's own warning policy: reported, not errors (lander's -Werror must not reach it).
 target_compile_options(consumer PRIVATE -Wall -Wextra -Wpedantic)
-target_link_libraries(consumer PRIVATE lander_fw)
+target_link_libraries(consumer PRIVATE lander::fw)
 # OUTPUT: controller.cpp #includes the generated source, so that its static_assert checks the
 # policy against the controller's configuration type at compile time.
 lander_embed_policy(TARGET consumer BLOB ${CONSUMER_POLICY} NAMESPACE consumer_policy OUTPUT policy_source)

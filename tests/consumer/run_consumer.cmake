@@ -2,7 +2,7 @@
 # firmware project's own build that adds lander, docs/policy-blob.md) in a fresh directory, with
 # the given compilers or toolchain file and the host `lander` as LANDER_HOST_LANDER; checks the
 # compile commands (lander_fw gives the project's code -ffp-contract=off and none of lander's own
-# flags, while lander's code keeps -Werror) and the project's own warnings; on the host, runs it:
+# flags, while lander's code keeps its warnings, not as errors) and the project's own warnings; on the host, runs it:
 # every command of `lander record`'s stream again, bit for bit.
 #   cmake -DLANDER_SOURCE_DIR=... -DLANDER_EXE=... -DWORK_DIR=... -DGENERATOR=... [-DMAKE_PROGRAM=...]
 #         (-DC_COMPILER=... -DCXX_COMPILER=... | -DTOOLCHAIN=file) -P run_consumer.cmake
@@ -74,8 +74,10 @@ foreach(i RANGE ${last})
     endforeach()
   elseif(file MATCHES "/firmware/src/blob\\.cpp$")
     list(APPEND seen lander:blob.cpp)
-    if(NOT command MATCHES " -Werror( |$)")
-      message(FATAL_ERROR "lander's own firmware/src/blob.cpp is compiled without -Werror:\n${command}")
+    # lander's warnings stay on for its own code, but as a subproject they do not stop the build
+    # (LANDER_WARNINGS_AS_ERRORS is OFF unless lander is the top-level project).
+    if(NOT command MATCHES " -Wall " OR command MATCHES " -Werror( |$)")
+      message(FATAL_ERROR "lander's own firmware/src/blob.cpp should have -Wall and no -Werror here:\n${command}")
     endif()
   endif()
 endforeach()
