@@ -411,15 +411,32 @@ TEST_CASE("a trace whose writes fail (a full disk) is an error naming the file, 
     args.insert(args.end(), {"--trace", "t.csv"});
     const Ran full = run_lander_limited(args, dir, RLIM_INFINITY);
     REQUIRE(full.status == 0);
-    const auto size = static_cast<rlim_t>(fs::file_size(dir.path / "t.csv"));
+    const std::string complete = learn::read_text_file(dir.path / "t.csv");
+    const auto size = static_cast<rlim_t>(complete.size());
     // One byte short: every write succeeds but the last one, which empties the stream's buffer at the end.
     for (const rlim_t limit : {size - 1, rlim_t{4096}}) {
       INFO(args[0] << " with a limit of " << limit << " bytes");
       const Ran r = run_lander_limited(args, dir, limit);
       require_one_line_error(r, "lander: error: --trace: cannot write 't.csv': File too large");
       CHECK(r.status == 1);
+      // The failed run loses nothing: the previous trace is as it was, and no partial file is left.
+      CHECK(learn::read_text_file(dir.path / "t.csv") == complete);
+      CHECK(!fs::exists(dir.path / "t.csv.tmp"));
     }
   }
+}
+
+TEST_CASE("a trace goes to a device in place, and a directory is refused") {
+  const test::TempDir dir("cli-trace-places");
+  REQUIRE(run_lander("baseline --episodes 2 --trace /dev/null", dir).status == 0);
+  fs::create_directories(dir.path / "d");
+  require_one_line_error(run_lander("baseline --episodes 2 --trace d", dir),
+                         "lander: error: --trace: cannot write 'd': Is a directory");
+  CHECK(!fs::exists(dir.path / "d.tmp"));
+  // A trace that fails because the policy is refused leaves no file either.
+  require_one_line_error(run_lander("fly missing.llpb --trace t.csv", dir), "missing.llpb");
+  CHECK(!fs::exists(dir.path / "t.csv"));
+  CHECK(!fs::exists(dir.path / "t.csv.tmp"));
 }
 
 TEST_CASE("integer options take base-10 digits in their range only") {

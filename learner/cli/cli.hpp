@@ -82,11 +82,14 @@ learn::FlightSummary fly_traced(const learn::Controller& controller, learn::Flig
                                 const std::string& trace_path);
 
 // An output file written through a checked streambuf: unlike an ofstream it keeps the reason a
-// write failed. `what` starts its error messages (e.g. "--trace").
+// write failed. `what` starts its error messages (e.g. "--trace"). A regular file is written as
+// PATH.tmp and renamed over PATH by finish(), so a run that fails (a full disk, a bad policy, an
+// exception) leaves the previous PATH as it was and no partial file; a device or FIFO (/dev/stdout,
+// a named pipe) is written in place.
 class CheckedFile : std::streambuf {
  public:
-  CheckedFile(std::string what, std::string path);  // creates or truncates; throws UsageError
-  ~CheckedFile() override;
+  CheckedFile(std::string what, std::string path);  // throws UsageError if it cannot be created
+  ~CheckedFile() override;  // without finish(): removes PATH.tmp
   CheckedFile(const CheckedFile&) = delete;
   CheckedFile& operator=(const CheckedFile&) = delete;
   std::ostream& stream() { return stream_; }
@@ -99,7 +102,7 @@ class CheckedFile : std::streambuf {
   int overflow(int c) override;
   int sync() override;
   bool drain();
-  std::string what_, path_;
+  std::string what_, path_, tmp_;  // tmp_ empty: written in place
   int fd_ = -1;
   int error_ = 0;
   std::array<char, 1 << 16> buffer_{};

@@ -1,5 +1,6 @@
 // `lander`: one executable, one subcommand per job (see `lander --help`).
 #include <fcntl.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -93,13 +94,24 @@ std::vector<std::uint8_t> read_input_file(const std::string& path, const std::st
 }
 
 CheckedFile::CheckedFile(std::string what, std::string path) : what_(std::move(what)), path_(std::move(path)) {
-  fd_ = ::open(path_.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-  if (fd_ < 0) throw UsageError(what_ + ": cannot write '" + path_ + "': " + std::strerror(errno));
+  const auto refuse = [this](int error) {
+    throw UsageError(what_ + ": cannot write '" + path_ + "': " + std::strerror(error));
+  };
+  struct stat st {};
+  if (::stat(path_.c_str(), &st) == 0) {
+    if (S_ISDIR(st.st_mode)) refuse(EISDIR);
+    if (S_ISREG(st.st_mode)) tmp_ = path_ + ".tmp";
+  } else if (errno == ENOENT) {
+    tmp_ = path_ + ".tmp";
+  }
+  fd_ = ::open((tmp_.empty() ? path_ : tmp_).c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd_ < 0) refuse(errno);
   setp(buffer_.data(), buffer_.data() + buffer_.size());
 }
 
 CheckedFile::~CheckedFile() {
   if (fd_ >= 0) ::close(fd_);
+  if (!tmp_.empty()) ::unlink(tmp_.c_str());  // finish() renamed it, or the output is abandoned
 }
 
 bool CheckedFile::drain() {
@@ -126,9 +138,17 @@ void CheckedFile::check() const {
 
 void CheckedFile::finish() {
   stream_.flush();
+  if (!tmp_.empty() && fd_ >= 0 && error_ == 0 && ::fsync(fd_) != 0) error_ = errno;
   if (fd_ >= 0 && ::close(fd_) != 0 && error_ == 0) error_ = errno;
   fd_ = -1;
   check();
+  if (!tmp_.empty()) {
+    if (::rename(tmp_.c_str(), path_.c_str()) != 0) {
+      error_ = errno;
+      check();
+    }
+    tmp_.clear();
+  }
 }
 
 learn::FlightSummary fly_traced(const learn::Controller& controller, learn::FlightOptions options,
