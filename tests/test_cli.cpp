@@ -5,6 +5,7 @@
 #include <catch2/catch.hpp>
 #include <fcntl.h>
 #include <sys/resource.h>
+#include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -504,13 +505,22 @@ TEST_CASE("sim --commands needs a regular file with a command row; its errors st
   require_one_line_error(run_lander(sim + q(dir.path), dir), "--commands: " + dir.path.string() + ": is a directory");
   require_one_line_error(run_lander(sim + q(empty), dir), "--commands: " + empty.string() + ": no thrust,rcs rows");
   require_one_line_error(run_lander(sim + q(header), dir), "no thrust,rcs rows");
-  require_one_line_error(run_lander(sim + "/dev/null", dir), "--commands: /dev/null: not a regular file");
+  require_one_line_error(run_lander(sim + "/dev/null", dir), "--commands: /dev/null: not a regular file or a pipe");
   require_one_line_error(run_lander(sim + q(dir.path / "absent.csv"), dir), "absent.csv: cannot read: No such file or directory");
   // Control characters and stray bytes become '?'; well-formed UTF-8 (é) stays.
   require_one_line_error(run_lander(sim + q(binary), dir), ":1: --commands: '???[31m????é' is not a finite number");
   const Ran r = run_lander(sim + q(one), dir);
   CHECK(r.status == 0);
   CHECK(last_json(r)["t"] == 0.5);
+  // The same rows from a pipe, as standard input (-) and as a named pipe, fly the same.
+  const Ran piped = test::sh("cat " + q(one) + " | " + learn::shell_quote(LANDER_EXE) + " " + sim + "-", dir.path);
+  CHECK(piped.status == 0);
+  CHECK(piped.out == r.out);
+  const fs::path fifo = dir.path / "rows.fifo";
+  REQUIRE(::mkfifo(fifo.c_str(), 0600) == 0);
+  const Ran named = test::sh("cat " + q(one) + " > " + q(fifo) + " & " + learn::shell_quote(LANDER_EXE) + " " + sim + q(fifo), dir.path);
+  CHECK(named.status == 0);
+  CHECK(named.out == r.out);
 }
 
 TEST_CASE("golden controller fails on a policy it cannot load, and on output it cannot write") {

@@ -46,18 +46,21 @@ void register_sim(CLI::App& app) {
       "sim", "Scripted flight: one JSON line per decision of the thrust,rcs rows of a CSV file (world frame)");
   cmd->add_option("--state", args->state, "Initial pose X,Y,VX,VY,THETA,OMEGA (use --state=-1,... for a negative x)")
       ->required()->check(given_value());
-  cmd->add_option("--commands", args->commands, "CSV file of thrust,rcs rows, one per decision")
+  cmd->add_option("--commands", args->commands,
+                  "CSV file of thrust,rcs rows, one per decision (a pipe works too; - reads standard input)")
       ->required()->check(given_value());
   add_variant_option(*cmd, args->variant);
   cmd->callback([args] {
     const std::vector<double> s = parse_numbers("--state", args->state, 6);
-    // A regular file only: a directory or a device would read as no rows (or never end).
+    // A regular file or a pipe (a shell's `<(...)`, or - for standard input): a device would read
+    // as no rows (/dev/null) or never end (/dev/zero).
+    const std::string path = args->commands == "-" ? "/dev/stdin" : args->commands;
     std::error_code ec;
-    const fs::file_status st = fs::status(args->commands, ec);
-    if (fs::exists(st) && !fs::is_regular_file(st) && !fs::is_directory(st)) {
-      throw UsageError("--commands: " + args->commands + ": not a regular file");
+    const fs::file_status st = fs::status(path, ec);
+    if (fs::exists(st) && !fs::is_regular_file(st) && !fs::is_directory(st) && !fs::is_fifo(st)) {
+      throw UsageError("--commands: " + args->commands + ": not a regular file or a pipe");
     }
-    const std::vector<std::uint8_t> bytes = read_input_file(args->commands, "--commands");
+    const std::vector<std::uint8_t> bytes = read_input_file(path, "--commands");
     std::istringstream in(std::string(bytes.begin(), bytes.end()));
     std::vector<sim::Action> rows;
     std::string line;
