@@ -194,6 +194,19 @@ TEST_CASE("an experiment resolves, writes and reads back") {
   Experiment more_seeds = back;
   override_seeds(more_seeds, parse_seed_list("1-20"));
   CHECK(incompatibility(back, more_seeds).empty());  // seeds may grow
+  // A later sweep's seeds join the earlier ones, whichever is wider; variants it lacks stay.
+  Experiment narrower = back;
+  narrower.variants.pop_back();
+  override_seeds(narrower, parse_seed_list("9,2"));
+  const Experiment held = merged_experiment(back, narrower);
+  REQUIRE(held.variants.size() == 2);
+  CHECK(held.variants[0].seeds == std::vector<std::uint64_t>{3, 4, 9, 2});
+  CHECK(held.variants[1].name == "b");
+  CHECK(held.variants[1].seeds == std::vector<std::uint64_t>{7});
+  CHECK(experiment_json(merged_experiment(held, back)) == experiment_json(held));
+  Experiment many = back;
+  override_seeds(many, parse_seed_list("11-10010"));  // 10,000 of them, plus 3, 4 and 9
+  CHECK_THROWS_WITH(merged_experiment(back, many), "variant 'a': more than 10000 seeds in this directory");
   Experiment other = back;
   other.variants[0].options.coder.lambda = 0.25;
   CHECK(incompatibility(back, other).find("variant 'a'") != std::string::npos);
@@ -604,6 +617,14 @@ TEST_CASE("a sweep is resumable: finished runs are skipped, half-written ones re
   INFO(r.err);
   REQUIRE(r.status == 0);
   CHECK(nlohmann::json::parse(r.out)["started"] == 2);
+  // A narrower sweep afterwards (one seed again) keeps describing all of them.
+  r = sh(again + " --seeds 2", tmp.path);
+  REQUIRE(r.status == 0);
+  CHECK(nlohmann::json::parse(r.out)["skipped"] == 2);
+  const Experiment held = parse_experiment(read_text_file(dir / "experiment.json"));
+  for (const ExperimentVariant& v : held.variants) CHECK(v.seeds == std::vector<std::uint64_t>{1, 2, 3});
+  const std::string commands = read_text_file(dir / "commands.txt");
+  CHECK(std::count(commands.begin(), commands.end(), '\n') - std::count(commands.begin(), commands.end(), '#') == 6);
 }
 
 TEST_CASE("a sweep directory holding another experiment is refused, even with other variant names") {

@@ -365,6 +365,31 @@ std::string incompatibility(const Experiment& existing, const Experiment& wanted
   return "";
 }
 
+Experiment merged_experiment(const Experiment& existing, const Experiment& wanted) {
+  Experiment merged = wanted;
+  const auto add_seeds = [](ExperimentVariant& into, const std::vector<std::uint64_t>& seeds) {
+    for (std::uint64_t seed : seeds) {
+      if (std::find(into.seeds.begin(), into.seeds.end(), seed) == into.seeds.end()) into.seeds.push_back(seed);
+    }
+    if (into.seeds.size() > kMaxSeeds) {
+      fail("variant '" + into.name + "': more than " + std::to_string(kMaxSeeds) + " seeds in this directory");
+    }
+  };
+  for (ExperimentVariant& v : merged.variants) {
+    for (const ExperimentVariant& e : existing.variants) {
+      if (e.name != v.name) continue;
+      const std::vector<std::uint64_t> asked = v.seeds;
+      v.seeds = e.seeds;
+      add_seeds(v, asked);
+    }
+  }
+  for (const ExperimentVariant& e : existing.variants) {
+    const auto same = [&e](const ExperimentVariant& v) { return v.name == e.name; };
+    if (std::none_of(merged.variants.begin(), merged.variants.end(), same)) merged.variants.push_back(e);
+  }
+  return merged;
+}
+
 std::vector<SweepRun> sweep_runs(const Experiment& ex) {
   std::vector<SweepRun> runs;
   std::size_t most = 0;

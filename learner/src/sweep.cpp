@@ -110,6 +110,7 @@ void prepare_sweep(const Experiment& ex, const fs::path& dir_in, const std::stri
   const fs::path dir = absolute_dir(dir_in);
   if (fs::exists(dir) && !fs::is_directory(dir)) throw std::runtime_error("'" + dir.string() + "' is not a directory");
   const fs::path saved = dir / "experiment.json";
+  Experiment held = ex;  // what the directory holds once this sweep has run
   if (fs::exists(saved)) {
     Experiment existing;
     try {
@@ -121,6 +122,11 @@ void prepare_sweep(const Experiment& ex, const fs::path& dir_in, const std::stri
     if (!why.empty()) {
       throw std::runtime_error("'" + dir.string() + "' holds another sweep (" + why + "): use another --out");
     }
+    try {
+      held = merged_experiment(existing, ex);
+    } catch (const std::invalid_argument& e) {
+      throw std::runtime_error(saved.string() + ": " + e.what());
+    }
   } else if (fs::exists(dir) && !fs::is_empty(dir)) {
     throw std::runtime_error("'" + dir.string() + "' is not empty and holds no sweep (no experiment.json)");
   }
@@ -130,8 +136,8 @@ void prepare_sweep(const Experiment& ex, const fs::path& dir_in, const std::stri
   if (fs::exists(dir / "sweep.lock")) busy.emplace(dir / "sweep.lock", busy_message(dir));
   fs::create_directories(dir / "runs");
   for (const ExperimentVariant& v : ex.variants) fs::create_directories(dir / "logs" / v.name);
-  write_file_atomically(saved, experiment_json(ex));
-  const std::vector<SweepRun> runs = sweep_runs(ex);
+  write_file_atomically(saved, experiment_json(held));
+  const std::vector<SweepRun> runs = sweep_runs(held);
   std::string commands = "# lander sweep " + ex.name + ": the `lander train` command of each of its " +
                          std::to_string(runs.size()) +
                          " runs.\n# A run whose directory holds summary.json is finished and skipped; one with a "

@@ -60,6 +60,12 @@ void override_seeds(Experiment& experiment, const std::vector<std::uint64_t>& se
 // what differs. Seeds, labels, titles and added or removed variants do not matter: the finished runs
 // of the other stay valid.
 std::string incompatibility(const Experiment& existing, const Experiment& wanted);
+// What a sweep directory holds after `wanted` ran in it on top of the compatible `existing`: wanted,
+// with each variant's seeds those of both (existing's first, then wanted's new ones) and existing's
+// variants that wanted lacks kept after wanted's, so that experiment.json and commands.txt describe
+// every run of the directory, not only the last sweep's. Throws std::invalid_argument when a
+// variant would exceed kMaxSeeds.
+Experiment merged_experiment(const Experiment& existing, const Experiment& wanted);
 
 struct SweepRun {
   std::size_t variant;             // index into Experiment::variants

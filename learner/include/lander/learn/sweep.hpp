@@ -16,7 +16,8 @@ RunState run_state(const std::filesystem::path& run_dir);
 
 // Makes DIR a sweep of `experiment`: DIR/experiment.json, DIR/commands.txt, DIR/runs/, DIR/logs/.
 // DIR may already hold a compatible sweep (see incompatibility(): e.g. the same experiment with more
-// seeds); anything else throws std::runtime_error. `lander` is the executable every command runs.
+// seeds); anything else throws std::runtime_error. The two files then describe every run of DIR,
+// earlier sweeps' seeds included (merged_experiment()). `lander` is the executable every command runs.
 void prepare_sweep(const Experiment& experiment, const std::filesystem::path& dir, const std::string& lander);
 
 struct SweepOptions {
