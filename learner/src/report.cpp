@@ -192,8 +192,8 @@ std::string gnuplot_script(const std::string& name, const std::string& title, co
     plot += v + " using 1:3:4 with filledcurves lc rgb " + c + " notitle, \\\n     " + v +
             " using 1:2 " + style + " lc rgb " + c + " title " + gnuplot_quote(series[i].label);
   }
-  s += "set terminal pngcairo size 960,600 noenhanced font ',11'\nset output '" + name + ".png'\n" + plot + "\n";
-  s += "set terminal svg size 960,600 noenhanced font ',11'\nset output '" + name + ".svg'\nreplot\nunset output\n";
+  s += "set terminal pngcairo size 960,600 noenhanced font ',11'\nset output " + gnuplot_quote(name + ".png") + "\n" + plot + "\n";
+  s += "set terminal svg size 960,600 noenhanced font ',11'\nset output " + gnuplot_quote(name + ".svg") + "\nreplot\nunset output\n";
   return s;
 }
 
