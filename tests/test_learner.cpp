@@ -543,7 +543,7 @@ TEST_CASE("bad options and bad checkpoints give clear errors") {
   CHECK_THROWS_WITH(read_checkpoint(dir / "checkpoint", t3), Catch::Contains("truncated"));
   // A directory where a text file belongs (config.json, an experiment) says so, not "empty".
   std::filesystem::create_directories(dir / "config.json");
-  CHECK_THROWS_WITH(read_text_file(dir / "config.json"), Catch::Contains("Is a directory"));
+  CHECK_THROWS_WITH(read_text_file(dir / "config.json"), Catch::Contains("config.json: is a directory"));
   std::filesystem::remove(dir / "checkpoint");
   std::filesystem::create_directories(dir / "checkpoint");
   CHECK_THROWS_WITH(read_checkpoint(dir / "checkpoint", t3), Catch::Contains("Is a directory"));

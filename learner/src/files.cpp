@@ -7,8 +7,6 @@
 
 #include <cerrno>
 #include <cstring>
-#include <fstream>
-#include <sstream>
 #include <stdexcept>
 
 namespace lander::learn {
@@ -90,13 +88,8 @@ void write_file_atomically(const std::filesystem::path& path, std::string_view c
 }
 
 std::string read_text_file(const std::filesystem::path& path) {
-  refuse_directory("cannot read", path);
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw_io_error("cannot read", path);
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  if (in.bad()) throw_io_error("cannot read", path);
-  return ss.str();
+  const std::vector<std::uint8_t> bytes = read_binary_file(path);  // one reader, one message shape
+  return std::string(bytes.begin(), bytes.end());
 }
 
 ExclusiveLock::ExclusiveLock(const std::filesystem::path& path, const std::string& busy_message) {

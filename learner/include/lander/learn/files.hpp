@@ -29,7 +29,7 @@ class AtomicFile {
 };
 
 void write_file_atomically(const std::filesystem::path& path, std::string_view content);
-std::string read_text_file(const std::filesystem::path& path);  // throws std::runtime_error
+std::string read_text_file(const std::filesystem::path& path);  // read_binary_file() as text
 // The whole file as bytes. Throws std::runtime_error "PATH: is a directory" or "PATH: cannot read: REASON".
 std::vector<std::uint8_t> read_binary_file(const std::filesystem::path& path);
 // fsync of a file or directory, throwing on failure.
