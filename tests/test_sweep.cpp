@@ -533,6 +533,67 @@ TEST_CASE("lander report refuses a directory without finished runs, in one line"
   CHECK(r.out.find("--window") != std::string::npos);
 }
 
+TEST_CASE("lander report of run directories: one run, several side by side, one still training") {
+  TempDir tmp("report-runs");
+  const fs::path a = tmp.path / "a", b = tmp.path / "b,2";  // a comma: no valid variant name
+  for (const auto& [dir, args] : {std::pair{a, std::string("--episodes 150 --seed 3")}, {b, std::string("--episodes 100 --seed 4")}}) {
+    const Ran t = sh(lander_cmd("train --hash-bits 12 --quiet " + args + " --out " + shell_quote(dir.string())), tmp.path);
+    REQUIRE(t.status == 0);
+  }
+  const auto summary = [](const fs::path& dir) { return nlohmann::json::parse(read_text_file(dir / "summary.json")); };
+  const double a_total = summary(a)["cumulative_return"];
+  const double b_total = summary(b)["cumulative_return"];
+
+  // One run: its own curves in DIR/report, whose cumulative return is the run's.
+  Ran r = sh(lander_cmd("report " + shell_quote(a.string()) + " --no-figures"), tmp.path);
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  CHECK(r.err.empty());
+  auto j = nlohmann::json::parse(read_text_file(a / "report" / "report.json"));
+  CHECK(j["title"] == "a");
+  CHECK(j["episodes"] == 150);
+  REQUIRE(j["variants"].size() == 1);
+  CHECK(j["variants"][0]["name"] == "a");
+  CHECK(j["variants"][0]["seeds"] == std::vector<int>{3});
+  CHECK(j["variants"][0]["final_cumulative_return"]["mean"].get<double>() == Approx(a_total).epsilon(1e-12));
+
+  // Two runs side by side: over the episodes both have, each named after its directory or run-<i>.
+  const fs::path both = tmp.path / "both";
+  const std::string two = "report " + shell_quote(a.string()) + " " + shell_quote(b.string());
+  r = sh(lander_cmd(two + " --no-figures --out " + shell_quote(both.string())), tmp.path);
+  REQUIRE(r.status == 0);
+  CHECK(r.err.find("runs have 100 to 150 episodes") != std::string::npos);
+  j = nlohmann::json::parse(read_text_file(both / "report.json"));
+  CHECK(j["episodes"] == 100);
+  REQUIRE(j["variants"].size() == 2);
+  CHECK(j["variants"][1]["name"] == "run-2");
+  CHECK(j["variants"][1]["label"] == "b,2");
+  CHECK(j["variants"][1]["final_cumulative_return"]["mean"].get<double>() == Approx(b_total).epsilon(1e-12));
+  CHECK(read_text_file(both / "curves.csv").find("\nrun-2,100,1,") != std::string::npos);
+
+  // A run still training (no summary.json yet, a row cut short) is read as far as it got.
+  fs::remove(b / "summary.json");
+  { std::ofstream(b / "episodes.csv", std::ios::app) << "101,-0.5,cra"; }
+  r = sh(lander_cmd("report " + shell_quote(b.string()) + " --no-figures"), tmp.path);
+  REQUIRE(r.status == 0);
+  CHECK(r.err.find("is unfinished (no summary.json): its 100 episodes so far") != std::string::npos);
+
+  // Refused in one line: several directories without --out, a sweep among them, a directory of neither kind.
+  fs::create_directories(tmp.path / "sweep" / "runs");
+  fs::create_directories(tmp.path / "empty");
+  const std::pair<std::string, std::string> refused[] = {
+      {two, "--out: needed with several run directories"},
+      {two + " " + shell_quote((tmp.path / "sweep").string()) + " --out x", "report takes one sweep directory, or one or more run directories"},
+      {"report " + shell_quote((tmp.path / "empty").string()), "is neither a sweep directory (runs/) nor a run directory (episodes.csv)"}};
+  for (const auto& [args, message] : refused) {
+    INFO(args);
+    r = sh(lander_cmd(args), tmp.path);
+    CHECK(r.status == 2);
+    CHECK(r.err.find(message) != std::string::npos);
+    CHECK(std::count(r.err.begin(), r.err.end(), '\n') == 1);
+  }
+}
+
 // ---------------------------------------------------------------------------------------------
 // Sweeps
 

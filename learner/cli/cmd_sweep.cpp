@@ -3,6 +3,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 
@@ -117,25 +118,42 @@ void register_sweep(CLI::App& app) {
 }
 
 void register_report(CLI::App& app) {
-  auto dir = std::make_shared<std::string>();
+  auto dirs = std::make_shared<std::vector<std::string>>();
   auto out = std::make_shared<std::string>();
   auto opt = std::make_shared<learn::ReportOptions>();
   auto no_figures = std::make_shared<bool>(false);
-  CLI::App* cmd = app.add_subcommand("report", "Curves, figures and Welch tests of a sweep directory");
-  cmd->add_option("dir", *dir, "Sweep directory (reads runs/*/seed-*/episodes.csv)")->required()->check(given_value());
-  cmd->add_option("--out", *out, "Report directory (default: DIR/report)")->check(given_value());
+  CLI::App* cmd = app.add_subcommand("report", "Curves, figures and Welch tests of a sweep directory, or of run directories");
+  cmd->add_option("dir", *dirs,
+                  "A sweep directory (reads runs/*/seed-*/episodes.csv), or one or more run directories of "
+                  "`lander train --out` (each its own curve; one still training is read as far as it got)")
+      ->required()->check(given_value());
+  cmd->add_option("--out", *out, "Report directory (default: DIR/report; needed with several run directories)")
+      ->check(given_value());
   add_integer_option(*cmd, "--window", opt->window, "Episodes of the rolling landing-rate and return curves", 1, 1'000'000)
       ->capture_default_str();
   add_integer_option(*cmd, "--late", opt->late, "Episodes at the end whose mean return and landing rate are compared", 1, learn::kMaxEpisodes)
       ->capture_default_str();
   cmd->add_flag("--no-figures", *no_figures, "Only the tables (no gnuplot)");
-  cmd->callback([dir, out, opt, no_figures] {
+  cmd->callback([dirs, out, opt, no_figures] {
     opt->figures = !*no_figures;
-    const fs::path report_dir = out->empty() ? fs::path(*dir) / "report" : fs::path(*out);
-    if (!fs::is_directory(*dir)) throw UsageError("'" + *dir + "' is not a directory");
+    for (const std::string& d : *dirs) {
+      if (!fs::is_directory(d)) throw UsageError("'" + d + "' is not a directory");
+    }
+    const bool runs = std::all_of(dirs->begin(), dirs->end(), [](const std::string& d) {
+      return !fs::exists(fs::path(d) / "runs") && learn::is_run_directory(d);
+    });
+    if (dirs->size() > 1 && !runs) {
+      throw UsageError("report takes one sweep directory, or one or more run directories (each with episodes.csv)");
+    }
+    if (dirs->size() > 1 && out->empty()) throw UsageError("--out: needed with several run directories");
+    const fs::path report_dir = out->empty() ? fs::path(dirs->front()) / "report" : fs::path(*out);
     learn::Report r;
     try {
-      r = learn::build_report(*dir, *opt);
+      if (runs) {
+        r = learn::build_run_report(std::vector<fs::path>(dirs->begin(), dirs->end()), *opt);
+      } else {
+        r = learn::build_report(dirs->front(), *opt);
+      }
     } catch (const std::invalid_argument& e) {
       throw UsageError(e.what());
     }

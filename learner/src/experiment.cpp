@@ -23,12 +23,18 @@ using nlohmann::json;
 
 const char* type_name(const json& v) { return v.type_name(); }
 
-bool valid_name(std::string_view s) {
+bool valid_name(std::string_view s) { return valid_experiment_name(s); }
+
+}  // namespace
+
+bool valid_experiment_name(std::string_view s) {
   if (s.empty() || s.size() > 64 || !std::isalnum(static_cast<unsigned char>(s[0]))) return false;
   return std::all_of(s.begin(), s.end(), [](char c) {
     return std::isalnum(static_cast<unsigned char>(c)) || c == '.' || c == '_' || c == '-';
   });
 }
+
+namespace {
 
 // Legends and titles go into gnuplot scripts and one-line messages: no control characters.
 void check_text(const std::string& where, const std::string& s, std::size_t max) {

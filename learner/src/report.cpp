@@ -207,6 +207,19 @@ std::vector<std::array<double, 4>> thin(std::uint64_t from, std::uint64_t to, F 
   return out;
 }
 
+std::string neither(const fs::path& dir) {
+  return "'" + dir.string() + "' is neither a sweep directory (runs/) nor a run directory (episodes.csv)";
+}
+
+// Runs of different lengths are compared over the episodes they all have.
+void use_common_length(Report& rep, std::uint64_t shortest, std::uint64_t longest) {
+  if (shortest != longest) {
+    rep.warnings.push_back("runs have " + std::to_string(shortest) + " to " + std::to_string(longest) +
+                           " episodes: the report uses the first " + std::to_string(shortest) + " of each");
+  }
+  rep.episodes = shortest;
+}
+
 }  // namespace
 
 Report build_report(const fs::path& dir, const ReportOptions& options) {
@@ -226,7 +239,9 @@ Report build_report(const fs::path& dir, const ReportOptions& options) {
     }
   }
   const fs::path runs = dir / "runs";
-  if (!fs::is_directory(runs)) throw std::invalid_argument("'" + dir.string() + "' holds no runs/ directory");
+  if (!fs::is_directory(runs)) {
+    throw std::invalid_argument(neither(dir));
+  }
   std::vector<std::string> names;
   for (const auto& entry : fs::directory_iterator(runs)) {
     if (entry.is_directory()) names.push_back(entry.path().filename().string());
@@ -280,11 +295,50 @@ Report build_report(const fs::path& dir, const ReportOptions& options) {
   if (rep.unfinished > 0) {
     rep.warnings.push_back(std::to_string(rep.unfinished) + " unfinished runs (no summary.json) left out");
   }
-  if (shortest != longest) {
-    rep.warnings.push_back("runs have " + std::to_string(shortest) + " to " + std::to_string(longest) +
-                           " episodes: the report uses the first " + std::to_string(shortest) + " of each");
+  use_common_length(rep, shortest, longest);
+  return rep;
+}
+
+bool is_run_directory(const fs::path& dir) { return fs::is_regular_file(dir / "episodes.csv"); }
+
+Report build_run_report(const std::vector<fs::path>& dirs, const ReportOptions& options) {
+  if (options.window < 1 || options.late < 1) throw std::invalid_argument("--window and --late must be at least 1");
+  if (dirs.empty()) throw std::invalid_argument("no run directory given");
+  const auto shown = [](const fs::path& dir) {
+    const std::string name = dir.filename().string();
+    return name.empty() ? dir.parent_path().filename().string() : name;  // "runs/a/" is "a"
+  };
+  Report rep;
+  rep.title = dirs.size() == 1 ? shown(dirs[0]) : std::to_string(dirs.size()) + " runs";
+  std::uint64_t shortest = UINT64_MAX, longest = 0;
+  for (std::size_t i = 0; i < dirs.size(); ++i) {
+    const fs::path& dir = dirs[i];
+    if (!is_run_directory(dir)) throw std::invalid_argument(neither(dir));
+    ReportVariant v;
+    v.label = shown(dir);
+    v.name = v.label;
+    const auto taken = [&rep](const std::string& n) {
+      return std::any_of(rep.variants.begin(), rep.variants.end(), [&n](const ReportVariant& o) { return o.name == n; });
+    };
+    if (!valid_experiment_name(v.name) || taken(v.name)) v.name = "run-" + std::to_string(i + 1);
+    try {
+      v.seeds.push_back(load_run_options(dir).seed);
+    } catch (const std::invalid_argument& e) {
+      throw std::runtime_error((dir / "config.json").string() + ": " + e.what());
+    }
+    RunLog log = read_episodes(dir / "episodes.csv");
+    if (log.returns.empty()) throw std::runtime_error((dir / "episodes.csv").string() + ": no episodes");
+    if (!fs::exists(dir / "summary.json")) {
+      rep.warnings.push_back("run '" + dir.string() + "' is unfinished (no summary.json): its " +
+                             std::to_string(log.returns.size()) + " episodes so far");
+    }
+    shortest = std::min<std::uint64_t>(shortest, log.returns.size());
+    longest = std::max<std::uint64_t>(longest, log.returns.size());
+    v.returns.push_back(std::move(log.returns));
+    v.landed.push_back(std::move(log.landed));
+    rep.variants.push_back(std::move(v));
   }
-  rep.episodes = shortest;
+  use_common_length(rep, shortest, longest);
   return rep;
 }
 

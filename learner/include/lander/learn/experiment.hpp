@@ -24,6 +24,10 @@ inline constexpr std::size_t kMaxVariants = 64;
 inline constexpr std::size_t kMaxSeeds = 10000;  // per variant
 inline constexpr std::uint64_t kDefaultEpisodes = 20000;
 
+// An experiment's or a variant's name: [A-Za-z0-9][A-Za-z0-9._-]*, at most 64 bytes (a directory
+// name, and a field of the report's CSV files).
+bool valid_experiment_name(std::string_view name);
+
 struct ExperimentVariant {
   std::string name;   // directory name under runs/: [A-Za-z0-9][A-Za-z0-9._-]*, at most 64 bytes
   std::string label;  // legend text of the figures (the name if the file gives none)

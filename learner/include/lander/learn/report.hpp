@@ -1,5 +1,6 @@
 // `lander report`: the paper-style results of a sweep directory (SPEC 5). Reads every finished run
-// (summary.json present) under DIR/runs/<variant>/seed-<S>/episodes.csv and writes
+// (summary.json present) under DIR/runs/<variant>/seed-<S>/episodes.csv (or the episodes.csv of one
+// or more run directories, build_run_report) and writes
 //   curves.csv    variant,episode,n,mean,se,lower,upper   mean cumulative return, lower/upper = mean -+ 2 SE
 //   landing.csv   variant,episode,n,rate,se               landing rate over the `window` episodes ending here
 //   returns.csv   variant,episode,n,mean,se               mean return over the same rolling window
@@ -43,6 +44,14 @@ struct Report {
 // Throws std::invalid_argument when DIR holds no finished run, std::runtime_error for a file that
 // cannot be read or is malformed.
 Report build_report(const std::filesystem::path& sweep_dir, const ReportOptions& options);
+// Whether DIR is a run directory of `lander train --out DIR` (it holds episodes.csv) rather than a sweep.
+bool is_run_directory(const std::filesystem::path& dir);
+// The report of run directories: each run is a variant of its own (n = 1), named and labelled after
+// its directory (run-<i> when that name is not a valid variant name or repeats), its seed from
+// config.json. A run still training (no summary.json) is reported with the episodes it has logged,
+// with a warning. Throws std::invalid_argument for a directory without episodes.csv,
+// std::runtime_error for a file that cannot be read or is malformed.
+Report build_run_report(const std::vector<std::filesystem::path>& run_dirs, const ReportOptions& options);
 // Creates `out` and writes every file listed above (figures only if options.figures). Throws
 // std::runtime_error, e.g. when gnuplot fails.
 void write_report(const Report& report, const std::filesystem::path& out, const ReportOptions& options);
