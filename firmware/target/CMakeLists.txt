@@ -141,8 +141,13 @@ if(NOT LANDER_HOST_LANDER)
   set(LANDER_HOST_LANDER "${PROJECT_SOURCE_DIR}/build/release/learner/lander")
 endif()
 if(NOT EXISTS "${LANDER_HOST_LANDER}")
-  message(WARNING "No host lander at ${LANDER_HOST_LANDER}: the controller PIL and timing images are not built. "
-    "Build the release preset first (./test.sh does), or set LANDER_HOST_LANDER.")
+  string(CONCAT lander_no_host "No host lander at ${LANDER_HOST_LANDER}: the controller PIL and timing images are not built. "
+    "Build the release preset first (./test.sh does) and configure this preset again, or set LANDER_HOST_LANDER.")
+  message(WARNING "${lander_no_host}")
+  # One failing test stands for the missing ones, so that a ctest run of this preset cannot pass
+  # with half of its tests quietly absent.
+  add_test(NAME target_pil_needs_host_lander COMMAND ${CMAKE_COMMAND} -E echo "${lander_no_host}")
+  set_tests_properties(target_pil_needs_host_lander PROPERTIES WILL_FAIL TRUE)
   return()
 endif()
 enable_language(ASM)
