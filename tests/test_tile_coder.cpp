@@ -2,6 +2,7 @@
 #include <catch2/catch.hpp>
 #include <cstring>
 #include <cmath>
+#include <limits>
 #include <set>
 #include <vector>
 
@@ -92,6 +93,15 @@ TEST_CASE("configuration errors are reported") {
   c = fw::kPaperConfig;
   c.subset_sizes = 0;
   CHECK(fw::validate(c) == fw::ConfigError::bad_subsets);
+  // theta wraps, so its range is unused; it must still be numbers, as a blob's bytes may not be.
+  for (const double bad : {std::nan(""), std::numeric_limits<double>::infinity()}) {
+    c = fw::kPaperConfig;
+    c.variables[fw::kTheta].lo = bad;
+    CHECK(fw::validate(c) == fw::ConfigError::bad_range);
+    c = fw::kPaperConfig;
+    c.variables[fw::kTheta].hi = -bad;
+    CHECK(fw::validate(c) == fw::ConfigError::bad_range);
+  }
   CHECK_THROWS_AS(learn::parse_subsets("1,7"), std::invalid_argument);
   CHECK_THROWS_AS(learn::parse_subsets("1,1"), std::invalid_argument);
   CHECK_THROWS_AS(learn::parse_subsets("a"), std::invalid_argument);

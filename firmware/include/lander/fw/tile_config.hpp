@@ -32,7 +32,7 @@ struct VariableSpec {
   double width;          // tile width
   std::int32_t tiles;    // tiles per tiling along this variable
   std::int32_t offsets;  // number of offset tilings along this variable
-  double lo;             // clamp range (ignored when the variable wraps)
+  double lo;             // clamp range (unused when the variable wraps, but finite, lo <= hi)
   double hi;
   bool wraps;            // wraps every tiles * width (theta)
 };
@@ -100,7 +100,7 @@ constexpr const char* to_string(ConfigError e) {
     case ConfigError::bad_lambda: return "lambda must be in [0, 1]";
     case ConfigError::bad_gamma: return "gamma must be in [0, 1]";
     case ConfigError::bad_threshold: return "trace threshold must be in (0, 1)";
-    case ConfigError::too_many_tiles: return "a tiling has more than 2^32 tiles";
+    case ConfigError::too_many_tiles: return "a tiling has 2^32 or more tiles";
     case ConfigError::too_many_features: return "a state has more than 2^20 active features";
   }
   return "unknown";
@@ -244,8 +244,8 @@ constexpr ConfigError validate(const TileCoderConfig& c) {
     if (!(v.width > 0.0) || !math::is_finite(v.width)) return ConfigError::bad_width;
     if (v.tiles < 1 || v.tiles > kMaxTiles) return ConfigError::bad_tiles;
     if (v.offsets < 1 || v.offsets > kMaxOffsets) return ConfigError::bad_offsets;
-    if (!v.wraps && (!math::is_finite(v.lo) || !math::is_finite(v.hi) || !(v.lo <= v.hi)))
-      return ConfigError::bad_range;
+    // A wrapping variable's range is unused, but must still be numbers (it is fingerprinted and shown).
+    if (!math::is_finite(v.lo) || !math::is_finite(v.hi) || !(v.lo <= v.hi)) return ConfigError::bad_range;
     // Scaling by a power of two is exact (or overflows to +inf, which bounds nothing).
     if (!v.wraps && !(math::abs(v.lo) <= kMaxClampTurns * v.width && math::abs(v.hi) <= kMaxClampTurns * v.width))
       return ConfigError::bad_range;
