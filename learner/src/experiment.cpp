@@ -23,8 +23,6 @@ using nlohmann::json;
 
 const char* type_name(const json& v) { return v.type_name(); }
 
-bool valid_name(std::string_view s) { return valid_experiment_name(s); }
-
 }  // namespace
 
 bool valid_experiment_name(std::string_view s) {
@@ -268,7 +266,7 @@ Experiment parse_experiment(std::string_view text) {
   check_keys(root, "experiment", {"name", "title", "description", "episodes", "seeds", "options", "variants"});
   if (!root.contains("name")) fail("experiment: missing \"name\"");
   ex.name = get_string(root.at("name"), "name");
-  if (!valid_name(ex.name)) fail("name: '" + printable(ex.name) + "' must be 1-64 of A-Z a-z 0-9 . _ - starting with a letter or digit");
+  if (!valid_experiment_name(ex.name)) fail("name: '" + printable(ex.name) + "' must be 1-64 of A-Z a-z 0-9 . _ - starting with a letter or digit");
   if (root.contains("title")) ex.title = get_string(root.at("title"), "title");
   check_text("title", ex.title, 200);
   if (root.contains("description")) ex.description = get_string(root.at("description"), "description");
@@ -293,7 +291,7 @@ Experiment parse_experiment(std::string_view text) {
     if (!v.contains("name")) fail(where + ": missing \"name\"");
     ExperimentVariant var;
     var.name = get_string(v.at("name"), where + ".name");
-    if (!valid_name(var.name)) {
+    if (!valid_experiment_name(var.name)) {
       fail(where + ".name: '" + printable(var.name) + "' must be 1-64 of A-Z a-z 0-9 . _ - starting with a letter or digit");
     }
     for (const ExperimentVariant& other : ex.variants) {

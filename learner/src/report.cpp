@@ -211,6 +211,21 @@ std::string neither(const fs::path& dir) {
   return "'" + dir.string() + "' is neither a sweep directory (runs/) nor a run directory (episodes.csv)";
 }
 
+void check_options(const ReportOptions& options) {
+  if (options.window < 1 || options.late < 1) throw std::invalid_argument("--window and --late must be at least 1");
+}
+
+// One finished (or, for run directories, still running) run's log joins its variant.
+void append_run(ReportVariant& v, std::uint64_t seed, const fs::path& run, std::uint64_t& shortest, std::uint64_t& longest) {
+  RunLog log = read_episodes(run / "episodes.csv");
+  if (log.returns.empty()) throw std::runtime_error((run / "episodes.csv").string() + ": no episodes");
+  shortest = std::min<std::uint64_t>(shortest, log.returns.size());
+  longest = std::max<std::uint64_t>(longest, log.returns.size());
+  v.seeds.push_back(seed);
+  v.returns.push_back(std::move(log.returns));
+  v.landed.push_back(std::move(log.landed));
+}
+
 // Runs of different lengths are compared over the episodes they all have.
 void use_common_length(Report& rep, std::uint64_t shortest, std::uint64_t longest) {
   if (shortest != longest) {
@@ -223,7 +238,7 @@ void use_common_length(Report& rep, std::uint64_t shortest, std::uint64_t longes
 }  // namespace
 
 Report build_report(const fs::path& dir, const ReportOptions& options) {
-  if (options.window < 1 || options.late < 1) throw std::invalid_argument("--window and --late must be at least 1");
+  check_options(options);
   Report rep;
   rep.title = dir.filename().string();
   if (rep.title.empty()) rep.title = fs::absolute(dir).parent_path().filename().string();
@@ -239,9 +254,7 @@ Report build_report(const fs::path& dir, const ReportOptions& options) {
     }
   }
   const fs::path runs = dir / "runs";
-  if (!fs::is_directory(runs)) {
-    throw std::invalid_argument(neither(dir));
-  }
+  if (!fs::is_directory(runs)) throw std::invalid_argument(neither(dir));
   std::vector<std::string> names;
   for (const auto& entry : fs::directory_iterator(runs)) {
     if (entry.is_directory()) names.push_back(entry.path().filename().string());
@@ -274,13 +287,7 @@ Report build_report(const fs::path& dir, const ReportOptions& options) {
         ++rep.unfinished;
         continue;
       }
-      RunLog log = read_episodes(run / "episodes.csv");
-      if (log.returns.empty()) throw std::runtime_error((run / "episodes.csv").string() + ": no episodes");
-      shortest = std::min<std::uint64_t>(shortest, log.returns.size());
-      longest = std::max<std::uint64_t>(longest, log.returns.size());
-      v.seeds.push_back(seed);
-      v.returns.push_back(std::move(log.returns));
-      v.landed.push_back(std::move(log.landed));
+      append_run(v, seed, run, shortest, longest);
     }
     if (v.seeds.empty()) {
       rep.warnings.push_back("variant '" + name + "' has no finished run: left out");
@@ -302,7 +309,7 @@ Report build_report(const fs::path& dir, const ReportOptions& options) {
 bool is_run_directory(const fs::path& dir) { return fs::is_regular_file(dir / "episodes.csv"); }
 
 Report build_run_report(const std::vector<fs::path>& dirs, const ReportOptions& options) {
-  if (options.window < 1 || options.late < 1) throw std::invalid_argument("--window and --late must be at least 1");
+  check_options(options);
   if (dirs.empty()) throw std::invalid_argument("no run directory given");
   const auto shown = [](const fs::path& dir) {
     const std::string name = dir.filename().string();
@@ -321,21 +328,17 @@ Report build_run_report(const std::vector<fs::path>& dirs, const ReportOptions& 
       return std::any_of(rep.variants.begin(), rep.variants.end(), [&n](const ReportVariant& o) { return o.name == n; });
     };
     if (!valid_experiment_name(v.name) || taken(v.name)) v.name = "run-" + std::to_string(i + 1);
+    std::uint64_t seed = 0;
     try {
-      v.seeds.push_back(load_run_options(dir).seed);
+      seed = load_run_options(dir).seed;
     } catch (const std::invalid_argument& e) {
       throw std::runtime_error((dir / "config.json").string() + ": " + e.what());
     }
-    RunLog log = read_episodes(dir / "episodes.csv");
-    if (log.returns.empty()) throw std::runtime_error((dir / "episodes.csv").string() + ": no episodes");
+    append_run(v, seed, dir, shortest, longest);
     if (!fs::exists(dir / "summary.json")) {
       rep.warnings.push_back("run '" + dir.string() + "' is unfinished (no summary.json): its " +
-                             std::to_string(log.returns.size()) + " episodes so far");
+                             std::to_string(v.returns.back().size()) + " episodes so far");
     }
-    shortest = std::min<std::uint64_t>(shortest, log.returns.size());
-    longest = std::max<std::uint64_t>(longest, log.returns.size());
-    v.returns.push_back(std::move(log.returns));
-    v.landed.push_back(std::move(log.landed));
     rep.variants.push_back(std::move(v));
   }
   use_common_length(rep, shortest, longest);
