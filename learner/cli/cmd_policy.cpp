@@ -9,6 +9,7 @@
 
 #include "cli.hpp"
 #include "lander/fw/controller.hpp"
+#include "lander/fw/record_stream.hpp"
 #include "lander/learn/blob_writer.hpp"
 #include "lander/learn/files.hpp"
 #include "lander/learn/flight.hpp"
@@ -213,10 +214,8 @@ void register_fly(CLI::App& app) {
   });
 }
 
-// The observation/command stream of a controller-in-the-loop run (docs/target.md), for
-// processor-in-the-loop replay on the target: little-endian, "LLOS", version 1, the record count,
-// the mode (0 greedy, 1 stochastic: the controller seeded with --seed), then per decision the world
-// observation (6 f64), the command (thrust, rcs: f64) and its status.
+// The observation/command stream of a controller-in-the-loop run (lander/fw/record_stream.hpp), for
+// processor-in-the-loop replay on the target.
 void register_record(CLI::App& app) {
   struct Args {
     std::string policy, out, variant = "original";
@@ -235,11 +234,7 @@ void register_record(CLI::App& app) {
   add_variant_option(*cmd, a->variant);
   cmd->callback([a] {
     LoadedPolicy policy(a->policy, a->stochastic, a->seed);
-    struct Record {
-      double obs[6], thrust, rcs;
-      std::uint8_t status, pad[7];
-    };
-    static_assert(sizeof(Record) == 72);
+    using Record = fw::record_stream::Record;
     std::vector<Record> records;
     auto note = [&](const sim::Observation& o) {
       const fw::Command c = policy.controller.step(o);
@@ -262,9 +257,9 @@ void register_record(CLI::App& app) {
         {nan, 5, 0.5, -1, 0.1, 0.2}, {3, inf, 0.5, -1, 0.1, 0.2},  {3, 5, 0.5, -1, -inf, 0.2},
         {1e300, 1e300, -1e300, 1e300, 1e300, -1e300}, {5e-324, -5e-324, 0, -0.0, 5e-324, 0}};
     for (const sim::Observation& o : extra) note(o);
-    std::string bytes = "LLOS";
+    std::string bytes(fw::record_stream::kMagic, sizeof fw::record_stream::kMagic);
     auto u32 = [&bytes](std::uint32_t v) { bytes.append(reinterpret_cast<const char*>(&v), 4); };
-    u32(1);
+    u32(fw::record_stream::kVersion);
     u32(static_cast<std::uint32_t>(records.size()));
     u32(a->stochastic ? 1 : 0);
     bytes.append(reinterpret_cast<const char*>(records.data()), records.size() * sizeof(Record));

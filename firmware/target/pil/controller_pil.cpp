@@ -11,6 +11,7 @@
 
 #include LANDER_POLICY_SOURCE
 #include "lander/fw/controller.hpp"
+#include "lander/fw/record_stream.hpp"
 #include "lander/target/runtime.hpp"
 #include "lander/target/timing.hpp"
 #include "timing_cases.hpp"
@@ -26,34 +27,23 @@ using namespace lander::target;
 using Ctrl = fw::Controller<lander_policy::Config>;
 using timing_cases::Range;
 using timing_cases::StepCall;
+namespace record_stream = fw::record_stream;
 
 Ctrl::Workspace g_workspace;
-
-struct Record {
-  double obs[6], thrust, rcs;
-  std::uint8_t status, pad[7];
-};
-static_assert(sizeof(Record) == 72);
-
-bool same_bits(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; }
 
 }  // namespace
 
 int main() {
   timer_start();
-  std::uint32_t version = 0, count = 0, mode = 0;
-  if (lander_stream_size < 16 || std::memcmp(lander_stream, "LLOS", 4) != 0) {
-    write("lander target: not an observation stream\n");
+  record_stream::Header header;
+  const record_stream::StreamError bad = record_stream::read_header(lander_stream, lander_stream_size, header);
+  if (bad != record_stream::StreamError::ok) {
+    write(bad == record_stream::StreamError::not_a_stream ? "lander target: not an observation stream\n"
+                                                          : "lander target: malformed observation stream\n");
     return kExitFailed;
   }
-  std::memcpy(&version, lander_stream + 4, 4);
-  std::memcpy(&count, lander_stream + 8, 4);
-  std::memcpy(&mode, lander_stream + 12, 4);
-  if (version != 1 || mode > 1 || 16 + std::uint64_t{count} * sizeof(Record) != lander_stream_size) {
-    write("lander target: malformed observation stream\n");
-    return kExitFailed;
-  }
-  const bool stochastic = mode == 1;
+  const std::uint32_t count = header.count;
+  const bool stochastic = header.mode == 1;
   Ctrl controller(g_workspace);
   const fw::BlobError e = controller.load(lander_policy::blob, lander_policy::blob_size,
                                           stochastic ? Ctrl::Mode::stochastic : Ctrl::Mode::greedy, LANDER_PIL_SEED);
@@ -66,14 +56,13 @@ int main() {
   std::uint32_t mismatches = 0, faults = 0;
   Range instructions;
   for (std::uint32_t i = 0; i < count; ++i) {
-    Record r;
-    std::memcpy(&r, lander_stream + 16 + i * sizeof(Record), sizeof r);
-    const fw::Observation obs{r.obs[0], r.obs[1], r.obs[2], r.obs[3], r.obs[4], r.obs[5]};
+    const record_stream::Record r = record_stream::record(lander_stream, i);
+    const fw::Observation obs = record_stream::observation(r);
     StepCall<Ctrl> call{&controller, &obs, {}};
     instructions.add(measure_instructions(StepCall<Ctrl>::probe, &call));
     const fw::Command& c = call.command;
     faults += c.status != fw::kControlOk;
-    if (same_bits(c.thrust, r.thrust) && same_bits(c.rcs, r.rcs) && c.status == r.status) continue;
+    if (record_stream::same_command(c, r)) continue;
     if (mismatches++ < 5) {
       const auto hex = [](double v) {
         std::uint64_t bits;
