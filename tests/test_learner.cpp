@@ -565,6 +565,32 @@ double largest_weight(const ParameterTable& t) {
 }
 }  // namespace
 
+TEST_CASE("every episode leaves the run counts in the table's rows empty") {
+  // The counts are reset as the last states are written (DeferredTrace::flush): a count left over
+  // would make a later window see a shared row that is not there. Both in-row slots, both accesses.
+  const TileCoder coder(fw::kPaperConfig);
+  REQUIRE(DeferredTrace::suitable(coder.layout()));
+  const AgentOptions opt;
+  ParameterTable table(coder.layout().table_size, coder.weights().sum, opt);
+  Agent<PlainAccess> a(coder, table.data(), opt, 5, 0);
+  Agent<SharedAccess> b(coder, table.data(), opt, 6, 1);
+  sim::Episode ea, eb;
+  const auto counted_rows = [&table] {
+    std::uint32_t n = 0;
+    for (std::uint32_t i = 0; i < table.size(); ++i)
+      for (int s = 0; s < kRowRunSlots; ++s)
+        n += table.data()[i].run_position[s] != RunOwner::kNone || table.data()[i].runs[s] != 0 ? 1u : 0u;
+    return n;
+  };
+  std::int32_t longest = 0;
+  for (int i = 1; i <= 300; ++i) {
+    longest = std::max({longest, a.run_episode(ea).decisions, b.run_episode(eb).decisions});
+    if (i % 100 == 0) REQUIRE(counted_rows() == 0);
+  }
+  // Queues filled: states left by eviction too, not only at the end.
+  CHECK(longest > coder.layout().trace_capacity + 1);
+}
+
 TEST_CASE("deferred writes learn what the plain queue update learns, episode by episode") {
   // Lockstep: before every episode the deferred agent gets the plain agent's table and random
   // state, so round-off cannot grow into a different trajectory and every episode is a fresh

@@ -391,31 +391,52 @@ void DeferredTrace::enter_rows(const ParamRow* table) {
 }
 
 namespace {
-// One queued state's coefficients, c_o w_f for parameter o of every row of family f.
-template <class Access>
+// One queued state's coefficients, c_o w_f for parameter o of every row of family f; then
+// row_done(t) for position t, while its row's line is at hand.
+template <class Access, class RowDone>
 void write_state(const fw::Layout& L, const fw::FamilyWeights& weights, const std::uint32_t* idx,
-                 const std::array<double, kParamCount>& c, ParamRow* table) {
+                 const std::array<double, kParamCount>& c, ParamRow* table, RowDone row_done) {
   for (std::int32_t fi = 0; fi < L.family_count; ++fi) {
     const fw::FamilyLayout& f = L.families[static_cast<std::size_t>(fi)];
     const double w = weights.weight[static_cast<std::size_t>(fi)];
     const double cw[kParamCount] = {c[0] * w, c[1] * w, c[2] * w, c[3] * w, c[4] * w};
     const std::uint32_t end = f.first_feature + f.tilings;  // else reloaded after every atomic store
-    for (std::uint32_t t = f.first_feature; t < end; ++t) Access::add_row(table[idx[t]], cw);
+    for (std::uint32_t t = f.first_feature; t < end; ++t) {
+      Access::add_row(table[idx[t]], cw);
+      row_done(t);
+    }
   }
 }
 }  // namespace
 
 template <class Access>
-void DeferredTrace::write(ParamRow* table, std::uint32_t seq) const {
-  if (avx2_) return write_avx2(table, seq, std::is_same_v<Access, SharedAccess>);
-  write_state<Access>(*layout_, *weights_, state(seq), coefficient_[seq % slots_], table);
+void DeferredTrace::write(ParamRow* table, std::uint32_t seq, bool reset_run_ends) const {
+  if (avx2_) return write_avx2(table, seq, std::is_same_v<Access, SharedAccess>, reset_run_ends);
+  write_one<Access>(table, seq, reset_run_ends);
 }
 
-LANDER_AVX2 void DeferredTrace::write_avx2(ParamRow* table, std::uint32_t seq, bool shared) const {
+template <class Access>
+void DeferredTrace::write_one(ParamRow* table, std::uint32_t seq, bool reset_run_ends) const {
+  const std::uint32_t* idx = state(seq);
+  const std::array<double, kParamCount>& c = coefficient_[seq % slots_];
+  if (!reset_run_ends) return write_state<Access>(*layout_, *weights_, idx, c, table, [](std::uint32_t) {});
+  // A run ends where the next state's row differs (every run at the last state). The count bases
+  // copied into the closure: stores through them could alias this trace's members.
+  const std::uint32_t* after = seq + 1 < entered_ ? state(seq + 1) : nullptr;
+  write_state<Access>(*layout_, *weights_, idx, c, table,
+                      [after, idx, positions = position_base_, counts = count_base_, stride = run_stride_](std::uint32_t t) {
+                        if (after != nullptr && after[t] == idx[t]) return;
+                        const std::size_t at = static_cast<std::size_t>(idx[t]) * stride;
+                        *reinterpret_cast<std::uint16_t*>(positions + at) = RunOwner::kNone;
+                        *reinterpret_cast<std::uint32_t*>(counts + at) = 0;
+                      });
+}
+
+LANDER_AVX2 void DeferredTrace::write_avx2(ParamRow* table, std::uint32_t seq, bool shared, bool reset_run_ends) const {
   if (shared) {
-    write_state<SharedAccessVex>(*layout_, *weights_, state(seq), coefficient_[seq % slots_], table);
+    write_one<SharedAccessVex>(table, seq, reset_run_ends);
   } else {
-    write_state<PlainAccess>(*layout_, *weights_, state(seq), coefficient_[seq % slots_], table);
+    write_one<PlainAccess>(table, seq, reset_run_ends);
   }
 }
 
@@ -430,7 +451,7 @@ void DeferredTrace::evict_if_full(ParamRow* table) {
   if (!counts_in_rows()) {
     for (std::uint32_t i = 0; i < n; ++i) __builtin_prefetch(&run_count(old[changed_[i]]), 1);
   }
-  write<Access>(table, first_);
+  write<Access>(table, first_, false);
   --queued_;
   ++first_;  // remove_run() looks for the position's other runs in what remains
   for (std::uint32_t i = 0; i < n; ++i) remove_run(old[changed_[i]], changed_[i]);
@@ -463,7 +484,11 @@ void DeferredTrace::update(double g_critic, double g_thrust, double g_rcs) {
 
 template <class Access>
 void DeferredTrace::flush(ParamRow* table) {
-  for (std::uint32_t k = 0; k < queued_; ++k) write<Access>(table, first_ + k);
+  // The window's run counts are reset as its states are written (each run at its last state, its
+  // row's line then in cache), instead of by clear()'s second pass over those rows; nothing reads
+  // them in between. A state entered but not queued has no coefficients: clear() resets its runs.
+  for (std::uint32_t k = 0; k < queued_; ++k) write<Access>(table, first_ + k, true);
+  first_ += queued_;
   queued_ = 0;
   clear();
 }

@@ -344,11 +344,14 @@ class DeferredTrace {
   std::uint32_t changed_positions(const std::uint32_t* x, const std::uint32_t* other);
   void add_run(std::uint32_t row, std::uint32_t position);
   void remove_run(std::uint32_t row, std::uint32_t position);
+  // Writes queued state seq; reset_run_ends: and resets the run counts of the runs ending there.
   template <class Access>
-  void write(ParamRow* table, std::uint32_t seq) const;
+  void write(ParamRow* table, std::uint32_t seq, bool reset_run_ends) const;
+  template <class Access>
+  void write_one(ParamRow* table, std::uint32_t seq, bool reset_run_ends) const;
   void enter_rows(const ParamRow* table);
   void enter_rows_avx2(const ParamRow* table);  // enter_rows compiled for AVX2
-  void write_avx2(ParamRow* table, std::uint32_t seq, bool shared) const;  // write<Plain or SharedAccess>
+  void write_avx2(ParamRow* table, std::uint32_t seq, bool shared, bool reset_run_ends) const;  // write_one, AVX2
 
   const fw::Layout* layout_;
   const fw::FamilyWeights* weights_;
