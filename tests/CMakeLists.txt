@@ -40,6 +40,7 @@ catch_discover_tests(test_golden_O0 TEST_PREFIX "test_golden_O0: " PROPERTIES TI
 lander_test(test_baseline test_baseline.cpp)
 lander_test(test_learner test_learner.cpp)
 lander_test(test_controller test_controller.cpp)
+lander_test(test_math test_math.cpp)
 
 # Heap checks replace the global allocator, so they get an executable of their own.
 lander_test(test_no_heap test_no_heap.cpp)

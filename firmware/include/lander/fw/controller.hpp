@@ -179,8 +179,9 @@ class BasicController {
     return math::is_finite(c.thrust) && math::is_finite(c.rcs) ? Command{c.thrust, c.rcs, kControlOk} : kInitialFallback;
   }
 
-  // A draw from the policy: sigma from its logistic, mu clamped to 3 sigma beyond the bounds.
-  double sample(const ActionBounds& b, double mu_linear, double s_linear) {
+  // A draw from the policy: sigma from its logistic, mu clamped to 3 sigma beyond the bounds. Not
+  // inlined: the sampler's registers would otherwise cost the greedy path spills (M7: +74 a step).
+  [[gnu::noinline]] double sample(const ActionBounds& b, double mu_linear, double s_linear) {
     const double sigma = b.sigma_min + (b.sigma_max - b.sigma_min) / (1.0 + math::exp(-s_linear));
     const double mu = clamp(mu_linear, b.a_min - 3.0 * sigma, b.a_max + 3.0 * sigma);
     const double a =

@@ -26,26 +26,41 @@ inline constexpr double kInvLn2 = 1.44269504088896338700e+00;
 
 constexpr bool is_finite(double x) { return x - x == 0.0; }
 constexpr bool is_nan(double x) { return x != x; }
-constexpr double abs(double x) { return x < 0.0 ? -x : x; }
+constexpr double abs(double x) {  // the sign bit cleared: no branch
+  return std::bit_cast<double>(std::bit_cast<std::uint64_t>(x) & 0x7FFFFFFFFFFFFFFFULL);
+}
 
 // 2^k as a double for k in [-1022, 1023].
 constexpr double pow2i(int k) {
   return std::bit_cast<double>(static_cast<std::uint64_t>(k + 1023) << 52);
 }
 
-// Rounds to the nearest integer, halves away from zero (|x| < 2^52).
-constexpr double round_nearest(double x) {
-  const double shifted = x < 0.0 ? x - 0.5 : x + 0.5;
-  return static_cast<double>(static_cast<std::int64_t>(shifted));
+// One of two doubles by a mask of their bits, not a branch (compilers turn a ?: of doubles into one
+// on targets without a conditional move of floating-point registers, such as ARMv7-M).
+constexpr double select(bool c, double a, double b) {
+  const std::uint64_t m = 0 - static_cast<std::uint64_t>(c);
+  return std::bit_cast<double>((std::bit_cast<std::uint64_t>(a) & m) | (std::bit_cast<std::uint64_t>(b) & ~m));
 }
 
+// Rounds to the nearest integer, halves away from zero (|x| < 2^31: a 32-bit conversion, which
+// ARMv7-M and x86 do in one instruction, where a 64-bit one is a library call).
+constexpr double round_nearest(double x) {
+  const double shifted = select(x < 0.0, x - 0.5, x + 0.5);
+  return static_cast<double>(static_cast<std::int32_t>(shifted));
+}
+
+// exp, log and normal_cdf below take the same instruction path for every argument (the controller's
+// stochastic step is constant-path, SPEC 6): special cases are computed alongside and selected, not
+// branched to, conditions are combined with | rather than ||, and loops run a fixed count.
+
 constexpr double exp(double x) {
-  if (is_nan(x)) return x;
-  if (x > 709.782712893384) return kInf;
-  if (x < -745.1332191019412) return 0.0;
-  const double kd = round_nearest(x * kInvLn2);
+  // NaN and the saturated ranges are selected at the end; the polynomial runs on a clamped
+  // argument (a NaN must not reach the integer conversion).
+  const double xc = select(is_nan(x), 0.0, select(x > 709.782712893384, 709.782712893384,
+                                                  select(x < -745.1332191019412, -745.1332191019412, x)));
+  const double kd = round_nearest(xc * kInvLn2);
   const int k = static_cast<int>(kd);
-  const double r = (x - kd * kLn2Hi) - kd * kLn2Lo;  // |r| <= ln2/2
+  const double r = (xc - kd * kLn2Hi) - kd * kLn2Lo;  // |r| <= ln2/2
   // Taylor series of e^r to degree 13 (truncation error below 2^-60 on |r| <= 0.35).
   double p = 1.0 / 6227020800.0;
   constexpr double kInvFact[] = {1.0 / 479001600.0, 1.0 / 39916800.0, 1.0 / 3628800.0, 1.0 / 362880.0,
@@ -53,27 +68,22 @@ constexpr double exp(double x) {
                                  1.0 / 24.0,        1.0 / 6.0,        0.5,              1.0,
                                  1.0};
   for (double c : kInvFact) p = p * r + c;
-  if (k >= -1022 && k <= 1023) return p * pow2i(k);
-  const int half = k / 2;  // outside the normal range: scale in two exact steps
-  return (p * pow2i(half)) * pow2i(k - half);
+  // 2^k in two exact steps: the one rounding of p 2^k wherever the result is subnormal or beyond
+  // 2^1023, and exact (the same bits as one step) everywhere else.
+  const int half = k / 2;
+  const double scaled = (p * pow2i(half)) * pow2i(k - half);
+  return select(is_nan(x), x, select(x > 709.782712893384, kInf, select(x < -745.1332191019412, 0.0, scaled)));
 }
 
 constexpr double log(double x) {
-  if (is_nan(x) || x < 0.0) return kNaN;
-  if (x == 0.0) return -kInf;
-  if (x == kInf) return kInf;
-  int e = 0;
-  if (x < 0x1.0p-1022) {  // subnormal: normalise first
-    x *= 0x1.0p54;
-    e = -54;
-  }
-  const std::uint64_t bits = std::bit_cast<std::uint64_t>(x);
-  e += static_cast<int>((bits >> 52) & 0x7FF) - 1023;
+  const bool subnormal = x < 0x1.0p-1022;  // normalised first (negative, zero: selected away below)
+  const double xn = select(subnormal, x * 0x1.0p54, x);
+  const std::uint64_t bits = std::bit_cast<std::uint64_t>(xn);
+  int e = static_cast<int>((bits >> 52) & 0x7FF) - 1023 - 54 * static_cast<int>(subnormal);
   double m = std::bit_cast<double>((bits & 0x000FFFFFFFFFFFFFULL) | 0x3FF0000000000000ULL);  // [1, 2)
-  if (m > 1.4142135623730951) {
-    m *= 0.5;
-    ++e;
-  }
+  const bool upper = m > 1.4142135623730951;
+  m = select(upper, m * 0.5, m);
+  e += static_cast<int>(upper);
   // log m = 2 atanh(s), s = (m - 1)/(m + 1), |s| <= 0.1716: the odd series to s^23.
   const double s = (m - 1.0) / (m + 1.0);
   const double s2 = s * s;
@@ -81,49 +91,45 @@ constexpr double log(double x) {
   for (int n = 21; n >= 1; n -= 2) series = series * s2 + 1.0 / n;
   const double log_m = 2.0 * s * series;
   const double de = static_cast<double>(e);
-  return de * kLn2Hi + (de * kLn2Lo + log_m);
+  const double finite = de * kLn2Hi + (de * kLn2Lo + log_m);
+  return select(is_nan(x) | (x < 0.0), kNaN, select(x == 0.0, -kInf, select(x == kInf, kInf, finite)));
 }
 
 // Standard normal density.
 constexpr double normal_pdf(double x) { return kInvSqrt2Pi * exp(-0.5 * (x * x)); }
 
 // Standard normal distribution function. |x| <= 3: Marsaglia's series
-// Phi(x) = 1/2 + phi(x) (x + x^3/3 + x^5/(3*5) + ...); beyond, the Laplace continued fraction of the
-// Mills ratio, evaluated by the modified Lentz method. Loops are bounded.
+// Phi(x) = 1/2 + phi(x) (x + x^3/3 + x^5/(3*5) + ...), a fixed 40 terms, its sum frozen from the
+// term that no longer changes it (at most 32 on [-3, 3]: the bits of an early exit). Beyond: the
+// Laplace continued fraction of the Mills ratio, evaluated backward from a fixed depth of 64 (at
+// t >= 3 its truncation is far below an ulp; within 0.5 ulp where the forward Lentz method this
+// replaced was off by up to 9). Both are computed for every x, on arguments clamped into their
+// ranges, and one is selected (tests/test_math.cpp checks the counts, the bits and the accuracy).
+inline constexpr int kCdfSeriesTerms = 40;
+inline constexpr int kCdfFractionDepth = 64;
+
 constexpr double normal_cdf(double x) {
-  if (is_nan(x)) return x;
-  if (x < -38.5) return 0.0;
-  if (x > 38.5) return 1.0;
   const double ax = abs(x);
-  if (ax <= 3.0) {
-    double term = x;
-    double sum = x;
-    const double x2 = x * x;
-    for (int n = 1; n < 200; ++n) {
-      term *= x2 / (2 * n + 1);
-      const double next = sum + term;
-      if (next == sum) break;
-      sum = next;
-    }
-    return 0.5 + sum * normal_pdf(x);
+  const double pdf = normal_pdf(x);  // = phi(|x|)
+  const double xs = select(ax <= 3.0, x, 0.0);  // NaN included: the series gets a harmless 0
+  double term = xs;
+  double sum = xs;
+  const double x2 = xs * xs;
+  bool done = false;
+  for (int n = 1; n <= kCdfSeriesTerms; ++n) {
+    term *= x2 / (2 * n + 1);
+    const double next = sum + term;
+    done = done | (next == sum);
+    sum = select(done, sum, next);
   }
-  // Mills ratio R(t) = 1/(t + 1/(t + 2/(t + 3/(t + ...)))), tail = phi(t) R(t).
-  constexpr double kTiny = 1e-300;
-  double f = ax;
-  double c = ax;
-  double d = 0.0;
-  for (int n = 1; n < 500; ++n) {
-    d = ax + n * d;
-    if (d == 0.0) d = kTiny;
-    c = ax + n / c;
-    if (c == 0.0) c = kTiny;
-    d = 1.0 / d;
-    const double delta = c * d;
-    f *= delta;
-    if (abs(delta - 1.0) < 1e-16) break;
-  }
-  const double tail = normal_pdf(ax) / f;
-  return x < 0.0 ? tail : 1.0 - tail;
+  const double central = 0.5 + sum * pdf;
+  // 1/R(t) = t + 1/(t + 2/(t + 3/(t + ...))), tail = phi(t) R(t).
+  const double t = select((ax > 3.0) & (ax <= 38.5), ax, 3.0);
+  double f = t;
+  for (int n = kCdfFractionDepth; n >= 1; --n) f = t + n / f;
+  const double tail = pdf / f;
+  const double outer = select(x < 0.0, tail, 1.0 - tail);
+  return select(is_nan(x), x, select(x < -38.5, 0.0, select(x > 38.5, 1.0, select(ax <= 3.0, central, outer))));
 }
 
 // The elementary functions the shared templates (inverse_normal_cdf, the truncated normal) need,
@@ -137,11 +143,11 @@ struct Portable {
 };
 
 // Inverse of the standard normal distribution function: Acklam's rational approximation (relative
-// error 1.15e-9), then Halley steps on Phi(x) - p. p outside (0, 1) gives -inf/+inf/NaN.
+// error 1.15e-9), then Halley steps on Phi(x) - p. p outside (0, 1) gives -inf/+inf/NaN. Like the
+// functions above, one path for every p: both regions computed, one selected; a Halley step that
+// cannot be taken (phi(x) below 1e-300) leaves x, and so the next one, unchanged.
 template <class M>
 double inverse_normal_cdf(double p) {
-  if (!(p > 0.0)) return p == 0.0 ? -kInf : kNaN;
-  if (!(p < 1.0)) return p == 1.0 ? kInf : kNaN;
   constexpr double a[] = {-3.969683028665376e+01, 2.209460984245205e+02, -2.759285104469687e+02,
                           1.383577518672690e+02,  -3.066479806614716e+01, 2.506628277459239e+00};
   constexpr double b[] = {-5.447609879822406e+01, 1.615858368580409e+02, -1.556989798598866e+02,
@@ -151,27 +157,31 @@ double inverse_normal_cdf(double p) {
   constexpr double d[] = {7.784695709041462e-03, 3.224671290700398e-01, 2.445134137142996e+00,
                           3.754408661907416e+00};
   constexpr double kLow = 0.02425;
-  double x;
-  if (p < kLow || p > 1.0 - kLow) {
-    const double q = M::sqrt(-2.0 * M::log(p < kLow ? p : 1.0 - p));
-    x = (((((c[0] * q + c[1]) * q + c[2]) * q + c[3]) * q + c[4]) * q + c[5]) /
-        ((((d[0] * q + d[1]) * q + d[2]) * q + d[3]) * q + 1.0);
-    if (p > kLow) x = -x;
-  } else {
-    const double q = p - 0.5;
-    const double r = q * q;
-    x = (((((a[0] * r + a[1]) * r + a[2]) * r + a[3]) * r + a[4]) * r + a[5]) * q /
-        (((((b[0] * r + b[1]) * r + b[2]) * r + b[3]) * r + b[4]) * r + 1.0);
-  }
-  // Halley refinement, in the tail that keeps the residual small (Phi(x) near 1 loses digits).
+  const bool inside = (p > 0.0) & (p < 1.0);  // NaN: false
+  const double pp = select(inside, p, 0.5);
+  const bool low = pp < kLow;
+  const bool in_tail = low | (pp > 1.0 - kLow);
+  // The tail's q for a central p is computed too (from the nearer tail's probability, >= kLow).
+  const double q_tail = M::sqrt(-2.0 * M::log(select(low, pp, 1.0 - pp)));
+  const double x_tail = (((((c[0] * q_tail + c[1]) * q_tail + c[2]) * q_tail + c[3]) * q_tail + c[4]) * q_tail + c[5]) /
+                        ((((d[0] * q_tail + d[1]) * q_tail + d[2]) * q_tail + d[3]) * q_tail + 1.0);
+  const double q = pp - 0.5;
+  const double r = q * q;
+  const double x_central = (((((a[0] * r + a[1]) * r + a[2]) * r + a[3]) * r + a[4]) * r + a[5]) * q /
+                           (((((b[0] * r + b[1]) * r + b[2]) * r + b[3]) * r + b[4]) * r + 1.0);
+  double x = select(in_tail, select(pp > kLow, -x_tail, x_tail), x_central);
+  // Halley refinement, in the tail that keeps the residual small (Phi(x) near 1 loses digits):
+  // Phi(-|x|) serves both sides.
+  bool stopped = false;
   for (int step = 0; step < 2; ++step) {
     const double pdf = M::pdf(x);
-    if (!(pdf > 1e-300)) break;
-    const double err = x <= 0.0 ? M::cdf(x) - p : (1.0 - p) - M::cdf(-x);
+    stopped = stopped | !(pdf > 1e-300);
+    const double lower = M::cdf(-abs(x));
+    const double err = select(x <= 0.0, lower - pp, (1.0 - pp) - lower);
     const double u = err / pdf;
-    x -= u / (1.0 + 0.5 * x * u);
+    x = select(stopped, x, x - u / (1.0 + 0.5 * x * u));
   }
-  return x;
+  return select(inside, x, select(p == 0.0, -kInf, select(p == 1.0, kInf, kNaN)));
 }
 
 }  // namespace lander::fw::math

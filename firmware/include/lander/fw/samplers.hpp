@@ -25,24 +25,30 @@ struct TruncatedNormal {
   double mu, sigma, lo, hi;
   bool truncated;  // false: the plain normal (the environment clips)
   double alpha, beta;  // standardised bounds
+  bool upper;      // alpha > 0: the distribution is worked in its mirror image (lower tails)
+  double start;    // Phi(alpha), or Phi(-beta) when upper: where the inverse-CDF sample starts
   double mass;     // Z = Phi(beta) - Phi(alpha)
   double g_mu;     // (phi(beta) - phi(alpha)) / Z
   double g_sigma;  // (beta phi(beta) - alpha phi(alpha)) / Z, 0 if not finite
 
+  // One path for every (mu, sigma) (the controller's stochastic step, SPEC 6): the side is selected,
+  // not branched on. (Whether the policy is truncated is its configuration, not an input.)
   TruncatedNormal(double mu_, double sigma_, double lo_, double hi_, bool truncated_)
-      : mu(mu_), sigma(sigma_), lo(lo_), hi(hi_), truncated(truncated_), alpha(0), beta(0), mass(1),
-        g_mu(0), g_sigma(0) {
+      : mu(mu_), sigma(sigma_), lo(lo_), hi(hi_), truncated(truncated_), alpha(0), beta(0), upper(false),
+        start(0), mass(1), g_mu(0), g_sigma(0) {
     if (!truncated) return;
     alpha = (lo - mu) / sigma;
     beta = (hi - mu) / sigma;
     // Differences of Phi lose digits near 1: use the lower tail of whichever side is closer.
-    mass = alpha > 0.0 ? M::cdf(-alpha) - M::cdf(-beta) : M::cdf(beta) - M::cdf(alpha);
+    upper = alpha > 0.0;
+    start = M::cdf(math::select(upper, -beta, alpha));
+    mass = M::cdf(math::select(upper, -alpha, beta)) - start;
     const double pa = M::pdf(alpha);
     const double pb = M::pdf(beta);
     g_mu = (pb - pa) / mass;
     g_sigma = (beta * pb - alpha * pa) / mass;
-    if (!math::is_finite(g_sigma)) g_sigma = 0.0;
-    if (!math::is_finite(g_mu)) g_mu = 0.0;
+    g_sigma = math::select(math::is_finite(g_sigma), g_sigma, 0.0);
+    g_mu = math::select(math::is_finite(g_mu), g_mu, 0.0);
   }
 
   // Variance of the distribution: sigma^2 (1 - g_sigma - g_mu^2).
@@ -56,16 +62,12 @@ struct TruncatedNormal {
     return (z * z - 1.0 + g_sigma) / sigma;
   }
 
-  // Inverse-CDF sample from one uniform u in (0, 1).
+  // Inverse-CDF sample from one uniform u in (0, 1); when upper, the mirror image's sample mirrored
+  // back (mu + (-sigma) z is mu - sigma z exactly).
   double sample(double u) const {
     if (!truncated) return mu + sigma * math::inverse_normal_cdf<M>(u);
-    double a;
-    if (alpha > 0.0) {  // upper tail: sample the mirror image in the lower tail
-      a = mu - sigma * math::inverse_normal_cdf<M>(M::cdf(-beta) + u * mass);
-    } else {
-      a = mu + sigma * math::inverse_normal_cdf<M>(M::cdf(alpha) + u * mass);
-    }
-    return a < lo ? lo : (a > hi ? hi : a);
+    const double a = mu + math::select(upper, -sigma, sigma) * math::inverse_normal_cdf<M>(start + u * mass);
+    return math::select(a < lo, lo, math::select(a > hi, hi, a));
   }
 };
 
