@@ -19,7 +19,8 @@ using lander::fw::Rng;
 
 namespace {
 
-// The branching forms, as they were before the functions became constant-path.
+// The branching forms, as they were before the functions became constant-path (the polynomial cores
+// and coefficients are shared: what is compared is the branching).
 namespace early_exit {
 using math::abs;
 using math::is_nan;
@@ -33,12 +34,7 @@ double exp(double x) {
   const double kd = math::round_nearest(x * math::kInvLn2);
   const int k = static_cast<int>(kd);
   const double r = (x - kd * math::kLn2Hi) - kd * math::kLn2Lo;
-  double p = 1.0 / 6227020800.0;
-  constexpr double kInvFact[] = {1.0 / 479001600.0, 1.0 / 39916800.0, 1.0 / 3628800.0, 1.0 / 362880.0,
-                                 1.0 / 40320.0,     1.0 / 5040.0,     1.0 / 720.0,      1.0 / 120.0,
-                                 1.0 / 24.0,        1.0 / 6.0,        0.5,              1.0,
-                                 1.0};
-  for (double c : kInvFact) p = p * r + c;
+  const double p = math::exp_taylor(r);
   if (k >= -1022 && k <= 1023) return p * math::pow2i(k);
   const int half = k / 2;
   return (p * math::pow2i(half)) * math::pow2i(k - half);
@@ -60,11 +56,7 @@ double log(double x) {
     m *= 0.5;
     ++e;
   }
-  const double s = (m - 1.0) / (m + 1.0);
-  const double s2 = s * s;
-  double series = 1.0 / 23.0;
-  for (int n = 21; n >= 1; n -= 2) series = series * s2 + 1.0 / n;
-  const double log_m = 2.0 * s * series;
+  const double log_m = math::log_near_one(m);
   const double de = static_cast<double>(e);
   return de * math::kLn2Hi + (de * math::kLn2Lo + log_m);
 }
@@ -124,15 +116,7 @@ double inverse_normal_cdf(double p) {
   using M = Math;
   if (!(p > 0.0)) return p == 0.0 ? -kInf : kNaN;
   if (!(p < 1.0)) return p == 1.0 ? kInf : kNaN;
-  constexpr double a[] = {-3.969683028665376e+01, 2.209460984245205e+02, -2.759285104469687e+02,
-                          1.383577518672690e+02,  -3.066479806614716e+01, 2.506628277459239e+00};
-  constexpr double b[] = {-5.447609879822406e+01, 1.615858368580409e+02, -1.556989798598866e+02,
-                          6.680131188771972e+01, -1.328068155288572e+01};
-  constexpr double c[] = {-7.784894002430293e-03, -3.223964580411365e-01, -2.400758277161838e+00,
-                          -2.549732539343734e+00, 4.374664141464968e+00,  2.938163982698783e+00};
-  constexpr double d[] = {7.784695709041462e-03, 3.224671290700398e-01, 2.445134137142996e+00,
-                          3.754408661907416e+00};
-  constexpr double kLow = 0.02425;
+  using math::acklam::a, math::acklam::b, math::acklam::c, math::acklam::d, math::acklam::kLow;
   double x;
   if (p < kLow || p > 1.0 - kLow) {
     const double q = M::sqrt(-2.0 * M::log(p < kLow ? p : 1.0 - p));

@@ -53,6 +53,27 @@ constexpr double round_nearest(double x) {
 // stochastic step is constant-path, SPEC 6): special cases are computed alongside and selected, not
 // branched to, conditions are combined with | rather than ||, and loops run a fixed count.
 
+// e^r for |r| <= ln2/2: its Taylor series to degree 13 (truncation error below 2^-60 on |r| <= 0.35).
+constexpr double exp_taylor(double r) {
+  double p = 1.0 / 6227020800.0;
+  constexpr double kInvFact[] = {1.0 / 479001600.0, 1.0 / 39916800.0, 1.0 / 3628800.0, 1.0 / 362880.0,
+                                 1.0 / 40320.0,     1.0 / 5040.0,     1.0 / 720.0,      1.0 / 120.0,
+                                 1.0 / 24.0,        1.0 / 6.0,        0.5,              1.0,
+                                 1.0};
+  for (double c : kInvFact) p = p * r + c;
+  return p;
+}
+
+// log m for m in [sqrt(2)/2, sqrt(2)]: 2 atanh(s), s = (m - 1)/(m + 1), |s| <= 0.1716, the odd
+// series to s^23.
+constexpr double log_near_one(double m) {
+  const double s = (m - 1.0) / (m + 1.0);
+  const double s2 = s * s;
+  double series = 1.0 / 23.0;
+  for (int n = 21; n >= 1; n -= 2) series = series * s2 + 1.0 / n;
+  return 2.0 * s * series;
+}
+
 constexpr double exp(double x) {
   // NaN and the saturated ranges are selected at the end; the polynomial runs on a clamped
   // argument (a NaN must not reach the integer conversion).
@@ -61,13 +82,7 @@ constexpr double exp(double x) {
   const double kd = round_nearest(xc * kInvLn2);
   const int k = static_cast<int>(kd);
   const double r = (xc - kd * kLn2Hi) - kd * kLn2Lo;  // |r| <= ln2/2
-  // Taylor series of e^r to degree 13 (truncation error below 2^-60 on |r| <= 0.35).
-  double p = 1.0 / 6227020800.0;
-  constexpr double kInvFact[] = {1.0 / 479001600.0, 1.0 / 39916800.0, 1.0 / 3628800.0, 1.0 / 362880.0,
-                                 1.0 / 40320.0,     1.0 / 5040.0,     1.0 / 720.0,      1.0 / 120.0,
-                                 1.0 / 24.0,        1.0 / 6.0,        0.5,              1.0,
-                                 1.0};
-  for (double c : kInvFact) p = p * r + c;
+  const double p = exp_taylor(r);
   // 2^k in two exact steps: the one rounding of p 2^k wherever the result is subnormal or beyond
   // 2^1023, and exact (the same bits as one step) everywhere else.
   const int half = k / 2;
@@ -84,12 +99,7 @@ constexpr double log(double x) {
   const bool upper = m > 1.4142135623730951;
   m = select(upper, m * 0.5, m);
   e += static_cast<int>(upper);
-  // log m = 2 atanh(s), s = (m - 1)/(m + 1), |s| <= 0.1716: the odd series to s^23.
-  const double s = (m - 1.0) / (m + 1.0);
-  const double s2 = s * s;
-  double series = 1.0 / 23.0;
-  for (int n = 21; n >= 1; n -= 2) series = series * s2 + 1.0 / n;
-  const double log_m = 2.0 * s * series;
+  const double log_m = log_near_one(m);
   const double de = static_cast<double>(e);
   const double finite = de * kLn2Hi + (de * kLn2Lo + log_m);
   return select(is_nan(x) | (x < 0.0), kNaN, select(x == 0.0, -kInf, select(x == kInf, kInf, finite)));
@@ -146,17 +156,21 @@ struct Portable {
 // error 1.15e-9), then Halley steps on Phi(x) - p. p outside (0, 1) gives -inf/+inf/NaN. Like the
 // functions above, one path for every p: both regions computed, one selected; a Halley step that
 // cannot be taken (phi(x) below 1e-300) leaves x, and so the next one, unchanged.
+namespace acklam {  // the approximation's coefficients: central a/b, tails c/d, the tails below kLow
+inline constexpr double a[] = {-3.969683028665376e+01, 2.209460984245205e+02, -2.759285104469687e+02,
+                               1.383577518672690e+02,  -3.066479806614716e+01, 2.506628277459239e+00};
+inline constexpr double b[] = {-5.447609879822406e+01, 1.615858368580409e+02, -1.556989798598866e+02,
+                               6.680131188771972e+01, -1.328068155288572e+01};
+inline constexpr double c[] = {-7.784894002430293e-03, -3.223964580411365e-01, -2.400758277161838e+00,
+                               -2.549732539343734e+00, 4.374664141464968e+00,  2.938163982698783e+00};
+inline constexpr double d[] = {7.784695709041462e-03, 3.224671290700398e-01, 2.445134137142996e+00,
+                               3.754408661907416e+00};
+inline constexpr double kLow = 0.02425;
+}  // namespace acklam
+
 template <class M>
 double inverse_normal_cdf(double p) {
-  constexpr double a[] = {-3.969683028665376e+01, 2.209460984245205e+02, -2.759285104469687e+02,
-                          1.383577518672690e+02,  -3.066479806614716e+01, 2.506628277459239e+00};
-  constexpr double b[] = {-5.447609879822406e+01, 1.615858368580409e+02, -1.556989798598866e+02,
-                          6.680131188771972e+01, -1.328068155288572e+01};
-  constexpr double c[] = {-7.784894002430293e-03, -3.223964580411365e-01, -2.400758277161838e+00,
-                          -2.549732539343734e+00, 4.374664141464968e+00,  2.938163982698783e+00};
-  constexpr double d[] = {7.784695709041462e-03, 3.224671290700398e-01, 2.445134137142996e+00,
-                          3.754408661907416e+00};
-  constexpr double kLow = 0.02425;
+  using acklam::a, acklam::b, acklam::c, acklam::d, acklam::kLow;
   const bool inside = (p > 0.0) & (p < 1.0);  // NaN: false
   const double pp = select(inside, p, 0.5);
   const bool low = pp < kLow;
