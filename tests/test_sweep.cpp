@@ -571,6 +571,24 @@ TEST_CASE("lander report of run directories: one run, several side by side, one 
   CHECK(j["variants"][1]["final_cumulative_return"]["mean"].get<double>() == Approx(b_total).epsilon(1e-12));
   CHECK(read_text_file(both / "curves.csv").find("\nrun-2,100,1,") != std::string::npos);
 
+  // Runs whose directories share a name are told apart by their parents: x/s1 and y/s1.
+  for (const char* parent : {"x", "y"}) {
+    fs::create_directories(tmp.path / parent);
+    fs::copy(a, tmp.path / parent / "s1", fs::copy_options::recursive);
+  }
+  r = sh(lander_cmd("report " + shell_quote((tmp.path / "x" / "s1").string()) + " " +
+                    shell_quote((tmp.path / "y" / "s1").string() + "/") + " --no-figures --out " +
+                    shell_quote((tmp.path / "xy").string())),
+         tmp.path);
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  j = nlohmann::json::parse(read_text_file(tmp.path / "xy" / "report.json"));
+  REQUIRE(j["variants"].size() == 2);
+  CHECK(j["variants"][0]["label"] == "x/s1");
+  CHECK(j["variants"][1]["label"] == "y/s1");
+  CHECK(j["variants"][0]["name"] == "x-s1");
+  CHECK(j["variants"][1]["name"] == "y-s1");
+
   // A run still training (no summary.json yet, a row cut short) is read as far as it got.
   fs::remove(b / "summary.json");
   { std::ofstream(b / "episodes.csv", std::ios::app) << "101,-0.5,cra"; }

@@ -308,22 +308,51 @@ Report build_report(const fs::path& dir, const ReportOptions& options) {
 
 bool is_run_directory(const fs::path& dir) { return fs::is_regular_file(dir / "episodes.csv"); }
 
+namespace {
+// Each run's label: the fewest trailing components of its path that tell it from the other runs
+// ("a/s1" and "b/s1", where the last component alone would be "s1" twice); the whole path if none do.
+std::vector<std::string> run_labels(const std::vector<fs::path>& dirs) {
+  std::vector<std::vector<std::string>> parts;  // components, last first
+  for (const fs::path& dir : dirs) {
+    std::vector<std::string> p;
+    for (const fs::path& c : fs::absolute(dir).lexically_normal())
+      if (!c.empty() && c != "/") p.insert(p.begin(), c.string());  // "runs/a/" ends in an empty one
+    parts.push_back(std::move(p));
+  }
+  const auto suffix = [](const std::vector<std::string>& p, std::size_t k) {
+    std::string out;
+    for (std::size_t i = std::min(k, p.size()); i-- > 0;) out += out.empty() ? p[i] : "/" + p[i];
+    return out;
+  };
+  std::vector<std::string> labels;
+  for (std::size_t i = 0; i < dirs.size(); ++i) {
+    std::size_t k = 1;
+    const auto clashes = [&](std::size_t depth) {
+      for (std::size_t j = 0; j < dirs.size(); ++j)
+        if (j != i && suffix(parts[j], depth) == suffix(parts[i], depth)) return true;
+      return false;
+    };
+    while (k < parts[i].size() && clashes(k)) ++k;
+    labels.push_back(parts[i].empty() ? dirs[i].string() : suffix(parts[i], k));
+  }
+  return labels;
+}
+}  // namespace
+
 Report build_run_report(const std::vector<fs::path>& dirs, const ReportOptions& options) {
   check_options(options);
   if (dirs.empty()) throw std::invalid_argument("no run directory given");
-  const auto shown = [](const fs::path& dir) {
-    const std::string name = dir.filename().string();
-    return name.empty() ? dir.parent_path().filename().string() : name;  // "runs/a/" is "a"
-  };
+  const std::vector<std::string> labels = run_labels(dirs);
   Report rep;
-  rep.title = dirs.size() == 1 ? shown(dirs[0]) : std::to_string(dirs.size()) + " runs";
+  rep.title = dirs.size() == 1 ? labels[0] : std::to_string(dirs.size()) + " runs";
   std::uint64_t shortest = UINT64_MAX, longest = 0;
   for (std::size_t i = 0; i < dirs.size(); ++i) {
     const fs::path& dir = dirs[i];
     if (!is_run_directory(dir)) throw std::invalid_argument(neither(dir));
     ReportVariant v;
-    v.label = shown(dir);
+    v.label = labels[i];
     v.name = v.label;
+    std::replace(v.name.begin(), v.name.end(), '/', '-');  // a file and column name: "a-s1"
     const auto taken = [&rep](const std::string& n) {
       return std::any_of(rep.variants.begin(), rep.variants.end(), [&n](const ReportVariant& o) { return o.name == n; });
     };
