@@ -152,10 +152,6 @@ struct Portable {
   static constexpr double cdf(double x) { return normal_cdf(x); }
 };
 
-// Inverse of the standard normal distribution function: Acklam's rational approximation (relative
-// error 1.15e-9), then Halley steps on Phi(x) - p. p outside (0, 1) gives -inf/+inf/NaN. Like the
-// functions above, one path for every p: both regions computed, one selected; a Halley step that
-// cannot be taken (phi(x) below 1e-300) leaves x, and so the next one, unchanged.
 namespace acklam {  // the approximation's coefficients: central a/b, tails c/d, the tails below kLow
 inline constexpr double a[] = {-3.969683028665376e+01, 2.209460984245205e+02, -2.759285104469687e+02,
                                1.383577518672690e+02,  -3.066479806614716e+01, 2.506628277459239e+00};
@@ -168,6 +164,10 @@ inline constexpr double d[] = {7.784695709041462e-03, 3.224671290700398e-01, 2.4
 inline constexpr double kLow = 0.02425;
 }  // namespace acklam
 
+// Inverse of the standard normal distribution function: Acklam's rational approximation (relative
+// error 1.15e-9), then Halley steps on Phi(x) - p. p outside (0, 1) gives -inf/+inf/NaN. Like the
+// functions above, one path for every p: both regions computed, one selected; a Halley step that
+// cannot be taken (phi(x) below 1e-300) leaves x, and so the next one, unchanged.
 template <class M>
 double inverse_normal_cdf(double p) {
   using acklam::a, acklam::b, acklam::c, acklam::d, acklam::kLow;
