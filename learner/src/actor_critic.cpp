@@ -256,10 +256,7 @@ void DeferredTrace::place_run_counts(ParamRow* table, int slot) {
 
 void DeferredTrace::clear() {
   // Every run's row appears at the run's last state: resetting those rows empties the counts.
-  const auto reset = [this](std::uint32_t row) {
-    run_position(row) = kNone;
-    run_count(row) = 0;
-  };
+  const auto reset = count_reset();
   for (std::uint32_t seq = first_; seq < entered_; ++seq) {
     const std::uint32_t* x = state(seq);
     if (seq + 1 == entered_) {
@@ -420,16 +417,11 @@ void DeferredTrace::write_one(ParamRow* table, std::uint32_t seq, bool reset_run
   const std::uint32_t* idx = state(seq);
   const std::array<double, kParamCount>& c = coefficient_[seq % slots_];
   if (!reset_run_ends) return write_state<Access>(*layout_, *weights_, idx, c, table, [](std::uint32_t) {});
-  // A run ends where the next state's row differs (every run at the last state). The count bases
-  // copied into the closure: stores through them could alias this trace's members.
+  // A run ends where the next state's row differs (every run at the last state).
   const std::uint32_t* after = seq + 1 < entered_ ? state(seq + 1) : nullptr;
-  write_state<Access>(*layout_, *weights_, idx, c, table,
-                      [after, idx, positions = position_base_, counts = count_base_, stride = run_stride_](std::uint32_t t) {
-                        if (after != nullptr && after[t] == idx[t]) return;
-                        const std::size_t at = static_cast<std::size_t>(idx[t]) * stride;
-                        *reinterpret_cast<std::uint16_t*>(positions + at) = RunOwner::kNone;
-                        *reinterpret_cast<std::uint32_t*>(counts + at) = 0;
-                      });
+  write_state<Access>(*layout_, *weights_, idx, c, table, [after, idx, reset = count_reset()](std::uint32_t t) {
+    if (after == nullptr || after[t] != idx[t]) reset(idx[t]);
+  });
 }
 
 LANDER_AVX2 void DeferredTrace::write_avx2(ParamRow* table, std::uint32_t seq, bool shared, bool reset_run_ends) const {

@@ -371,6 +371,15 @@ class DeferredTrace {
   std::uint32_t& run_count(std::uint32_t row) {
     return *reinterpret_cast<std::uint32_t*>(count_base_ + static_cast<std::size_t>(row) * run_stride_);
   }
+  // Empties a row's run counts. The bases are copied into the closure: stores through the member
+  // pointers could alias this trace's members, which would then be reloaded after every store.
+  auto count_reset() const {
+    return [positions = position_base_, counts = count_base_, stride = run_stride_](std::uint32_t row) {
+      const std::size_t at = static_cast<std::size_t>(row) * stride;
+      *reinterpret_cast<std::uint16_t*>(positions + at) = RunOwner::kNone;
+      *reinterpret_cast<std::uint32_t*>(counts + at) = 0;
+    };
+  }
   // In a row the counts ride on the line fetched for the row's values; an array needs its own fetch.
   bool counts_in_rows() const { return run_stride_ == sizeof(ParamRow); }
   std::unique_ptr<RunOwner, HugeFree> own_counts_;  // when not in the table
