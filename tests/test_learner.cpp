@@ -649,3 +649,37 @@ TEST_CASE("deferred writes learn what the plain queue update learns, episode by 
   CHECK(worst_roundings <= 4.0);
   CHECK(b.max_overlap_error() < 1e-9);
 }
+
+TEST_CASE("a Hogwild agent alone learns what a one-worker agent learns") {
+  // A Hogwild agent reads V(s) and the actors at s again after the step (other workers may have
+  // written). Alone on its table, its re-reads and its atomic accesses must give back what a
+  // one-worker agent uses, to round-off: in lockstep episodes (the table and the random state
+  // copied before each) both follow the same trajectories.
+  fw::TileCoderConfig cfg = fw::kPaperConfig;
+  cfg.hash_bits = 20;
+  const TileCoder coder(cfg);
+  const AgentOptions opt;
+  ParameterTable ta(coder.layout().table_size, coder.weights().sum, opt);
+  ParameterTable tb(coder.layout().table_size, coder.weights().sum, opt);
+  Agent<PlainAccess> a(coder, ta.data(), opt, 11);
+  Agent<SharedAccess> b(coder, tb.data(), opt, 11);
+  REQUIRE(b.scheme() == Agent<SharedAccess>::Scheme::deferred);
+  sim::Episode ea, eb;
+  for (int i = 0; i < 1500; ++i) a.run_episode(ea);
+
+  std::int64_t decisions = 0;
+  double worst_return = 0;
+  for (int i = 0; i < 40; ++i) {
+    std::memcpy(tb.data(), ta.data(), sizeof(ParamRow) * ta.size());
+    b.rng() = a.rng();
+    const EpisodeRecord ra = a.run_episode(ea);
+    const EpisodeRecord rb = b.run_episode(eb);
+    REQUIRE(ra.decisions == rb.decisions);
+    REQUIRE(ra.outcome == rb.outcome);
+    decisions += ra.decisions;
+    worst_return = std::max(worst_return, std::abs(ra.ret - rb.ret));
+  }
+  INFO("decisions " << decisions << " worst return difference " << worst_return);
+  CHECK(decisions > 300);
+  CHECK(worst_return < 1e-6);
+}
