@@ -3,8 +3,10 @@
 # replays (docs/reliability.md): any invalid access, use of uninitialised memory or leak fails it.
 #   tests/valgrind.sh [BUILD_DIR]   (default build/release; a gcc or clang build without sanitizers)
 # Skipped under valgrind, each covered natively and under ASan+UBSan instead:
-#   test_learner's four training runs (one worker, smoke run, two workers, the deferred lockstep):
-#     5-10 s each natively, many minutes under valgrind's ~50x slowdown;
+#   test_learner's five training runs (one worker, smoke run, two workers, the deferred lockstep,
+#     the lone Hogwild agent's lockstep): 0.5-10 s each natively, minutes under valgrind's ~50x
+#     slowdown;
+#   test_math: 2.9 s of arithmetic over 10^6 arguments natively, no memory of its own to check;
 #   test_reliability's 10^6-observation property test: same reason (its corruption matrices run);
 #   test_crash_safety: it runs `lander` in child processes and kills them; valgrind would only see
 #     the parent's fork/exec and waits (the checkpoint I/O itself runs here in test_learner).
@@ -26,7 +28,7 @@ cases=(
   "test_controller||"
   "test_baseline||"
   "test_no_heap||"
-  "test_learner|~one worker*;~a smoke run learns*;~several workers share*;~deferred writes learn*|"
+  "test_learner|~one worker*;~a smoke run learns*;~several workers share*;~deferred writes learn*;~a Hogwild agent alone*|"
   "test_reliability|~[heavy]|"
   "fuzz/fuzz_blob_replay||$corpus/blob"
   "fuzz/fuzz_config_replay||$corpus/config"
