@@ -36,6 +36,19 @@ std::filesystem::path temp_dir(const std::string& name) {
 // One rounding to f32 moves a value by at most this fraction of it (the table's weights are f32).
 constexpr double kF32Rounding = 0x1p-24;
 
+// The paper's tile coder on a 2^20 table, where agents defer their writes, and two fresh tables.
+struct PaperTables {
+  static fw::TileCoderConfig config() {
+    fw::TileCoderConfig c = fw::kPaperConfig;
+    c.hash_bits = 20;
+    return c;
+  }
+  const TileCoder coder{config()};
+  const AgentOptions opt{};
+  ParameterTable ta{coder.layout().table_size, coder.weights().sum, opt};
+  ParameterTable tb{coder.layout().table_size, coder.weights().sum, opt};
+};
+
 TrainOptions small_options(std::uint64_t episodes) {
   TrainOptions o;
   o.episodes = episodes;
@@ -294,12 +307,8 @@ TEST_CASE("the AVX2 loops learn bit for bit what the baseline loops learn") {
   CHECK(std::memcmp(base.table().data(), fast.table().data(), sizeof(ParamRow) * base.table().size()) == 0);
   // The Hogwild access (its re-reads and SSE or VEX moves), with one agent alone on a table: the
   // same episodes again.
-  fw::TileCoderConfig cfg = fw::kPaperConfig;
-  cfg.hash_bits = 20;
-  const TileCoder coder(cfg);
-  const AgentOptions opt;
-  ParameterTable ta(coder.layout().table_size, coder.weights().sum, opt);
-  ParameterTable tb(coder.layout().table_size, coder.weights().sum, opt);
+  PaperTables tables;
+  auto& [coder, opt, ta, tb] = tables;
   set_simd(Simd::baseline);
   Agent<SharedAccess> a(coder, ta.data(), opt, 5);
   set_simd(Simd::avx2);
@@ -563,6 +572,25 @@ double largest_weight(const ParameterTable& t) {
     for (int o = 0; o < kParamCount; ++o) top = std::max(top, std::abs(static_cast<double>(t.data()[i].p[o])));
   return top;
 }
+// Lockstep episodes: before every one, agent b gets a's table and random state, so round-off cannot
+// grow into a different trajectory and every episode is a fresh comparison. Both must take the same
+// decisions to the same outcome; after(a's record, b's record) sees each pair. Returns the decisions.
+template <class A, class B, class After>
+std::int64_t lockstep(A& a, ParameterTable& ta, sim::Episode& ea, B& b, ParameterTable& tb, sim::Episode& eb,
+                      int episodes, After after) {
+  std::int64_t decisions = 0;
+  for (int i = 0; i < episodes; ++i) {
+    std::memcpy(tb.data(), ta.data(), sizeof(ParamRow) * ta.size());
+    b.rng() = a.rng();
+    const EpisodeRecord ra = a.run_episode(ea);
+    const EpisodeRecord rb = b.run_episode(eb);
+    REQUIRE(ra.decisions == rb.decisions);
+    REQUIRE(ra.outcome == rb.outcome);
+    decisions += ra.decisions;
+    after(ra, rb);
+  }
+  return decisions;
+}
 }  // namespace
 
 TEST_CASE("every episode leaves the run counts in the table's rows empty") {
@@ -592,9 +620,8 @@ TEST_CASE("every episode leaves the run counts in the table's rows empty") {
 }
 
 TEST_CASE("deferred writes learn what the plain queue update learns, episode by episode") {
-  // Lockstep: before every episode the deferred agent gets the plain agent's table and random
-  // state, so round-off cannot grow into a different trajectory and every episode is a fresh
-  // comparison, late (long) ones included. The overlaps are checked against sorted dot products.
+  // The deferred agent in lockstep with the plain one (late, long episodes included). The overlaps
+  // are checked against sorted dot products.
   // The small table crowds many of the window's runs onto shared rows; lambda = 0 and 0.9 give
   // queues of 1 and 29 entries. In the crowded table the deferred agent is worker 2, which keeps
   // its run counts in an array of its own (as a third Hogwild worker does); the others in the row.
@@ -621,26 +648,18 @@ TEST_CASE("deferred writes learn what the plain queue update learns, episode by 
   for (int i = 0; i < c.pretrain; ++i) a.run_episode(ea);  // to where episodes are longer
   a.set_scheme(Agent<PlainAccess>::Scheme::queue);
   b.check_overlaps(true);
-  std::int64_t decisions = 0;
   // The f32 table is rounded at every write: the queue update writes a row about once a decision
   // (once per position on it: more in the crowded table), the deferred writes once per queued state.
   // Their tables differ by a few roundings of the largest weight per decision of the episode
   // (measured: at most 0.56, 1.4 in the 2^16 table); the actions by as little, which the episode's
   // contacts amplify in the return (measured: 3e-6). The overlaps are computed in f64 and exact.
   double worst_return = 0, worst_table = 0, worst_roundings = 0;
-  for (int i = 0; i < 40; ++i) {
-    std::memcpy(tb.data(), ta.data(), sizeof(ParamRow) * ta.size());
-    b.rng() = a.rng();
-    const EpisodeRecord ra = a.run_episode(ea);
-    const EpisodeRecord rb = b.run_episode(eb);
-    REQUIRE(ra.decisions == rb.decisions);
-    REQUIRE(ra.outcome == rb.outcome);
-    decisions += ra.decisions;
+  const std::int64_t decisions = lockstep(a, ta, ea, b, tb, eb, 40, [&](const EpisodeRecord& ra, const EpisodeRecord& rb) {
     worst_return = std::max(worst_return, std::abs(ra.ret - rb.ret));
     const double diff = table_difference(ta, tb);
     worst_table = std::max(worst_table, diff);
     worst_roundings = std::max(worst_roundings, diff / (largest_weight(ta) * kF32Rounding * ra.decisions));
-  }
+  });
   INFO("hash bits " << c.hash_bits << " lambda " << c.lambda << " decisions " << decisions << " return " << worst_return
                     << " table " << worst_table << " (" << worst_roundings << " roundings a decision) overlap "
                     << b.max_overlap_error());
@@ -653,32 +672,19 @@ TEST_CASE("deferred writes learn what the plain queue update learns, episode by 
 TEST_CASE("a Hogwild agent alone learns what a one-worker agent learns") {
   // A Hogwild agent reads V(s) and the actors at s again after the step (other workers may have
   // written). Alone on its table, its re-reads and its atomic accesses must give back what a
-  // one-worker agent uses, to round-off: in lockstep episodes (the table and the random state
-  // copied before each) both follow the same trajectories.
-  fw::TileCoderConfig cfg = fw::kPaperConfig;
-  cfg.hash_bits = 20;
-  const TileCoder coder(cfg);
-  const AgentOptions opt;
-  ParameterTable ta(coder.layout().table_size, coder.weights().sum, opt);
-  ParameterTable tb(coder.layout().table_size, coder.weights().sum, opt);
+  // one-worker agent uses, to round-off: in lockstep episodes both follow the same trajectories.
+  PaperTables tables;
+  auto& [coder, opt, ta, tb] = tables;
   Agent<PlainAccess> a(coder, ta.data(), opt, 11);
   Agent<SharedAccess> b(coder, tb.data(), opt, 11);
   REQUIRE(b.scheme() == Agent<SharedAccess>::Scheme::deferred);
   sim::Episode ea, eb;
   for (int i = 0; i < 1500; ++i) a.run_episode(ea);
 
-  std::int64_t decisions = 0;
   double worst_return = 0;
-  for (int i = 0; i < 40; ++i) {
-    std::memcpy(tb.data(), ta.data(), sizeof(ParamRow) * ta.size());
-    b.rng() = a.rng();
-    const EpisodeRecord ra = a.run_episode(ea);
-    const EpisodeRecord rb = b.run_episode(eb);
-    REQUIRE(ra.decisions == rb.decisions);
-    REQUIRE(ra.outcome == rb.outcome);
-    decisions += ra.decisions;
+  const std::int64_t decisions = lockstep(a, ta, ea, b, tb, eb, 40, [&](const EpisodeRecord& ra, const EpisodeRecord& rb) {
     worst_return = std::max(worst_return, std::abs(ra.ret - rb.ret));
-  }
+  });
   INFO("decisions " << decisions << " worst return difference " << worst_return);
   CHECK(decisions > 300);
   CHECK(worst_return < 1e-6);
