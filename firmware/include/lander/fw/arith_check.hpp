@@ -16,9 +16,11 @@ namespace lander::fw::arith_check {
 // Add and subtract: one group per exponent difference 0..kShifts-1 (alignment shifts are where
 // soft-float additions keep or lose their rounding bits); then multiply, divide and square root;
 // then multiply and divide with results near and below the smallest normal (gradual underflow),
-// and the conversions the controller uses (float to double and back, double to and from int64).
+// the conversions the controller uses (float to double and back, double to and from int64), and
+// products and quotients built to sit on the rounding decision (ties, exact results and their
+// neighbours), which random operands almost never reach.
 inline constexpr int kShifts = 64;
-inline constexpr int kFixedGroups = 9;
+inline constexpr int kFixedGroups = 11;
 inline constexpr int kGroups = 2 * kShifts + kFixedGroups;
 inline constexpr int kCasesPerGroup = 256;
 
@@ -53,6 +55,16 @@ inline double make(std::uint64_t sign, std::uint64_t biased_exponent, std::uint6
 
 inline int clamp_exponent(int e) { return e < 0 ? 0 : (e > 2046 ? 2046 : e); }
 
+// The double sign * m * 2^scale for an integer 0 < m <= 2^53, built from its bits (a conversion
+// would be one of the operations under test).
+inline double from_integer(std::uint64_t sign, std::uint64_t m, int scale) {
+  const int bits = 64 - __builtin_clzll(m);
+  return make(sign, static_cast<std::uint64_t>(1023 + bits - 1 + scale), (m << (64 - bits)) >> 11);
+}
+
+// An odd integer in [lo, hi], for an odd hi.
+inline std::uint64_t odd_in(Rng& rng, std::uint64_t lo, std::uint64_t hi) { return (lo + rng.next() % (hi - lo + 1)) | 1; }
+
 // Calls op(a, b) in the place of every operation so that the platform, not the compiler's constant
 // folder, computes it (the operands come from a generator at run time anyway).
 struct Ops {
@@ -76,7 +88,8 @@ inline constexpr Ops kPlatformOps{[](double a, double b) { return a + b; }, [](d
                                   [](double a) { return static_cast<std::int64_t>(a); },
                                   [](std::int64_t a) { return static_cast<double>(a); }};
 
-// The group digests, in order: add with shift 0..63, subtract with shift 0..63, multiply, divide, sqrt.
+// The group digests, in the order of group_name(): add with shift 0..63, subtract with shift 0..63,
+// then the fixed groups.
 inline void digests(const Ops& ops, std::uint64_t out[kGroups]) {
   Rng rng(0x5EEDA417ULL);
   for (int g = 0; g < kGroups; ++g) {
@@ -120,9 +133,36 @@ inline void digests(const Ops& ops, std::uint64_t out[kGroups]) {
         d.add(ops.from_float(f));
       } else if (g == 2 * kShifts + 7) {  // to int64: magnitudes 2^-2 .. 2^62
         d.add(static_cast<double>(ops.to_int64(make((r >> 40) & 1, 1021 + (r >> 3) % 64, significand(rng)))));
-      } else {
+      } else if (g == 2 * kShifts + 8) {
         const std::uint64_t v = rng.next() >> ((r >> 3) % 64);
         d.add(ops.from_int64((r >> 40) & 1 ? -static_cast<std::int64_t>(v >> 1) : static_cast<std::int64_t>(v >> 1)));
+      } else if (g == 2 * kShifts + 9) {
+        // Products of an odd m < 2^53 and an odd k whose exact value has 54 or 55 significant bits:
+        // the bits rounded off are 1 (an exact tie, which the bit above breaks to even), 01 or 11.
+        const std::uint64_t k = 3 + 2 * ((r >> 3) % 2047);
+        const std::uint64_t lo = ((1ULL << 53) + k - 1) / k;
+        const std::uint64_t hi = ((1ULL << 55) - 1) / k;
+        const std::uint64_t top = hi < (1ULL << 53) ? hi : (1ULL << 53) - 1;
+        const std::uint64_t m = odd_in(rng, lo, (top - 1) | 1);  // the largest odd number <= top
+        const int scale = static_cast<int>((r >> 20) % 200) - 100;
+        const double x = from_integer((r >> 40) & 1, m, scale);
+        const double y = from_integer((r >> 41) & 1, k, -scale / 2);
+        d.add(ops.mul(x, y));
+        d.add(ops.mul(y, x));
+      } else {
+        // Quotients that are exact (a = q b with q and b of at most 53 bits together) and those of
+        // a's integer neighbours, whose remainders are the smallest possible.
+        const int qbits = 1 + static_cast<int>((r >> 3) % 52);
+        const std::uint64_t q = odd_in(rng, 1ULL << (qbits - 1), (1ULL << qbits) - 1);
+        const int bbits = 1 + static_cast<int>((r >> 10) % static_cast<std::uint64_t>(53 - qbits));
+        const std::uint64_t b = odd_in(rng, 1ULL << (bbits - 1), (1ULL << bbits) - 1);
+        const std::uint64_t a = q * b;
+        const int scale = static_cast<int>((r >> 20) % 200) - 100;
+        const std::uint64_t sign = (r >> 40) & 1;
+        const double y = from_integer((r >> 41) & 1, b, -scale / 2);
+        d.add(ops.div(from_integer(sign, a, scale), y));
+        d.add(ops.div(from_integer(sign, a + 1, scale), y));
+        if (a > 1) d.add(ops.div(from_integer(sign, a - 1, scale), y));
       }
     }
     out[g] = d.h;
@@ -130,7 +170,8 @@ inline void digests(const Ops& ops, std::uint64_t out[kGroups]) {
 }
 
 inline const char* group_name(int g, char buffer[16]) {
-  const char* const fixed[kFixedGroups] = {"mul", "div", "sqrt", "mul_tiny", "div_tiny", "to_float", "from_float", "to_int64", "from_int64"};
+  const char* const fixed[kFixedGroups] = {"mul", "div", "sqrt", "mul_tiny", "div_tiny", "to_float",
+                                           "from_float", "to_int64", "from_int64", "mul_round", "div_exact"};
   if (g >= 2 * kShifts) return fixed[g - 2 * kShifts];
   const int shift = g % kShifts;
   buffer[0] = g < kShifts ? 'a' : 's';
