@@ -49,12 +49,8 @@ ParameterTable random_table(const TileCoder& coder, std::uint64_t seed, bool f32
 }
 
 using test::check;
+using test::poke;
 using test::reseal;
-
-template <class T>
-void poke(std::vector<std::uint8_t>& b, std::size_t at, T v) {
-  std::memcpy(b.data() + at, &v, sizeof v);
-}
 
 fw::Observation random_state(fw::Rng& rng) {
   return {rng.uniform(-35, 35), rng.uniform(-1, 22), rng.uniform(-9, 9), rng.uniform(-9, 9), rng.uniform(-4, 4),
@@ -237,16 +233,7 @@ TEST_CASE("each blob error value") {
   CHECK(check(b) == BlobError::bad_size);
   // A tile coder whose 4-D tilings have 2^64 tiles each (a wrapped count once let it through).
   b = good;
-  fw::TileCoderConfig wide = small_config();
-  for (int v = 0; v < fw::kVariables; ++v) {
-    wide.variables[static_cast<std::size_t>(v)].tiles = fw::kMaxTiles;
-    poke<std::int32_t>(b, kVariableSpecs + static_cast<std::uint32_t>(v) * kVariableBytes + 24, fw::kMaxTiles);
-  }
-  wide.subset_sizes = fw::subset_bits({4});
-  REQUIRE(fw::validate(wide) == fw::ConfigError::ok);
-  b[kSubsets] = wide.subset_sizes;
-  poke<std::uint64_t>(b, kFingerprint, fw::config_fingerprint(wide));
-  reseal(b);
+  REQUIRE(fw::validate(test::widen_to_overflowing_tiles(b, small_config())) == fw::ConfigError::ok);
   CHECK(check(b) == BlobError::bad_config);
 
   // Controller-level errors: another configuration, stochastic mode without sigma, not loaded.

@@ -75,6 +75,7 @@ ParameterTable spread_table(const fw::TileCoderConfig& c, std::uint64_t seed) {
 }
 
 using test::check;
+using test::poke;
 using test::reseal;
 
 template <class T>
@@ -84,10 +85,6 @@ T peek(const std::vector<std::uint8_t>& b, std::size_t at) {
   return v;
 }
 
-template <class T>
-void poke(std::vector<std::uint8_t>& b, std::size_t at, T v) {
-  std::memcpy(b.data() + at, &v, sizeof v);
-}
 
 // ---------------------------------------------------------------------------------------------
 // Adversarial observations

@@ -1,5 +1,6 @@
 // Writes the fuzz targets' seed corpus (tests/fuzz/corpus/): small valid policy blobs made with
-// learn::make_blob, observation sequences, and run configurations made with config_json.
+// learn::make_blob and one edited so that its tile count overflows (refused, with a valid CRC and
+// fingerprint), observation sequences, and run configurations made with config_json.
 //   make_fuzz_corpus DIR          writes DIR/blob, DIR/observation, DIR/config
 //   make_fuzz_corpus --check DIR  exits 1 unless DIR's blobs and observations are exactly what
 //                                 would be written (configurations carry the version: not compared)
@@ -13,6 +14,7 @@
 #include <utility>
 #include <vector>
 
+#include "../blob_edit.hpp"
 #include "lander/learn/blob_writer.hpp"
 #include "lander/learn/trainer.hpp"
 
@@ -57,6 +59,8 @@ std::vector<std::pair<std::string, Bytes>> corpus() {
   joint.exponent = 0.0;
   joint.hash_bits = 7;
 
+  Bytes wide = blob(small, 6, true, learn::Dtype::f32, false);  // refused: its tile count overflows
+  test::widen_to_overflowing_tiles(wide, small);
   const double inf = __builtin_inf(), nan = __builtin_nan("");
   std::vector<std::pair<std::string, Bytes>> out = {
       {"blob/small_f32_sigma.llpb", blob(small, 1, true, learn::Dtype::f32, true)},
@@ -64,6 +68,7 @@ std::vector<std::pair<std::string, Bytes>> corpus() {
       {"blob/small_i16_sigma_untruncated.llpb", blob(small, 3, false, learn::Dtype::i16, true)},
       {"blob/singles_i16.llpb", blob(singles, 4, true, learn::Dtype::i16, false)},
       {"blob/joint_f32_sigma.llpb", blob(joint, 5, true, learn::Dtype::f32, true)},
+      {"blob/overflowing_tiles_f32.llpb", wide},
       {"observation/nominal", observations({{3, 4, 0.5, -1, 0.1, 0}, {-12, 9, 2, -3, -0.4, 0.2}})},
       {"observation/faults", observations({{nan, 1, 0, 0, 0, 0}, {5, 5, 0, 0, inf, 0}, {5, 5, 0, -inf, 0, 0}})},
       {"observation/limits",
