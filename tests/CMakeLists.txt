@@ -21,22 +21,26 @@ lander_test(test_tile_coder test_tile_coder.cpp)
 lander_test(test_golden test_golden.cpp)
 # The same golden checks with the controller (a header template) compiled without optimisation.
 # Every source it uses is compiled into it at -O0 (linking the optimised libraries would let the
-# linker pick their copies of the inline firmware functions).
-set(lander_O0_sources test_golden.cpp)
-foreach(lib lander_fw lander_sim lander_learn)
-  get_target_property(srcs ${lib} SOURCES)
-  get_target_property(dir ${lib} SOURCE_DIR)
-  foreach(src ${srcs})
-    list(APPEND lander_O0_sources ${dir}/${src})
+# linker pick their copies of the inline firmware functions). The gcc and clang builds check -O0;
+# the sanitizer builds run the optimised golden tests only (the -O0 copy of every library took
+# 71 of the ASan build's 571 CPU-seconds).
+if(NOT LANDER_SANITIZE AND NOT LANDER_TSAN)
+  set(lander_O0_sources test_golden.cpp)
+  foreach(lib lander_fw lander_sim lander_learn)
+    get_target_property(srcs ${lib} SOURCES)
+    get_target_property(dir ${lib} SOURCE_DIR)
+    foreach(src ${srcs})
+      list(APPEND lander_O0_sources ${dir}/${src})
+    endforeach()
   endforeach()
-endforeach()
-add_executable(test_golden_O0 ${lander_O0_sources})
-target_include_directories(test_golden_O0 PRIVATE ${PROJECT_SOURCE_DIR}/firmware/include
-  ${PROJECT_SOURCE_DIR}/host_sim/include ${PROJECT_SOURCE_DIR}/learner/include)
-target_link_libraries(test_golden_O0 PRIVATE lander_catch_main Eigen3::Eigen nlohmann_json::nlohmann_json Threads::Threads)
-target_compile_options(test_golden_O0 PRIVATE -O0)
-target_compile_definitions(test_golden_O0 PRIVATE LANDER_GOLDEN_DIR="${LANDER_GOLDEN_DIR}")
-catch_discover_tests(test_golden_O0 TEST_PREFIX "test_golden_O0: " PROPERTIES TIMEOUT 600)
+  add_executable(test_golden_O0 ${lander_O0_sources})
+  target_include_directories(test_golden_O0 PRIVATE ${PROJECT_SOURCE_DIR}/firmware/include
+    ${PROJECT_SOURCE_DIR}/host_sim/include ${PROJECT_SOURCE_DIR}/learner/include)
+  target_link_libraries(test_golden_O0 PRIVATE lander_catch_main Eigen3::Eigen nlohmann_json::nlohmann_json Threads::Threads)
+  target_compile_options(test_golden_O0 PRIVATE -O0)
+  target_compile_definitions(test_golden_O0 PRIVATE LANDER_GOLDEN_DIR="${LANDER_GOLDEN_DIR}")
+  catch_discover_tests(test_golden_O0 TEST_PREFIX "test_golden_O0: " PROPERTIES TIMEOUT 600)
+endif()
 lander_test(test_baseline test_baseline.cpp)
 lander_test(test_learner test_learner.cpp)
 lander_test(test_controller test_controller.cpp)
