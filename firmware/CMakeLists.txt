@@ -14,9 +14,11 @@ target_include_directories(lander_fw PUBLIC include)
 target_link_libraries(lander_fw PUBLIC lander_fw_flags PRIVATE lander_flags lander_embedded_flags)
 # On Arm, double + and - on a core without a double-precision FPU go through lander's correction of
 # libgcc's soft-float addition (src/soft_double.cpp, lander/fw/soft_double.hpp); users' images too.
+# __adddf3 and __subdf3 are libgcc's GNU names for the same routines, which only a direct call uses.
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "^arm")
   target_link_options(lander_fw INTERFACE
-    LINKER:--wrap=__aeabi_dadd LINKER:--wrap=__aeabi_dsub LINKER:--wrap=__aeabi_drsub)
+    LINKER:--wrap=__aeabi_dadd LINKER:--wrap=__aeabi_dsub LINKER:--wrap=__aeabi_drsub
+    LINKER:--wrap=__adddf3 LINKER:--wrap=__subdf3)
 endif()
 
 # lander_embed_policy() and lander_embed_file(), for lander's targets and any project's.

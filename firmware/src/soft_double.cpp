@@ -1,7 +1,7 @@
 // Arm EABI soft-float double addition, corrected (lander/fw/soft_double.hpp says what and why).
-// Linked in place of libgcc's entry points with --wrap=__aeabi_dadd,__aeabi_dsub,__aeabi_drsub
-// (lander_fw adds the options on Arm); __real_* are libgcc's own. Cores with a double-precision
-// FPU never call these.
+// Linked in place of libgcc's entry points with --wrap=__aeabi_dadd,__aeabi_dsub,__aeabi_drsub and
+// their GNU aliases __adddf3,__subdf3 (lander_fw adds the options on Arm); __real_* are libgcc's
+// own. Compiled code calls only the __aeabi_ names, and cores with a double-precision FPU none.
 #include "lander/fw/soft_double.hpp"
 
 #if defined(__arm__)
@@ -53,4 +53,7 @@ LANDER_AEABI double __wrap___aeabi_dsub(double a, double b) {  // a - b
 LANDER_AEABI double __wrap___aeabi_drsub(double a, double b) {  // b - a
   return __wrap___aeabi_dsub(b, a);
 }
+// libgcc defines __adddf3 and __subdf3 at the same addresses as __aeabi_dadd and __aeabi_dsub.
+LANDER_AEABI double __wrap___adddf3(double a, double b) { return __wrap___aeabi_dadd(a, b); }
+LANDER_AEABI double __wrap___subdf3(double a, double b) { return __wrap___aeabi_dsub(a, b); }
 #endif

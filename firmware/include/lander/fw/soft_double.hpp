@@ -10,8 +10,8 @@
 // target_arith (tests/golden/arith.txt) finds it as the groups add33 and sub33.
 //
 // exact_opposite_sum_shift33 computes that case exactly, in integers; soft_double.cpp routes
-// __aeabi_dadd/dsub/drsub through it (link with --wrap, see lander_fw's CMake), everything else
-// goes to libgcc as before.
+// __aeabi_dadd/dsub/drsub and their GNU aliases __adddf3/__subdf3 through it (link with --wrap, see
+// lander_fw's CMake), everything else goes to libgcc as before.
 #pragma once
 #include <bit>
 #include <cstdint>
