@@ -6,10 +6,12 @@
 #include <fcntl.h>
 #include <sys/resource.h>
 #include <sys/stat.h>
+#include <sys/sysmacros.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <csignal>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -401,6 +403,71 @@ TEST_CASE("replay: --out quoted for gnuplot, gnuplot's messages on stderr, a mis
   CHECK(rep.out.find('\n') == rep.out.size() - 1);
   require_one_line_error(test::sh(in_dir + "PATH=" + q(none) + " " + learn::shell_quote(LANDER_EXE) + " report " + q(sweep), dir.path),
                          "cannot run 'gnuplot' (is gnuplot installed? --no-figures skips the figures)");
+}
+
+TEST_CASE("outputs follow symbolic links, and a FIFO or device is written in place, never replaced") {
+  // Each output is written to a temporary and renamed over the file. Renamed over a link, a FIFO
+  // or a device (/dev/null as root) it would replace them with a regular file.
+  const test::TempDir dir("cli-output-kinds");
+  const std::string policy = q(kGolden / "policy_h15.llpb");
+  const std::string blob = learn::read_text_file(kGolden / "policy_h15.llpb");
+  // Relative and absolute links, a chain of two, and a dangling one whose target is created.
+  fs::create_directories(dir.path / "sub");
+  fs::create_symlink("sub/blob.llpb", dir.path / "relative");
+  fs::create_symlink(dir.path / "sub" / "abs.llpb", dir.path / "absolute");
+  fs::create_symlink("relative", dir.path / "chain");
+  fs::create_symlink("sub/new.llpb", dir.path / "dangling");
+  for (const char* link : {"relative", "absolute", "chain", "dangling"}) {
+    INFO(link);
+    learn::write_file_atomically(dir.path / "sub" / "blob.llpb", "old");
+    learn::write_file_atomically(dir.path / "sub" / "abs.llpb", "old");
+    learn::write_file_atomically(dir.path / link, blob);
+    CHECK(fs::is_symlink(dir.path / link));
+    CHECK(learn::read_text_file(dir.path / link) == blob);
+    CHECK(!fs::exists(dir.path / (std::string(link) + ".tmp")));
+  }
+  CHECK(learn::read_text_file(dir.path / "sub" / "new.llpb") == blob);
+  // `export` and `fly --trace` through links.
+  REQUIRE(run_lander("train --episodes 20 --hash-bits 10 --out run --quiet", dir).status == 0);
+  fs::create_symlink("sub/exported.llpb", dir.path / "export-link");
+  REQUIRE(run_lander("export run --out export-link", dir).status == 0);
+  CHECK(fs::is_symlink(dir.path / "export-link"));
+  CHECK(run_lander("inspect sub/exported.llpb", dir).status == 0);
+  fs::create_symlink("sub/trace.csv", dir.path / "trace-link");
+  REQUIRE(run_lander("fly " + policy + " --episodes 2 --trace trace-link", dir).status == 0);
+  CHECK(fs::is_symlink(dir.path / "trace-link"));
+  CHECK(learn::read_text_file(dir.path / "sub" / "trace.csv").rfind("episode,decision,", 0) == 0);
+  // A FIFO gets the bytes written into it, and stays a FIFO. Its read end is opened first, without
+  // blocking, so that the write's open does not wait and a FIFO replaced by a file reads as empty.
+  const fs::path fifo = dir.path / "fifo";
+  REQUIRE(::mkfifo(fifo.c_str(), 0644) == 0);
+  const int read_end = ::open(fifo.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC);
+  REQUIRE(read_end >= 0);
+  learn::write_file_atomically(fifo, "through the pipe");
+  char received[64] = {};
+  const ssize_t got = ::read(read_end, received, sizeof received - 1);
+  ::close(read_end);
+  CHECK(got == 16);
+  CHECK(std::string(received) == "through the pipe");
+  struct stat st {};
+  REQUIRE(::stat(fifo.c_str(), &st) == 0);
+  CHECK(S_ISFIFO(st.st_mode));
+  CHECK(!fs::exists(dir.path / "fifo.tmp"));
+  // A device (a null device of the test's own, so that a regression replaces only that): the
+  // bytes go to it, and it stays a device.
+  const fs::path null = dir.path / "null";
+  if (::mknod(null.c_str(), S_IFCHR | 0666, makedev(1, 3)) != 0) {
+    WARN("cannot make a device node here (" << std::strerror(errno) << "): the device case is not checked");
+    return;
+  }
+  learn::write_file_atomically(null, "nothing");
+  REQUIRE(::stat(null.c_str(), &st) == 0);
+  CHECK(S_ISCHR(st.st_mode));
+  REQUIRE(run_lander("export run --out null", dir).status == 0);
+  REQUIRE(run_lander("fly " + policy + " --episodes 1 --trace null", dir).status == 0);
+  REQUIRE(::stat(null.c_str(), &st) == 0);
+  CHECK(S_ISCHR(st.st_mode));
+  CHECK(!fs::exists(dir.path / "null.tmp"));
 }
 
 TEST_CASE("a trace whose writes fail (a full disk) is an error naming the file, the final flush included") {

@@ -102,7 +102,7 @@ class CheckedFile : std::streambuf {
   int overflow(int c) override;
   int sync() override;
   bool drain();
-  std::string what_, path_, tmp_;  // tmp_ empty: written in place
+  std::string what_, path_, target_, tmp_;  // target_: path_ through its links; tmp_ empty: in place
   int fd_ = -1;
   int error_ = 0;
   std::array<char, 1 << 16> buffer_{};

@@ -97,14 +97,15 @@ CheckedFile::CheckedFile(std::string what, std::string path) : what_(std::move(w
   const auto refuse = [this](int error) {
     throw UsageError(what_ + ": cannot write '" + path_ + "': " + std::strerror(error));
   };
-  struct stat st {};
-  if (::stat(path_.c_str(), &st) == 0) {
-    if (S_ISDIR(st.st_mode)) refuse(EISDIR);
-    if (S_ISREG(st.st_mode)) tmp_ = path_ + ".tmp";
-  } else if (errno == ENOENT) {
-    tmp_ = path_ + ".tmp";
+  learn::OutputTarget target;
+  try {
+    target = learn::output_target("cannot write", path_);
+  } catch (const std::runtime_error&) {  // its one refusal
+    refuse(EISDIR);
   }
-  fd_ = ::open((tmp_.empty() ? path_ : tmp_).c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  target_ = target.path.string();
+  if (!target.in_place) tmp_ = target_ + ".tmp";
+  fd_ = ::open((tmp_.empty() ? target_ : tmp_).c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
   if (fd_ < 0) refuse(errno);
   setp(buffer_.data(), buffer_.data() + buffer_.size());
 }
@@ -143,7 +144,7 @@ void CheckedFile::finish() {
   fd_ = -1;
   check();
   if (!tmp_.empty()) {
-    if (::rename(tmp_.c_str(), path_.c_str()) != 0) {
+    if (::rename(tmp_.c_str(), target_.c_str()) != 0) {
       error_ = errno;
       check();
     }

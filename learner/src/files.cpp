@@ -27,7 +27,36 @@ void sync_path(const std::filesystem::path& path) {
   ::close(fd);
 }
 
-AtomicFile::AtomicFile(std::filesystem::path path) : path_(std::move(path)), tmp_(path_) {
+OutputTarget output_target(std::string_view what, const std::filesystem::path& path) {
+  namespace fs = std::filesystem;
+  OutputTarget out{path, false};
+  std::error_code ec;
+  // At most 40 links, as the kernel resolves them (a loop ends as "too many levels").
+  for (int hops = 0; hops < 40 && fs::is_symlink(fs::symlink_status(out.path, ec)); ++hops) {
+    const fs::path next = fs::read_symlink(out.path, ec);
+    if (ec) break;
+    out.path = next.is_absolute() ? next : out.path.parent_path() / next;
+  }
+  struct stat st {};
+  if (::stat(out.path.c_str(), &st) == 0) {
+    if (S_ISDIR(st.st_mode)) {
+      errno = EISDIR;
+      throw_io_error(what, path);
+    }
+    out.in_place = !S_ISREG(st.st_mode);
+  }
+  return out;
+}
+
+AtomicFile::AtomicFile(std::filesystem::path path) {
+  const OutputTarget target = output_target("cannot write", path);
+  path_ = target.path;
+  if (target.in_place) {
+    fd_ = ::open(path_.c_str(), O_WRONLY | O_CLOEXEC);
+    if (fd_ < 0) throw_io_error("cannot open", path_);
+    return;
+  }
+  tmp_ = path_;
   tmp_ += ".tmp";
   fd_ = ::open(tmp_.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
   if (fd_ < 0) throw_io_error("cannot create", tmp_);
@@ -35,7 +64,7 @@ AtomicFile::AtomicFile(std::filesystem::path path) : path_(std::move(path)), tmp
 
 AtomicFile::~AtomicFile() {
   if (fd_ >= 0) ::close(fd_);
-  if (!committed_) ::unlink(tmp_.c_str());
+  if (!committed_ && !tmp_.empty()) ::unlink(tmp_.c_str());
 }
 
 int write_all(int fd, const void* data, std::size_t size) {
@@ -64,11 +93,18 @@ void AtomicFile::write(const void* data, std::size_t size) {
   const int error = write_all(fd_, data, size);
   if (error != 0) {
     errno = error;
-    throw_io_error("cannot write", tmp_);
+    throw_io_error("cannot write", tmp_.empty() ? path_ : tmp_);
   }
 }
 
 void AtomicFile::commit() {
+  if (tmp_.empty()) {  // in place: a device or FIFO has nothing to sync or rename
+    const int closed = ::close(fd_);
+    fd_ = -1;
+    if (closed != 0) throw_io_error("cannot close", path_);
+    committed_ = true;
+    return;
+  }
   if (::fsync(fd_) != 0) throw_io_error("cannot sync", tmp_);
   if (::close(fd_) != 0) {
     fd_ = -1;

@@ -1,6 +1,8 @@
 // File output that never leaves a half-written file behind: write to PATH.tmp, fsync, rename over
 // PATH, fsync the directory. Every failure (a full disk, a file-size limit, a missing directory)
 // throws std::runtime_error naming the file and the reason; the previous PATH stays intact.
+// PATH is first resolved by output_target(): through symbolic links, and written in place when it
+// is not a regular file (/dev/null, a FIFO, a terminal), which a rename would replace.
 #pragma once
 #include <cstdint>
 #include <filesystem>
@@ -9,6 +11,16 @@
 #include <vector>
 
 namespace lander::learn {
+
+// Where output to `path` goes. A symbolic link is followed to the file it names (which may not
+// exist yet), so that the link stays a link. An existing file that is not a regular file is
+// written in place (in_place), never renamed over: a rename would put a regular file where a
+// device, FIFO or socket was. A directory throws std::runtime_error "WHAT 'PATH': Is a directory".
+struct OutputTarget {
+  std::filesystem::path path;
+  bool in_place = false;
+};
+OutputTarget output_target(std::string_view what, const std::filesystem::path& path);
 
 class AtomicFile {
  public:
@@ -23,7 +35,7 @@ class AtomicFile {
   const std::filesystem::path& path() const { return path_; }
 
  private:
-  std::filesystem::path path_, tmp_;
+  std::filesystem::path path_, tmp_;  // tmp_ empty: written in place
   int fd_ = -1;
   bool committed_ = false;
 };
