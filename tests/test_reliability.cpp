@@ -85,7 +85,6 @@ T peek(const std::vector<std::uint8_t>& b, std::size_t at) {
   return v;
 }
 
-
 // ---------------------------------------------------------------------------------------------
 // Adversarial observations
 

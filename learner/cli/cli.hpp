@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "lander/learn/experiment.hpp"
+#include "lander/learn/files.hpp"
 #include "lander/learn/flight.hpp"
 #include "lander/sim/episode.hpp"
 
@@ -102,7 +103,8 @@ class CheckedFile : std::streambuf {
   int overflow(int c) override;
   int sync() override;
   bool drain();
-  std::string what_, path_, target_, tmp_;  // target_: path_ through its links; tmp_ empty: in place
+  std::string what_, path_;
+  learn::OutputTarget target_;
   int fd_ = -1;
   int error_ = 0;
   std::array<char, 1 << 16> buffer_{};

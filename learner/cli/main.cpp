@@ -1,6 +1,4 @@
 // `lander`: one executable, one subcommand per job (see `lander --help`).
-#include <fcntl.h>
-#include <sys/stat.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -97,22 +95,19 @@ CheckedFile::CheckedFile(std::string what, std::string path) : what_(std::move(w
   const auto refuse = [this](int error) {
     throw UsageError(what_ + ": cannot write '" + path_ + "': " + std::strerror(error));
   };
-  learn::OutputTarget target;
   try {
-    target = learn::output_target("cannot write", path_);
+    target_ = learn::output_target(path_);
   } catch (const std::runtime_error&) {  // its one refusal
     refuse(EISDIR);
   }
-  target_ = target.path.string();
-  if (!target.in_place) tmp_ = target_ + ".tmp";
-  fd_ = ::open((tmp_.empty() ? target_ : tmp_).c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  fd_ = target_.open();
   if (fd_ < 0) refuse(errno);
   setp(buffer_.data(), buffer_.data() + buffer_.size());
 }
 
 CheckedFile::~CheckedFile() {
   if (fd_ >= 0) ::close(fd_);
-  if (!tmp_.empty()) ::unlink(tmp_.c_str());  // finish() renamed it, or the output is abandoned
+  if (!target_.temporary.empty()) ::unlink(target_.temporary.c_str());  // finish() renamed it, or the output is abandoned
 }
 
 bool CheckedFile::drain() {
@@ -139,16 +134,16 @@ void CheckedFile::check() const {
 
 void CheckedFile::finish() {
   stream_.flush();
-  if (!tmp_.empty() && fd_ >= 0 && error_ == 0 && ::fsync(fd_) != 0) error_ = errno;
+  if (!target_.temporary.empty() && fd_ >= 0 && error_ == 0 && ::fsync(fd_) != 0) error_ = errno;
   if (fd_ >= 0 && ::close(fd_) != 0 && error_ == 0) error_ = errno;
   fd_ = -1;
   check();
-  if (!tmp_.empty()) {
-    if (::rename(tmp_.c_str(), target_.c_str()) != 0) {
+  if (!target_.temporary.empty()) {
+    if (::rename(target_.temporary.c_str(), target_.path.c_str()) != 0) {
       error_ = errno;
       check();
     }
-    tmp_.clear();
+    target_.temporary.clear();
   }
 }
 

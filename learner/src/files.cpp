@@ -27,9 +27,9 @@ void sync_path(const std::filesystem::path& path) {
   ::close(fd);
 }
 
-OutputTarget output_target(std::string_view what, const std::filesystem::path& path) {
+OutputTarget output_target(const std::filesystem::path& path) {
   namespace fs = std::filesystem;
-  OutputTarget out{path, false};
+  OutputTarget out{path, {}};
   std::error_code ec;
   // At most 40 links, as the kernel resolves them (a loop ends as "too many levels").
   for (int hops = 0; hops < 40 && fs::is_symlink(fs::symlink_status(out.path, ec)); ++hops) {
@@ -38,33 +38,31 @@ OutputTarget output_target(std::string_view what, const std::filesystem::path& p
     out.path = next.is_absolute() ? next : out.path.parent_path() / next;
   }
   struct stat st {};
-  if (::stat(out.path.c_str(), &st) == 0) {
-    if (S_ISDIR(st.st_mode)) {
-      errno = EISDIR;
-      throw_io_error(what, path);
-    }
-    out.in_place = !S_ISREG(st.st_mode);
+  const bool exists = ::stat(out.path.c_str(), &st) == 0;
+  if (exists && S_ISDIR(st.st_mode)) {
+    errno = EISDIR;
+    throw_io_error("cannot write", path);
+  }
+  if (!exists || S_ISREG(st.st_mode)) {
+    out.temporary = out.path;
+    out.temporary += ".tmp";
   }
   return out;
 }
 
-AtomicFile::AtomicFile(std::filesystem::path path) {
-  const OutputTarget target = output_target("cannot write", path);
-  path_ = target.path;
-  if (target.in_place) {
-    fd_ = ::open(path_.c_str(), O_WRONLY | O_CLOEXEC);
-    if (fd_ < 0) throw_io_error("cannot open", path_);
-    return;
-  }
-  tmp_ = path_;
-  tmp_ += ".tmp";
-  fd_ = ::open(tmp_.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-  if (fd_ < 0) throw_io_error("cannot create", tmp_);
+int OutputTarget::open() const {
+  if (temporary.empty()) return ::open(path.c_str(), O_WRONLY | O_CLOEXEC);
+  return ::open(temporary.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+}
+
+AtomicFile::AtomicFile(std::filesystem::path path) : target_(output_target(path)) {
+  fd_ = target_.open();
+  if (fd_ < 0) throw_io_error(target_.temporary.empty() ? "cannot open" : "cannot create", target_.written());
 }
 
 AtomicFile::~AtomicFile() {
   if (fd_ >= 0) ::close(fd_);
-  if (!committed_ && !tmp_.empty()) ::unlink(tmp_.c_str());
+  if (!committed_ && !target_.temporary.empty()) ::unlink(target_.temporary.c_str());
 }
 
 int write_all(int fd, const void* data, std::size_t size) {
@@ -93,27 +91,29 @@ void AtomicFile::write(const void* data, std::size_t size) {
   const int error = write_all(fd_, data, size);
   if (error != 0) {
     errno = error;
-    throw_io_error("cannot write", tmp_.empty() ? path_ : tmp_);
+    throw_io_error("cannot write", target_.written());
   }
 }
 
 void AtomicFile::commit() {
-  if (tmp_.empty()) {  // in place: a device or FIFO has nothing to sync or rename
+  const std::filesystem::path& path = target_.path;
+  if (target_.temporary.empty()) {  // in place: a device or FIFO has nothing to sync or rename
     const int closed = ::close(fd_);
     fd_ = -1;
-    if (closed != 0) throw_io_error("cannot close", path_);
+    if (closed != 0) throw_io_error("cannot close", path);
     committed_ = true;
     return;
   }
-  if (::fsync(fd_) != 0) throw_io_error("cannot sync", tmp_);
+  const std::filesystem::path& tmp = target_.temporary;
+  if (::fsync(fd_) != 0) throw_io_error("cannot sync", tmp);
   if (::close(fd_) != 0) {
     fd_ = -1;
-    throw_io_error("cannot close", tmp_);
+    throw_io_error("cannot close", tmp);
   }
   fd_ = -1;
-  if (::rename(tmp_.c_str(), path_.c_str()) != 0) throw_io_error("cannot rename into place", path_);
+  if (::rename(tmp.c_str(), path.c_str()) != 0) throw_io_error("cannot rename into place", path);
   committed_ = true;
-  const auto dir = path_.has_parent_path() ? path_.parent_path() : std::filesystem::path(".");
+  const auto dir = path.has_parent_path() ? path.parent_path() : std::filesystem::path(".");
   sync_path(dir);
 }
 

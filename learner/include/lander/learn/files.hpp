@@ -14,13 +14,17 @@ namespace lander::learn {
 
 // Where output to `path` goes. A symbolic link is followed to the file it names (which may not
 // exist yet), so that the link stays a link. An existing file that is not a regular file is
-// written in place (in_place), never renamed over: a rename would put a regular file where a
-// device, FIFO or socket was. A directory throws std::runtime_error "WHAT 'PATH': Is a directory".
+// written in place, never renamed over: a rename would put a regular file where a device, FIFO or
+// socket was. A directory throws std::runtime_error "cannot write 'PATH': Is a directory".
 struct OutputTarget {
-  std::filesystem::path path;
-  bool in_place = false;
+  std::filesystem::path path;       // `path` through its links
+  std::filesystem::path temporary;  // PATH.tmp, renamed over path when complete; empty: in place
+  // What the writes go to, and what their errors name.
+  const std::filesystem::path& written() const { return temporary.empty() ? path : temporary; }
+  // Opens it for writing (the temporary created empty); -1 with errno on failure.
+  int open() const;
 };
-OutputTarget output_target(std::string_view what, const std::filesystem::path& path);
+OutputTarget output_target(const std::filesystem::path& path);
 
 class AtomicFile {
  public:
@@ -32,10 +36,10 @@ class AtomicFile {
   void write(const void* data, std::size_t size);
   void write(std::string_view text) { write(text.data(), text.size()); }
   void commit();
-  const std::filesystem::path& path() const { return path_; }
+  const std::filesystem::path& path() const { return target_.path; }
 
  private:
-  std::filesystem::path path_, tmp_;  // tmp_ empty: written in place
+  OutputTarget target_;
   int fd_ = -1;
   bool committed_ = false;
 };
