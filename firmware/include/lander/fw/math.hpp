@@ -74,11 +74,15 @@ constexpr double log_near_one(double m) {
   return 2.0 * s * series;
 }
 
+// Beyond these e^x is +inf, or below half the smallest subnormal (0).
+inline constexpr double kExpOverflow = 709.782712893384;
+inline constexpr double kExpUnderflow = -745.1332191019412;
+
 constexpr double exp(double x) {
   // NaN and the saturated ranges are selected at the end; the polynomial runs on a clamped
   // argument (a NaN must not reach the integer conversion).
-  const double xc = select(is_nan(x), 0.0, select(x > 709.782712893384, 709.782712893384,
-                                                  select(x < -745.1332191019412, -745.1332191019412, x)));
+  const bool nan = is_nan(x), over = x > kExpOverflow, under = x < kExpUnderflow;
+  const double xc = select(nan, 0.0, select(over, kExpOverflow, select(under, kExpUnderflow, x)));
   const double kd = round_nearest(xc * kInvLn2);
   const int k = static_cast<int>(kd);
   const double r = (xc - kd * kLn2Hi) - kd * kLn2Lo;  // |r| <= ln2/2
@@ -87,7 +91,7 @@ constexpr double exp(double x) {
   // 2^1023, and exact (the same bits as one step) everywhere else.
   const int half = k / 2;
   const double scaled = (p * pow2i(half)) * pow2i(k - half);
-  return select(is_nan(x), x, select(x > 709.782712893384, kInf, select(x < -745.1332191019412, 0.0, scaled)));
+  return select(nan, x, select(over, kInf, select(under, 0.0, scaled)));
 }
 
 constexpr double log(double x) {
@@ -117,11 +121,14 @@ constexpr double normal_pdf(double x) { return kInvSqrt2Pi * exp(-0.5 * (x * x))
 // ranges, and one is selected (tests/test_math.cpp checks the counts, the bits and the accuracy).
 inline constexpr int kCdfSeriesTerms = 40;
 inline constexpr int kCdfFractionDepth = 64;
+inline constexpr double kCdfSeriesBound = 3.0;  // the series for |x| up to this, the fraction beyond
+inline constexpr double kCdfSaturation = 38.5;  // beyond this Phi is 0 or 1 in doubles
 
 constexpr double normal_cdf(double x) {
   const double ax = abs(x);
+  const bool in_series = ax <= kCdfSeriesBound;
   const double pdf = normal_pdf(x);  // = phi(|x|)
-  const double xs = select(ax <= 3.0, x, 0.0);  // NaN included: the series gets a harmless 0
+  const double xs = select(in_series, x, 0.0);  // NaN included: the series gets a harmless 0
   double term = xs;
   double sum = xs;
   const double x2 = xs * xs;
@@ -134,12 +141,13 @@ constexpr double normal_cdf(double x) {
   }
   const double central = 0.5 + sum * pdf;
   // 1/R(t) = t + 1/(t + 2/(t + 3/(t + ...))), tail = phi(t) R(t).
-  const double t = select((ax > 3.0) & (ax <= 38.5), ax, 3.0);
+  const double t = select(!in_series & (ax <= kCdfSaturation), ax, kCdfSeriesBound);
   double f = t;
   for (int n = kCdfFractionDepth; n >= 1; --n) f = t + n / f;
   const double tail = pdf / f;
   const double outer = select(x < 0.0, tail, 1.0 - tail);
-  return select(is_nan(x), x, select(x < -38.5, 0.0, select(x > 38.5, 1.0, select(ax <= 3.0, central, outer))));
+  return select(is_nan(x), x,
+                select(x < -kCdfSaturation, 0.0, select(x > kCdfSaturation, 1.0, select(in_series, central, outer))));
 }
 
 // The elementary functions the shared templates (inverse_normal_cdf, the truncated normal) need,
