@@ -53,7 +53,10 @@ function(lander_target_image name)
   target_compile_definitions(${name} PRIVATE LANDER_TARGET_CPU="${LANDER_TARGET_CPU}"
     LANDER_TARGET_BOARD="${LANDER_TARGET_BOARD}" LANDER_TARGET_IMAGE="${name}")
   target_link_options(${name} PRIVATE -T${LANDER_LINKER_SCRIPT} -L${LANDER_TARGET_LD_DIR}
-    LINKER:-Map=${CMAKE_CURRENT_BINARY_DIR}/${name}.map ${LANDER_GUARD_OPTIONS})
+    LINKER:-Map=${CMAKE_CURRENT_BINARY_DIR}/${name}.map ${LANDER_GUARD_OPTIONS}
+    # newlib's assembly objects (memset, strlen) carry no .note.GNU-stack, which binutils takes as
+    # asking for an executable stack and warns about; nothing on this board executes from the stack.
+    LINKER:-z,noexecstack)
   set_target_properties(${name} PROPERTIES LINK_DEPENDS "${LANDER_LINKER_SCRIPT};${LANDER_TARGET_LD_DIR}/sections.ld")
 endfunction()
 
