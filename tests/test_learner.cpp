@@ -267,6 +267,13 @@ TEST_CASE("the queue update equals a dense accumulating trace truncated at L") {
   }
   CHECK(unequal_writes == 0);
   CHECK(unequal_reads == 0);
+  // An empty queue (a cleared trace) updates nothing, in either order.
+  queue.clear();
+  const std::vector<ParamRow> before = a;
+  queue.apply<PlainAccess>(a.data(), 0.3, -0.2, 0.1);
+  queue.apply_reference<PlainAccess>(a.data(), 0.3, -0.2, 0.1);
+  queue.apply<SharedAccess>(a.data(), 0.3, -0.2, 0.1);
+  CHECK(std::memcmp(a.data(), before.data(), n * sizeof(ParamRow)) == 0);
 }
 
 TEST_CASE("one worker: the same seed gives a bit-identical log, and it learns") {

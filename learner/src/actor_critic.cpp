@@ -182,6 +182,7 @@ void TraceQueue::apply(ParamRow* table, double g_critic, double g_thrust, double
   // and far fewer writes to rows that Hogwild workers share.
   const fw::Layout& L = *layout_;
   const std::uint32_t n = ring_.size();
+  if (n == 0) return;  // the loops below start from the newest entry
   double c[fw::kMaxTraceCapacity][kParamCount];
   coefficients(g_critic, g_thrust, g_rcs, c);
   const std::uint32_t* entry[fw::kMaxTraceCapacity];
