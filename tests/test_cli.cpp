@@ -324,12 +324,37 @@ TEST_CASE("bench learner --independent runs one-worker trainers side by side, ea
   CHECK(run("--episodes 11 --seed 3 --independent")["decisions"] == first["decisions"]);
 }
 
+TEST_CASE("bench cores times a cache line's round trip between two threads, and needs two CPUs") {
+  const test::TempDir dir("cli-bench-cores");
+  const Ran r = run_lander("bench cores --steps 2000 --repeat 3", dir);
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  const nlohmann::json j = last_json(r);
+  CHECK(keys(j) == std::set<std::string>{"bench", "cpus", "round_trips", "repeat", "median_round_trip_ns",
+                                         "min_round_trip_ns", "max_round_trip_ns"});
+  CHECK(j["bench"] == "cores");
+  CHECK(j["round_trips"] == 2000);
+  CHECK(j["repeat"] == 3);
+  CHECK(j["cpus"].get<int>() >= 2);
+  CHECK(j["min_round_trip_ns"].get<double>() > 0);
+  CHECK(j["min_round_trip_ns"].get<double>() <= j["median_round_trip_ns"].get<double>());
+  CHECK(j["median_round_trip_ns"].get<double>() <= j["max_round_trip_ns"].get<double>());
+  // Confined to one CPU, the two threads could only take turns on it: refused, not timed.
+  if (test::sh("command -v taskset", dir.path).status != 0) {
+    WARN("no taskset (util-linux): the one-CPU refusal is not checked");
+    return;
+  }
+  require_one_line_error(test::sh("cd " + q(dir.path) + " && taskset -c 0 " + learn::shell_quote(LANDER_EXE) + " bench cores", dir.path),
+                         "bench cores: needs two CPUs, this process may run on 1");
+}
+
 TEST_CASE("bench refuses an option of another kind instead of ignoring it") {
   const test::TempDir dir("cli-bench-scope");
   // `bench sim --steps 1000` used to time its fixed 2,000,000 steps and print "steps":2000000.
-  require_one_line_error(run_lander("bench sim --steps 1000", dir), "--steps applies to `bench controller`, not to `bench sim`");
+  require_one_line_error(run_lander("bench sim --steps 1000", dir),
+                         "--steps applies to `bench controller` and `bench cores`, not to `bench sim`");
   require_one_line_error(run_lander("bench controller --repeat 2", dir),
-                         "--repeat applies to `bench sim` and `bench learner`, not to `bench controller`");
+                         "--repeat applies to `bench sim`, `bench learner` and `bench cores`, not to `bench controller`");
   require_one_line_error(run_lander("bench sim --episodes 5", dir), "--episodes applies to `bench learner`, not to `bench sim`");
   require_one_line_error(run_lander("bench controller --seed 2", dir), "--seed applies to `bench learner`");
   require_one_line_error(run_lander("bench sim --independent", dir), "--independent applies to `bench learner`");

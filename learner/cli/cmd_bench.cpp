@@ -1,6 +1,7 @@
 // `lander bench KIND`: fixed, seeded workloads timed on this machine; one JSON line each. Medians
 // of several repeats (these machines are shared and noisy).
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <limits>
@@ -19,6 +20,9 @@
 
 #if defined(__x86_64__)
 #include <immintrin.h>
+#endif
+#if defined(__linux__)
+#include <sched.h>
 #endif
 
 namespace lander::cli {
@@ -220,6 +224,57 @@ void bench_controller(std::uint64_t steps, const std::string& policy_path, const
   std::printf("%s\n", j.str().c_str());
 }
 
+// Round trips of one cache line between two threads, each writing it in turn: what a row costs
+// when two Hogwild workers both write it (docs/training.md, "Speed"). Unpinned, like the workers.
+// A thread that has spun for a while yields, so that a busy machine makes the figure slow, not
+// the command hang.
+void bench_cores(int repeat, std::uint64_t round_trips) {
+  int cpus = static_cast<int>(std::thread::hardware_concurrency());
+#if defined(__linux__)
+  cpu_set_t allowed;
+  if (sched_getaffinity(0, sizeof allowed, &allowed) == 0) cpus = CPU_COUNT(&allowed);
+#endif
+  if (cpus < 2) {
+    throw std::runtime_error("bench cores: needs two CPUs, this process may run on " + std::to_string(cpus));
+  }
+  struct alignas(64) Line {
+    std::atomic<std::uint64_t> turn{0};
+  };
+  auto wait_for = [](const Line& line, std::uint64_t value) {
+    for (std::uint32_t spins = 1; line.turn.load(std::memory_order_acquire) != value; ++spins) {
+#if defined(__x86_64__)
+      _mm_pause();
+#endif
+      if (spins % 4096 == 0) std::this_thread::yield();  // far beyond a round trip
+    }
+  };
+  constexpr std::uint64_t kWarmUp = 1000;  // the other thread has started and both lines are hot
+  std::vector<double> ns;
+  for (int r = 0; r < repeat; ++r) {
+    Line line;
+    const std::uint64_t total = kWarmUp + round_trips;
+    std::thread other([&line, &wait_for, total] {
+      for (std::uint64_t i = 0; i < total; ++i) {
+        wait_for(line, 2 * i + 1);
+        line.turn.store(2 * i + 2, std::memory_order_release);
+      }
+    });
+    Clock::time_point t0;
+    for (std::uint64_t i = 0; i < total; ++i) {
+      if (i == kWarmUp) t0 = Clock::now();
+      line.turn.store(2 * i + 1, std::memory_order_release);
+      wait_for(line, 2 * i + 2);
+    }
+    ns.push_back(seconds_since(t0) * 1e9 / static_cast<double>(round_trips));
+    other.join();
+  }
+  learn::JsonLine j;
+  j.add("bench", "cores").add("cpus", cpus).add("round_trips", round_trips).add("repeat", repeat)
+      .add("median_round_trip_ns", median(ns)).add("min_round_trip_ns", *std::min_element(ns.begin(), ns.end()))
+      .add("max_round_trip_ns", *std::max_element(ns.begin(), ns.end()));
+  std::printf("%s\n", j.str().c_str());
+}
+
 }  // namespace
 
 void register_bench(CLI::App& app) {
@@ -235,13 +290,14 @@ void register_bench(CLI::App& app) {
     bool independent = false, stochastic = false;
   };
   auto a = std::make_shared<Args>();
-  CLI::App* cmd = app.add_subcommand("bench", "Time a fixed workload: sim, learner, controller");
-  cmd->add_option("kind", a->kind, "sim, learner or controller")->required()->check(CLI::IsMember({"sim", "learner", "controller"}));
-  add_integer_option(*cmd, "--steps", a->steps, "controller: steps per mode", 100, 100000000)->capture_default_str();
+  CLI::App* cmd = app.add_subcommand("bench", "Time a fixed workload: sim, learner, controller, cores");
+  cmd->add_option("kind", a->kind, "sim, learner, controller or cores (a cache line's round trip between two threads)")
+      ->required()->check(CLI::IsMember({"sim", "learner", "controller", "cores"}));
+  add_integer_option(*cmd, "--steps", a->steps, "controller: steps per mode; cores: round trips", 100, 100000000)->capture_default_str();
   cmd->add_option("--policy", a->policy, "controller: a paper-configuration blob (default: random weights)")->check(given_value());
   cmd->add_option("--dtype", a->dtype, "controller: f32 or i16 for the default policy")->check(CLI::IsMember({"f32", "i16"}))->capture_default_str();
   cmd->add_flag("--stochastic", a->stochastic, "controller: the seeded sampling mode (the policy needs sigma tables)");
-  add_integer_option(*cmd, "--repeat", a->repeat, "sim, learner: repeats (the median is reported)", 1, 1000)->capture_default_str();
+  add_integer_option(*cmd, "--repeat", a->repeat, "sim, learner, cores: repeats (the median is reported)", 1, 1000)->capture_default_str();
   add_integer_option(*cmd, "--episodes", a->episodes, "learner: episodes of the workload", 1, 1000000)->capture_default_str();
   add_integer_option(*cmd, "--workers", a->workers, "learner: workers", 1, 64)->capture_default_str();
   add_integer_option(*cmd, "--seed", a->seed, "learner: seed")->capture_default_str();
@@ -258,19 +314,22 @@ void register_bench(CLI::App& app) {
       const char* option;
       std::vector<std::string> kinds;
     };
-    const Scope scopes[] = {{"--steps", {"controller"}},      {"--policy", {"controller"}},   {"--dtype", {"controller"}},
-                            {"--stochastic", {"controller"}}, {"--repeat", {"sim", "learner"}}, {"--episodes", {"learner"}},
+    const Scope scopes[] = {{"--steps", {"controller", "cores"}},  {"--policy", {"controller"}},
+                            {"--dtype", {"controller"}},           {"--stochastic", {"controller"}},
+                            {"--repeat", {"sim", "learner", "cores"}}, {"--episodes", {"learner"}},
                             {"--workers", {"learner"}},       {"--seed", {"learner"}},        {"--pretrain", {"learner"}},
                             {"--simd", {"learner"}},          {"--independent", {"learner"}}};
     for (const Scope& s : scopes) {
       if (cmd->count(s.option) == 0 || std::find(s.kinds.begin(), s.kinds.end(), a->kind) != s.kinds.end()) continue;
       std::string kinds;
-      for (const std::string& k : s.kinds) kinds += (kinds.empty() ? "" : " and ") + ("`bench " + k + "`");
+      for (std::size_t i = 0; i < s.kinds.size(); ++i)
+        kinds += (i == 0 ? "" : i + 1 == s.kinds.size() ? " and " : ", ") + ("`bench " + s.kinds[i] + "`");
       throw UsageError(std::string(s.option) + " applies to " + kinds + ", not to `bench " + a->kind + "`");
     }
     if (a->kind == "sim") bench_sim(a->repeat);
     if (a->kind == "learner") bench_learner(a->repeat, a->episodes, a->workers, a->seed, a->pretrain, a->simd, a->independent);
     if (a->kind == "controller") bench_controller(a->steps, a->policy, a->dtype, a->stochastic);
+    if (a->kind == "cores") bench_cores(a->repeat, a->steps);
   });
 }
 
