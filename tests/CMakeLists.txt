@@ -45,6 +45,7 @@ lander_test(test_baseline test_baseline.cpp)
 lander_test(test_learner test_learner.cpp)
 lander_test(test_controller test_controller.cpp)
 lander_test(test_math test_math.cpp)
+lander_test(test_soft_double test_soft_double.cpp)
 
 # Heap checks replace the global allocator, so they get an executable of their own.
 lander_test(test_no_heap test_no_heap.cpp)

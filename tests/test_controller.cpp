@@ -8,7 +8,6 @@
 
 #include "lander/fw/controller.hpp"
 #include "lander/fw/crc32.hpp"
-#include "lander/fw/soft_double.hpp"
 #include "blob_edit.hpp"
 #include "lander/learn/blob_writer.hpp"
 #include "lander/learn/flight.hpp"
@@ -392,48 +391,4 @@ TEST_CASE("the schedule runs the controller on every 10th tick and holds its com
     CHECK(c.thrust == static_cast<double>(tick / 10 + 1));
   }
   CHECK(counting.calls == 10);
-}
-
-// libgcc's Arm soft-float addition truncates some opposite-sign sums whose exponents differ by 33
-// (lander/fw/soft_double.hpp); the correction must give what IEEE 754 hardware gives, here x86-64.
-TEST_CASE("the soft-float correction sums the exponent-33 case exactly as IEEE 754 hardware does") {
-  namespace sd = lander::fw::soft_double;
-  lander::fw::Rng rng(33);
-  const auto mantissa = [&rng] {
-    const std::uint64_t r = rng.next();
-    if ((r & 3) == 0) return (r >> 8) & 1 ? std::uint64_t{0} : sd::kMantissa;  // at a power of two, or just below
-    if ((r & 3) == 1) {  // exact ties: the 32 or 33 bits rounded off are 100...0
-      const int k = 32 + static_cast<int>((r >> 9) & 1);
-      return ((rng.next() >> 12) & ~((std::uint64_t{1} << k) - 1)) | (std::uint64_t{1} << (k - 1));
-    }
-    return rng.next() >> 12;
-  };
-  int subnormal = 0;
-  for (int i = 0; i < 1000000; ++i) {
-    const std::uint64_t r = rng.next();
-    const std::uint64_t ea = 34 + (r % 2013);  // 34 ... 2046
-    const std::uint64_t eb = ea == 34 && (r >> 20) % 4 == 0 ? 0 : ea - 33;  // a subnormal smaller operand too
-    const std::uint64_t sign = (r >> 40) & 1;
-    const std::uint64_t a = (sign << 63) | (ea << 52) | mantissa();
-    const std::uint64_t b = ((1 - sign) << 63) | (eb << 52) | mantissa();
-    const bool swap = (r >> 41) & 1;
-    const std::uint64_t x = swap ? b : a, y = swap ? a : b;
-    std::uint64_t sum = 0;
-    REQUIRE(sd::opposite_shift33(static_cast<std::uint32_t>(x >> 32), static_cast<std::uint32_t>(y >> 32)));
-    REQUIRE(sd::exact_opposite_sum_shift33(x, y, sum));
-    const std::uint64_t expected = std::bit_cast<std::uint64_t>(std::bit_cast<double>(x) + std::bit_cast<double>(y));
-    if (sum != expected) FAIL_CHECK("a " << std::hex << x << " + b " << y << ": " << sum << ", hardware " << expected);
-    subnormal += eb == 0;
-  }
-  CHECK(subnormal > 100);
-  // Every other case is left to the library.
-  std::uint64_t sum = 0;
-  const auto d = [](double v) { return std::bit_cast<std::uint64_t>(v); };
-  CHECK_FALSE(sd::exact_opposite_sum_shift33(d(1.0), d(0x1.8p-33), sum));    // same sign
-  CHECK_FALSE(sd::exact_opposite_sum_shift33(d(1.0), d(-0x1.8p-32), sum));   // shift 32
-  CHECK_FALSE(sd::exact_opposite_sum_shift33(d(1.0), d(-0x1.8p-34), sum));   // shift 34
-  CHECK_FALSE(sd::exact_opposite_sum_shift33(d(lander::fw::math::kInf), d(-0x1p990), sum));
-  CHECK_FALSE(sd::exact_opposite_sum_shift33(d(-lander::fw::math::kNaN), d(0x1p990), sum));
-  CHECK(sd::exact_opposite_sum_shift33(d(1.0), d(-0x1.0000000001p-33), sum));
-  CHECK(sum == d(1.0 - 0x1.0000000001p-33));
 }

@@ -7,6 +7,7 @@
 #     the lone Hogwild agent's lockstep): 0.5-10 s each natively, minutes under valgrind's ~50x
 #     slowdown;
 #   test_math: 2.9 s of arithmetic over 10^6 arguments natively, no memory of its own to check;
+#   test_soft_double: the same (integer arithmetic on 10^6 operand pairs a test case);
 #   test_reliability's 10^6-observation property test: same reason (its corruption matrices run);
 #   test_crash_safety: it runs `lander` in child processes and kills them; valgrind would only see
 #     the parent's fork/exec and waits (the checkpoint I/O itself runs here in test_learner).

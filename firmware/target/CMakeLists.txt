@@ -98,6 +98,10 @@ add_custom_command(OUTPUT ${LANDER_GOLDEN_ARITH_HEADER}
 lander_target_test(target_arith pil/arith_check.cpp ${LANDER_GOLDEN_ARITH_HEADER})
 target_include_directories(target_arith PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
 
+# Every soft-float helper of lander_fw (src/soft_double.cpp) takes one instruction count whatever
+# its operands: one JSON line of the counts.
+lander_target_test(target_soft_double_timing pil/soft_double_timing.cpp)
+
 # Instruction count and stack of one encode call (paper configuration): one JSON line.
 lander_target_test(target_encode_timing pil/encode_timing.cpp ${LANDER_GOLDEN_HEADER})
 target_include_directories(target_encode_timing PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)

@@ -1,0 +1,201 @@
+// Instruction count of every soft-float helper lander_fw links in place of libgcc's
+// (firmware/src/soft_double.cpp), over operands of every class: zeros, subnormals, normals of both
+// signs, the largest, infinities, quiet and signalling NaNs, ties and cancellations, and seeded
+// random bit patterns. The helpers must be straight-line: the test fails if any helper's count
+// differs between two operands. Called by their __wrap_ names, so the M7 (which has double
+// instructions and never calls them) checks the same code. Prints one JSON line, with libgcc's
+// own dadd, dmul, ddiv and f2d over the same operands for comparison.
+#include <bit>
+#include <cstdint>
+
+#include "lander/fw/rng.hpp"
+#include "lander/target/runtime.hpp"
+#include "lander/target/timing.hpp"
+#include "timing_cases.hpp"
+
+using u64 = std::uint64_t;
+using u32 = std::uint32_t;
+
+extern "C" {
+u64 __wrap___aeabi_dadd(u64, u64);
+u64 __wrap___aeabi_dsub(u64, u64);
+u64 __wrap___aeabi_drsub(u64, u64);
+u64 __wrap___aeabi_dmul(u64, u64);
+u64 __wrap___aeabi_ddiv(u64, u64);
+u64 __wrap___aeabi_i2d(std::int32_t);
+u64 __wrap___aeabi_ui2d(u32);
+u64 __wrap___aeabi_l2d(std::int64_t);
+u64 __wrap___aeabi_ul2d(u64);
+u64 __wrap___aeabi_f2d(u32);
+u32 __wrap___aeabi_d2f(u64);
+std::int32_t __wrap___aeabi_d2iz(u64);
+u32 __wrap___aeabi_d2uiz(u64);
+std::int64_t __wrap___aeabi_d2lz(u64);
+u64 __wrap___aeabi_d2ulz(u64);
+int __wrap___aeabi_dcmpeq(u64, u64);
+int __wrap___aeabi_dcmplt(u64, u64);
+int __wrap___aeabi_dcmple(u64, u64);
+int __wrap___aeabi_dcmpge(u64, u64);
+int __wrap___aeabi_dcmpgt(u64, u64);
+int __wrap___aeabi_dcmpun(u64, u64);
+double __wrap_floor(double);
+double __wrap_sqrt(double);
+// libgcc's own routines, for comparison (the --wrap options name them __real_).
+u64 __real___aeabi_dadd(u64, u64);
+u64 __real___aeabi_dmul(u64, u64);
+u64 __real___aeabi_ddiv(u64, u64);
+u64 __real___aeabi_f2d(u32);
+}
+
+namespace {
+
+using namespace lander::target;
+using lander::target::timing_cases::Range;
+using lander::target::timing_cases::write_field;
+
+struct Call {
+  u64 a, b;
+  u64 result;
+};
+
+// One probe a helper: exactly one call, its result stored.
+#define LANDER_PROBE(name, expr)                          \
+  __attribute__((noinline)) void name(void* context) {   \
+    auto* c = static_cast<Call*>(context);               \
+    const u64 a = c->a, b = c->b;                        \
+    (void)b;                                              \
+    c->result = static_cast<u64>(expr);                  \
+  }
+LANDER_PROBE(dadd, __wrap___aeabi_dadd(a, b))
+LANDER_PROBE(dsub, __wrap___aeabi_dsub(a, b))
+LANDER_PROBE(drsub, __wrap___aeabi_drsub(a, b))
+LANDER_PROBE(dmul, __wrap___aeabi_dmul(a, b))
+LANDER_PROBE(ddiv, __wrap___aeabi_ddiv(a, b))
+LANDER_PROBE(i2d, __wrap___aeabi_i2d(static_cast<std::int32_t>(static_cast<u32>(a))))
+LANDER_PROBE(ui2d, __wrap___aeabi_ui2d(static_cast<u32>(a)))
+LANDER_PROBE(l2d, __wrap___aeabi_l2d(static_cast<std::int64_t>(a)))
+LANDER_PROBE(ul2d, __wrap___aeabi_ul2d(a))
+LANDER_PROBE(f2d, __wrap___aeabi_f2d(static_cast<u32>(a >> 32)))
+LANDER_PROBE(d2f, __wrap___aeabi_d2f(a))
+LANDER_PROBE(d2iz, __wrap___aeabi_d2iz(a))
+LANDER_PROBE(d2uiz, __wrap___aeabi_d2uiz(a))
+LANDER_PROBE(d2lz, __wrap___aeabi_d2lz(a))
+LANDER_PROBE(d2ulz, __wrap___aeabi_d2ulz(a))
+LANDER_PROBE(dcmpeq, __wrap___aeabi_dcmpeq(a, b))
+LANDER_PROBE(dcmplt, __wrap___aeabi_dcmplt(a, b))
+LANDER_PROBE(dcmple, __wrap___aeabi_dcmple(a, b))
+LANDER_PROBE(dcmpge, __wrap___aeabi_dcmpge(a, b))
+LANDER_PROBE(dcmpgt, __wrap___aeabi_dcmpgt(a, b))
+LANDER_PROBE(dcmpun, __wrap___aeabi_dcmpun(a, b))
+LANDER_PROBE(floor_, std::bit_cast<u64>(__wrap_floor(std::bit_cast<double>(a))))
+LANDER_PROBE(sqrt_, std::bit_cast<u64>(__wrap_sqrt(std::bit_cast<double>(a))))
+
+// The flag-setting comparisons return in the flags and keep r0-r3: called from assembly, the flags
+// read back with the carry and zero conditions.
+#define LANDER_FLAG_PROBE(name, helper)                                                         \
+  __attribute__((noinline)) void name(void* context) {                                          \
+    auto* c = static_cast<Call*>(context);                                                      \
+    register u64 a asm("r0") = c->a;                                                            \
+    register u64 b asm("r2") = c->b;                                                            \
+    u32 flags;                                                                                  \
+    asm volatile("bl " helper "\n\tmrs %[f], apsr" : [f] "=r"(flags), "+r"(a), "+r"(b) : : "ip", "lr", "cc", "memory"); \
+    c->result = flags >> 29 & 3; /* Z and C */                                                  \
+  }
+LANDER_FLAG_PROBE(cdcmple, "__wrap___aeabi_cdcmple")
+LANDER_FLAG_PROBE(cdcmpeq, "__wrap___aeabi_cdcmpeq")
+LANDER_FLAG_PROBE(cdrcmple, "__wrap___aeabi_cdrcmple")
+LANDER_PROBE(libgcc_dadd, __real___aeabi_dadd(a, b))
+LANDER_PROBE(libgcc_dmul, __real___aeabi_dmul(a, b))
+LANDER_PROBE(libgcc_ddiv, __real___aeabi_ddiv(a, b))
+LANDER_PROBE(libgcc_f2d, __real___aeabi_f2d(static_cast<u32>(a >> 32)))
+#undef LANDER_PROBE
+#undef LANDER_FLAG_PROBE
+
+struct Helper {
+  const char* name;
+  Probe probe;
+};
+constexpr Helper kHelpers[] = {
+    {"dadd", dadd},       {"dsub", dsub},       {"drsub", drsub},       {"dmul", dmul},     {"ddiv", ddiv},
+    {"i2d", i2d},         {"ui2d", ui2d},       {"l2d", l2d},           {"ul2d", ul2d},     {"f2d", f2d},
+    {"d2f", d2f},         {"d2iz", d2iz},       {"d2uiz", d2uiz},       {"d2lz", d2lz},     {"d2ulz", d2ulz},
+    {"dcmpeq", dcmpeq},   {"dcmplt", dcmplt},   {"dcmple", dcmple},     {"dcmpge", dcmpge}, {"dcmpgt", dcmpgt},
+    {"dcmpun", dcmpun},   {"cdcmple", cdcmple}, {"cdcmpeq", cdcmpeq},   {"cdrcmple", cdrcmple},
+    {"floor", floor_},    {"sqrt", sqrt_},
+};
+constexpr int kHelperCount = sizeof kHelpers / sizeof kHelpers[0];
+constexpr Helper kLibgcc[] = {{"dadd", libgcc_dadd}, {"dmul", libgcc_dmul}, {"ddiv", libgcc_ddiv}, {"f2d", libgcc_f2d}};
+constexpr int kLibgccCount = sizeof kLibgcc / sizeof kLibgcc[0];
+
+// Operands of every class (as doubles; the float and integer probes take their bits).
+constexpr u64 kSpecials[] = {
+    0x0000000000000000, 0x8000000000000000,  // ±0
+    0x0000000000000001, 0x800FFFFFFFFFFFFF,  // subnormals
+    0x0010000000000000, 0x3FF0000000000000,  // smallest normal, 1
+    0xBFF0000000000000, 0x3FEFFFFFFFFFFFFF,  // -1, just below 1
+    0x3CA0000000000000, 0x41E0000000000000,  // 2^-53, 2^31
+    0xC3E0000000000000, 0x43F0000000000000,  // -2^63, 2^64
+    0x4330000000000001, 0x7FEFFFFFFFFFFFFF,  // 2^52 + 1, the largest
+    0x7FF0000000000000, 0xFFF0000000000000,  // ±inf
+    0x7FF8000000000000, 0x7FF0000000000001,  // quiet and signalling NaN
+    0x3FF8000000000000, 0xC00C000000000000,  // 1.5, -3.5
+    0x3DE6A293279E2F87, 0x433FFFFFFFFFFFFF,  // libgcc's exponent-33 cancellation, below 2^53
+};
+constexpr int kSpecialCount = sizeof kSpecials / sizeof kSpecials[0];
+constexpr int kRandomPairs = 256;
+
+// Writes ,"key":{"name":count, ...}, a count as [min, max] where it varied; returns how many varied.
+int write_counts(const char* key, const Helper* helpers, const Range* ranges, int count) {
+  write(",\"");
+  write(key);
+  write("\":{");
+  int varying = 0;
+  for (int h = 0; h < count; ++h) {
+    write(h ? ",\"" : "\"");
+    write(helpers[h].name);
+    write("\":");
+    if (ranges[h].min == ranges[h].max) {
+      write_u64(ranges[h].min);
+      continue;
+    }
+    ++varying;
+    write("[");
+    write_u64(ranges[h].min);
+    write(",");
+    write_u64(ranges[h].max);
+    write("]");
+  }
+  write("}");
+  return varying;
+}
+
+}  // namespace
+
+int main() {
+  timer_start();
+  Range ranges[kHelperCount];
+  Range libgcc[kLibgccCount];
+  lander::fw::Rng rng(0x50F7D0B1EULL);
+  // Every pair of the special operands, then random pairs: exponents near each other or anywhere.
+  for (int i = 0; i < kSpecialCount * kSpecialCount + kRandomPairs; ++i) {
+    Call call{};
+    if (i < kSpecialCount * kSpecialCount) {
+      call.a = kSpecials[i / kSpecialCount];
+      call.b = kSpecials[i % kSpecialCount];
+    } else {
+      call.a = rng.next();
+      const u64 r = rng.next();
+      call.b = i % 2 ? (call.a & 0xFFF0000000000000ULL) ^ ((r & 0x03F0000000000000ULL) >> (r & 3)) ^ (r >> 12) : r;
+    }
+    for (int h = 0; h < kHelperCount; ++h) ranges[h].add(measure_instructions(kHelpers[h].probe, &call));
+    for (int h = 0; h < kLibgccCount; ++h) libgcc[h].add(measure_instructions(kLibgcc[h].probe, &call));
+  }
+  write("{\"image\":\"" LANDER_TARGET_IMAGE "\",\"cpu\":\"" LANDER_TARGET_CPU "\"");
+  write_field("operand_pairs", ranges[0].count);
+  const int varying = write_counts("helpers", kHelpers, ranges, kHelperCount);
+  write_field("varying", static_cast<u64>(varying));
+  write_counts("libgcc", kLibgcc, libgcc, kLibgccCount);  // the routines these replace
+  write_field("calibration_instructions", calibration_instructions());
+  write("}\n");
+  return varying == 0 && ranges[0].min > 0 ? kExitOk : kExitFailed;
+}
