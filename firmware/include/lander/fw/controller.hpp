@@ -118,7 +118,7 @@ class BasicController {
     if (!loaded_) return {fallback_.thrust, fallback_.rcs, kControlNotLoaded};
     // Mirror to x >= 0 (SPEC 2): negate x, vx, theta, omega; the RCS command is negated back.
     const bool mirrored = world[kX] < 0.0;
-    const double sign = mirrored ? -1.0 : 1.0;
+    const double sign = math::select(mirrored, -1.0, 1.0);
     const Observation obs{sign * world[kX], world[kY], sign * world[kVx], world[kVy], sign * world[kTheta],
                           sign * world[kOmega]};
     const std::uint8_t status = encode(source_.layout(), obs, indices_);
@@ -130,8 +130,11 @@ class BasicController {
       thrust = sample(view_.thrust, mu[0], s[0]);
       rcs = sample(view_.rcs, mu[1], s[1]);
     }
-    const Command policy{thrust, sign * rcs, kControlOk};
-    const Command out = status == kEncodeOk ? policy : Command{last_.thrust, last_.rcs, status};
+    // A fault holds the last command. Doubles chosen by math::select, not ?:, which compiles to a
+    // branch where double comparisons are library calls (Cortex-M4F).
+    const bool ok = status == kEncodeOk;
+    const Command out{math::select(ok, thrust, last_.thrust), math::select(ok, sign * rcs, last_.rcs),
+                      status};  // kControlOk is kEncodeOk
     last_ = Command{out.thrust, out.rcs, kControlOk};
     return out;
   }
@@ -174,7 +177,7 @@ class BasicController {
   }
   using Accumulator = std::conditional_t<narrow_enough(), std::int32_t, std::int64_t>;
 
-  static double clamp(double v, double lo, double hi) { return v < lo ? lo : (v > hi ? hi : v); }
+  static double clamp(double v, double lo, double hi) { return math::select(v < lo, lo, math::select(v > hi, hi, v)); }
   static constexpr Command finite_or_initial(Command c) {
     return math::is_finite(c.thrust) && math::is_finite(c.rcs) ? Command{c.thrust, c.rcs, kControlOk} : kInitialFallback;
   }

@@ -35,11 +35,17 @@ constexpr double pow2i(int k) {
   return std::bit_cast<double>(static_cast<std::uint64_t>(k + 1023) << 52);
 }
 
-// One of two doubles by a mask of their bits, not a branch (compilers turn a ?: of doubles into one
-// on targets without a conditional move of floating-point registers, such as ARMv7-M).
+// One of two doubles. On Arm by a mask of their bits, not a branch: compilers turn a ?: of doubles
+// into one on ARMv7-M (no conditional move of floating-point registers; on the M4F, where the
+// comparison is a library call, always). Elsewhere, where the host's timing is not the contract,
+// the compiler chooses (a ?: is faster on x86-64). The value is the same either way.
 constexpr double select(bool c, double a, double b) {
+#if defined(__arm__)
   const std::uint64_t m = 0 - static_cast<std::uint64_t>(c);
   return std::bit_cast<double>((std::bit_cast<std::uint64_t>(a) & m) | (std::bit_cast<std::uint64_t>(b) & ~m));
+#else
+  return c ? a : b;
+#endif
 }
 
 // Rounds to the nearest integer, halves away from zero (|x| < 2^31: a 32-bit conversion, which

@@ -37,16 +37,18 @@ inline std::uint8_t variable_tiles(const Layout& layout, const Observation& obs,
     const double raw = obs[static_cast<std::size_t>(v)];
     const bool finite = math::is_finite(raw);
     status = static_cast<std::uint8_t>(status | (finite ? 0 : kEncodeNonFinite));
+    // Doubles are chosen by math::select and conditions combined with & and |, not ?: and ||:
+    // where double comparisons are library calls (Cortex-M4F) those compile to branches.
     double q;
     if (spec.wraps) {
-      q = (finite ? raw : 0.0) / spec.width;
-      const bool reducible = q <= kMaxWrapTurns && q >= -kMaxWrapTurns;
-      status = static_cast<std::uint8_t>(status | (reducible || !finite ? 0 : kEncodeOutOfRange));
-      q = reducible ? q : 0.0;
+      q = math::select(finite, raw, 0.0) / spec.width;
+      const bool reducible = (q <= kMaxWrapTurns) & (q >= -kMaxWrapTurns);
+      status = static_cast<std::uint8_t>(status | ((reducible | !finite) ? 0 : kEncodeOutOfRange));
+      q = math::select(reducible, q, 0.0);
     } else {
-      double c = raw != raw ? 0.0 : raw;
-      c = c < spec.lo ? spec.lo : c;
-      c = c > spec.hi ? spec.hi : c;
+      double c = math::select(raw != raw, 0.0, raw);
+      c = math::select(c < spec.lo, spec.lo, c);
+      c = math::select(c > spec.hi, spec.hi, c);
       q = c / spec.width;
     }
     const double m = std::floor(q);
