@@ -7,8 +7,9 @@
 // - Its routines take early exits and normalisation loops whose length depends on the operands, so
 //   a controller step built on them has no single instruction path (an M4F step varied by 9 %).
 //   Every function here is straight-line: no branch depends on the operands' values. Selections
-//   are masks, shifts are clamped to 0..63 and the division's loop runs a fixed 56 times.
-//   `target_arith` counts each helper's instructions over all its operands and requires one count.
+//   are masks, shifts are clamped to 0..63, and the division and square-root loops run a fixed 56
+//   and 55 times. `target_soft_double_timing` counts each helper's instructions over operands of
+//   every class and requires one count.
 // - Its addition (arm-none-eabi-gcc 12.2, config/arm/ieee754-df.S) truncates instead of rounding
 //   in about half of the sums whose operands have opposite signs and exponents exactly 33 apart and
 //   whose difference loses its leading bit (target_arith's groups add33 and sub33).
