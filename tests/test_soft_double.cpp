@@ -1,6 +1,7 @@
 // lander/fw/soft_double.hpp, the integer double arithmetic that Cortex-M cores without a
 // double-precision FPU run in place of libgcc's, against this machine's IEEE 754 hardware, bit for
 // bit. NaN results must be quiet NaNs; their sign and payload are not compared.
+#include <algorithm>
 #include <bit>
 #include <catch2/catch.hpp>
 #include <cmath>
@@ -185,6 +186,37 @@ TEST_CASE("soft-double special operands follow IEEE 754") {
   CHECK(sd::sub(bits(1.0), bits(1.0)) == bits(0.0));               // exact cancellation is +0
   CHECK(sd::mul(bits(tiny), bits(0.5)) == bits(0.0));              // a tie to even: 0
   CHECK(sd::mul(bits(3 * tiny), bits(0.5)) == bits(2 * tiny));     // 1.5 ulp: a tie to even, 2
+}
+
+TEST_CASE("soft-double division's reciprocal and quotient estimates stay within their bounds") {
+  // The reciprocal of b in [2^31, 2^32) within 2^-29 relative of 2^63 / b and never above it, at the
+  // ends of the range and between; the quotient digits then need one of their two correction steps.
+  lander::fw::Rng rng(17);
+  double worst = 0;
+  int above = 0;
+  for (int i = 0; i < kCases; ++i) {
+    const u32 b = i < 4 ? (i < 2 ? 0x80000000u + static_cast<u32>(i) : 0xFFFFFFFFu - static_cast<u32>(i - 2))
+                        : static_cast<u32>(rng.next() >> 32) | 0x80000000u;
+    const long double exact = std::ldexp(1.0L, 63) / b;
+    const long double x = static_cast<long double>(sd::detail::reciprocal(b));
+    above += x > exact;
+    worst = std::max(worst, static_cast<double>(std::fabs(x - exact) / exact));
+  }
+  CHECK(worst < 0x1p-29);
+  CHECK(above == 0);
+  Operands ops(19);
+  int failures = 0;
+  for (int i = 0; i < kCases && failures < 10; ++i) {
+    const u64 ma = ops.significand() | (1ULL << 52);
+    const u64 mb = i % 5 == 0 ? (1ULL << 52) + (ops.next() & 0xFF) : (ops.significand() | (1ULL << 52));
+    const auto two = sd::detail::divide_significands<2>(ma, mb);
+    const auto one = sd::detail::divide_significands<1>(ma, mb);
+    if (two.quotient != one.quotient || two.remainder != one.remainder) {
+      ++failures;
+      FAIL_CHECK(std::hex << ma << " / " << mb << " needs a second correction");
+    }
+  }
+  CHECK(failures == 0);
 }
 
 TEST_CASE("soft-double sqrt and floor equal the hardware's") {

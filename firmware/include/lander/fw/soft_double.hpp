@@ -7,8 +7,8 @@
 // - Its routines take early exits and normalisation loops whose length depends on the operands, so
 //   a controller step built on them has no single instruction path (an M4F step varied by 9 %).
 //   Every function here is straight-line: no branch depends on the operands' values. Selections
-//   are masks, shifts are clamped to 0..63, and the division and square-root loops run a fixed 56
-//   and 55 times. `target_soft_double_timing` counts each helper's instructions over operands of
+//   are masks, shifts are clamped to 0..63, and the division's Newton and correction steps and the
+//   square root's digit loop run fixed counts. `target_soft_double_timing` counts each helper's instructions over operands of
 //   every class and requires one count.
 // - Its addition (arm-none-eabi-gcc 12.2, config/arm/ieee754-df.S) truncates instead of rounding
 //   in about half of the sums whose operands have opposite signs and exponents exactly 33 apart and
@@ -185,22 +185,72 @@ constexpr u64 mul(u64 a, u64 b) {
   return select(mask(special_operand), special, select(mask(zero_operand), sign << 63, rounded));
 }
 
+namespace detail {
+
+// 2^63 / b for b in [2^31, 2^32), from below, within 2^-29.79 relative (all 2^31 values tried once;
+// test_soft_double checks 10^6 and the ends): 1/D for D = b / 2^31 in [1, 2), from
+// the linear estimate 24/17 - 8/17 D (relative error at most 1/17), then three Newton steps
+// x += x (1 - D x), each squaring the error, in units of 2^-32. Unsigned arithmetic throughout;
+// the signed quantities are read from their two's complement bits.
+constexpr u64 reciprocal(u32 b) {
+  constexpr u64 k24_17 = (24ULL << 32) / 17;
+  constexpr u64 k16_17 = (16ULL << 32) / 17;
+  u64 x = k24_17 - ((static_cast<u64>(b) * k16_17) >> 32);
+  for (int i = 0; i < 3; ++i) {
+    const u64 error = (1ULL << 63) - static_cast<u64>(b) * x;  // (1 - D x) 2^63, |.| < 2^59
+    const u64 error_high = static_cast<u64>(static_cast<std::int64_t>(error) >> 32);
+    x += static_cast<u64>(static_cast<std::int64_t>(x * error_high) >> 31);
+  }
+  return x;
+}
+
+// One quotient digit q = floor(n · 2^shift / m) and its remainder n · 2^shift - q m, for m in
+// [2^52, 2^53), n < 2 m and x = reciprocal(m >> 21): estimated from n's top bits, then corrected
+// by kCorrections steps of one unit either way. The estimate is within one: it is off the exact
+// quotient by less than 2^28 (2^-29.79 + 2^-31) + 2^(21 + shift) / m < 0.3 before its floor
+// (test_soft_double checks that one step suffices), so two steps leave one to spare. The
+// remainders are below 2^55 in magnitude, so 64-bit arithmetic modulo 2^64 holds them exactly,
+// however large n · 2^shift is.
+struct Digit {
+  u64 quotient;
+  u64 remainder;
+};
+template <int kShift, int kCorrections>
+constexpr Digit divide_digit(u64 n, u64 m, u64 x) {
+  u64 q = ((n >> 21) * x) >> (63 - kShift);
+  u64 r = (n << kShift) - q * m;
+  for (int i = 0; i < kCorrections; ++i) {
+    const u64 below = r >> 63;  // r < 0: q was too large
+    r += m & mask(below);
+    q -= below;
+    const u64 above = ((r - m) >> 63) ^ 1;  // r >= m: q was too small
+    r -= m & mask(above);
+    q += above;
+  }
+  return {q, r};
+}
+
+// floor(ma · 2^55 / mb), 56 bits, and whether the division left a remainder: two 28-bit digits.
+template <int kCorrections = 2>
+constexpr Digit divide_significands(u64 ma, u64 mb) {
+  const u64 x = reciprocal(static_cast<u32>(mb >> 21));
+  const Digit high = divide_digit<27, kCorrections>(ma, mb, x);
+  const Digit low = divide_digit<28, kCorrections>(high.remainder, mb, x);
+  return {(high.quotient << 28) + low.quotient, low.remainder};
+}
+
+}  // namespace detail
+
 // a / b.
 constexpr u64 div(u64 a, u64 b) {
   using namespace detail;
   const u64 sign = (a ^ b) >> 63;
   const Unpacked ua = unpack_normalised(a);
   const Unpacked ub = unpack_normalised(b);
-  // 56 quotient bits by restoring division: q = floor(ma / mb · 2^55), the remainder stays < 2 mb.
-  u64 remainder = ua.significand;
-  u64 q = 0;
-  for (int i = 0; i < 56; ++i) {  // both below 2^55: the difference's sign bit is the borrow
-    const u64 trial = remainder - ub.significand;
-    const u64 borrow = trial >> 63;
-    remainder = trial + (ub.significand & mask(borrow));
-    q = (q << 1) | (borrow ^ 1);
-    remainder <<= 1;
-  }
+  // A zero divisor's significand as 1.0, so that the (discarded) quotient stays in range.
+  const u64 mb = ub.significand | ((nonzero(ub.significand) ^ 1) << 52);
+  const Digit d = divide_significands(ua.significand, mb);
+  const u64 q = d.quotient, remainder = d.remainder;
   u64 t = (q << 8) | nonzero(remainder);  // bit 63 or 62 set (for nonzero operands)
   const u64 lz = (t >> 63) ^ 1;
   t <<= lz;
