@@ -60,17 +60,32 @@ function(lander_target_image name)
   set_target_properties(${name} PROPERTIES LINK_DEPENDS "${LANDER_LINKER_SCRIPT};${LANDER_TARGET_LD_DIR}/sections.ld")
 endfunction()
 
-# lander_target_test(NAME SOURCES...): an image, the ctest test that runs it under QEMU, and two
-# checks of the linked ELF: its symbols (no heap, no exceptions) and its memory use (from the map).
+# lander_target_test(NAME [LIBGCC_DOUBLE] SOURCES...): an image, the ctest test that runs it under
+# QEMU, and two checks of the linked ELF: its symbols (no heap, no exceptions, no libgcc double
+# routine unless LIBGCC_DOUBLE) and its memory use (from the map).
 function(lander_target_test name)
-  lander_target_image(${name} ${ARGN})
+  cmake_parse_arguments(PARSE_ARGV 1 arg "LIBGCC_DOUBLE" "" "")
+  lander_target_image(${name} ${arg_UNPARSED_ARGUMENTS})
   add_test(NAME ${name} COMMAND ${name})
   add_test(NAME ${name}_symbols COMMAND ${CMAKE_COMMAND} -DNM=${CMAKE_NM} -DELF=$<TARGET_FILE:${name}>
-    -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/check_symbols.cmake)
+    -DLIBGCC_DOUBLE=${arg_LIBGCC_DOUBLE} -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/check_symbols.cmake)
   add_test(NAME ${name}_memory COMMAND ${CMAKE_COMMAND} -DMAP=${CMAKE_CURRENT_BINARY_DIR}/${name}.map
     -DNAME=${name} -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/map_usage.cmake)
   set_tests_properties(${name} PROPERTIES TIMEOUT 60)
 endfunction()
+
+# The symbol check itself must fail on what it is there to find (fed nm lines by a stand-in nm).
+set(lander_symbol_data ${CMAKE_CURRENT_SOURCE_DIR}/cmake/testdata)
+foreach(case IN ITEMS "malloc|linked in: malloc"
+                      "libgcc_dmul|__aeabi_dmul, __muldf3")
+  string(REPLACE "|" ";" case "${case}")
+  list(GET case 0 data)
+  list(GET case 1 expect)
+  add_test(NAME target_symbol_check_finds_${data} COMMAND ${CMAKE_COMMAND}
+    -DNM=${lander_symbol_data}/fake_nm.sh -DELF=${lander_symbol_data}/symbols_${data}.txt
+    -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/check_symbols.cmake)
+  set_tests_properties(target_symbol_check_finds_${data} PROPERTIES PASS_REGULAR_EXPRESSION "${expect}")
+endforeach()
 
 # The tile-coder golden set as a header: states, statuses, digests and family weights.
 set(LANDER_GOLDEN_TILES ${PROJECT_SOURCE_DIR}/tests/golden/tiles.txt)
@@ -100,7 +115,7 @@ target_include_directories(target_arith PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/gene
 
 # Every soft-float helper of lander_fw (src/soft_double.cpp) takes one instruction count whatever
 # its operands: one JSON line of the counts.
-lander_target_test(target_soft_double_timing pil/soft_double_timing.cpp)
+lander_target_test(target_soft_double_timing LIBGCC_DOUBLE pil/soft_double_timing.cpp)
 
 # Instruction count and stack of one encode call (paper configuration): one JSON line.
 lander_target_test(target_encode_timing pil/encode_timing.cpp ${LANDER_GOLDEN_HEADER})
