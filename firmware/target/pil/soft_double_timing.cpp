@@ -3,8 +3,9 @@
 // signs, the largest, infinities, quiet and signalling NaNs, ties and cancellations, and seeded
 // random bit patterns. The helpers must be straight-line: the test fails if any helper's count
 // differs between two operands. Called by their __wrap_ names, so the M7 (which has double
-// instructions and never calls them) checks the same code. Prints one JSON line, with libgcc's
-// own dadd, dmul, ddiv and f2d over the same operands for comparison.
+// instructions and never calls them) checks the same code, and there also compares every result
+// with the FPU's. Prints one JSON line, with libgcc's own dadd, dmul, ddiv and f2d over the same
+// operands for comparison.
 #include <bit>
 #include <cstdint>
 
@@ -40,6 +41,14 @@ int __wrap___aeabi_dcmpgt(u64, u64);
 int __wrap___aeabi_dcmpun(u64, u64);
 double __wrap_floor(double);
 double __wrap_sqrt(double);
+int __wrap___cmpdf2(u64, u64);
+int __wrap___eqdf2(u64, u64);
+int __wrap___nedf2(u64, u64);
+int __wrap___ltdf2(u64, u64);
+int __wrap___ledf2(u64, u64);
+int __wrap___gtdf2(u64, u64);
+int __wrap___gedf2(u64, u64);
+int __wrap___unorddf2(u64, u64);
 // libgcc's own routines, for comparison (the --wrap options name them __real_).
 u64 __real___aeabi_dadd(u64, u64);
 u64 __real___aeabi_dmul(u64, u64);
@@ -89,6 +98,15 @@ LANDER_PROBE(dcmpgt, __wrap___aeabi_dcmpgt(a, b))
 LANDER_PROBE(dcmpun, __wrap___aeabi_dcmpun(a, b))
 LANDER_PROBE(floor_, std::bit_cast<u64>(__wrap_floor(std::bit_cast<double>(a))))
 LANDER_PROBE(sqrt_, std::bit_cast<u64>(__wrap_sqrt(std::bit_cast<double>(a))))
+// libgcc's GNU comparisons answer by the sign of an int (stored sign-extended).
+LANDER_PROBE(cmpdf2, static_cast<std::int64_t>(__wrap___cmpdf2(a, b)))
+LANDER_PROBE(eqdf2, static_cast<std::int64_t>(__wrap___eqdf2(a, b)))
+LANDER_PROBE(nedf2, static_cast<std::int64_t>(__wrap___nedf2(a, b)))
+LANDER_PROBE(ltdf2, static_cast<std::int64_t>(__wrap___ltdf2(a, b)))
+LANDER_PROBE(ledf2, static_cast<std::int64_t>(__wrap___ledf2(a, b)))
+LANDER_PROBE(gtdf2, static_cast<std::int64_t>(__wrap___gtdf2(a, b)))
+LANDER_PROBE(gedf2, static_cast<std::int64_t>(__wrap___gedf2(a, b)))
+LANDER_PROBE(unorddf2, static_cast<std::int64_t>(__wrap___unorddf2(a, b)))
 
 // The flag-setting comparisons return in the flags and keep r0-r3: called from assembly, the flags
 // read back with the carry and zero conditions.
@@ -111,20 +129,94 @@ LANDER_PROBE(libgcc_f2d, __real___aeabi_f2d(static_cast<u32>(a >> 32)))
 #undef LANDER_PROBE
 #undef LANDER_FLAG_PROBE
 
+// Where the core has double-precision instructions (the M7), the FPU's own answer for a helper on
+// a pair of operands, to compare its result with: false where the FPU has no instruction for the
+// operation (the 64-bit integer conversions are library calls there too) or C leaves it undefined.
+// How results compare: as doubles (any NaN equals any NaN), as floats, as the Z flag alone
+// (__aeabi_cdcmpeq promises no more), exactly, or (the GNU comparisons) by whether the returned
+// int is 0, nonzero, < 0, <= 0, > 0 or >= 0 exactly when the reference predicate (0 or 1) holds.
+enum class Same { as_double, as_float, zero_flag, exactly, zero, nonzero, negative, not_positive, positive, not_negative };
+using Reference = bool (*)(u64 a, u64 b, u64& want);
+double d(u64 x) { return std::bit_cast<double>(x); }
+u64 bits(double x) { return std::bit_cast<u64>(x); }
+bool fits(double x, double below, double above) { return x > below && x < above; }  // false for NaN
+// Flags as the probes read them: bit 0 the carry (clear for less), bit 1 the zero flag (equal).
+u64 flags(double x, double y) { return (x < y ? 0u : 1u) | (x == y ? 2u : 0u); }
+
 struct Helper {
   const char* name;
   Probe probe;
+  Reference reference = nullptr;
+  Same same = Same::exactly;
 };
+#define LANDER_REF(expr) [](u64 a, u64 b, u64& want) { (void)a, (void)b; want = (expr); return true; }
+#define LANDER_REF_IF(cond, expr) [](u64 a, u64 b, u64& want) { (void)b; if (!(cond)) return false; want = (expr); return true; }
 constexpr Helper kHelpers[] = {
-    {"dadd", dadd},       {"dsub", dsub},       {"drsub", drsub},       {"dmul", dmul},     {"ddiv", ddiv},
-    {"i2d", i2d},         {"ui2d", ui2d},       {"l2d", l2d},           {"ul2d", ul2d},     {"f2d", f2d},
-    {"d2f", d2f},         {"d2iz", d2iz},       {"d2uiz", d2uiz},       {"d2lz", d2lz},     {"d2ulz", d2ulz},
-    {"dcmpeq", dcmpeq},   {"dcmplt", dcmplt},   {"dcmple", dcmple},     {"dcmpge", dcmpge}, {"dcmpgt", dcmpgt},
-    {"dcmpun", dcmpun},   {"cdcmple", cdcmple}, {"cdcmpeq", cdcmpeq},   {"cdrcmple", cdrcmple},
-    {"floor", floor_},    {"sqrt", sqrt_},
+    {"dadd", dadd, LANDER_REF(bits(d(a) + d(b))), Same::as_double},
+    {"dsub", dsub, LANDER_REF(bits(d(a) - d(b))), Same::as_double},
+    {"drsub", drsub, LANDER_REF(bits(d(b) - d(a))), Same::as_double},
+    {"dmul", dmul, LANDER_REF(bits(d(a) * d(b))), Same::as_double},
+    {"ddiv", ddiv, LANDER_REF(bits(d(a) / d(b))), Same::as_double},
+    {"i2d", i2d, LANDER_REF(bits(static_cast<double>(static_cast<std::int32_t>(static_cast<u32>(a)))))},
+    {"ui2d", ui2d, LANDER_REF(bits(static_cast<double>(static_cast<u32>(a))))},
+    {"l2d", l2d},
+    {"ul2d", ul2d},
+    {"f2d", f2d, LANDER_REF(bits(static_cast<double>(std::bit_cast<float>(static_cast<u32>(a >> 32))))), Same::as_double},
+    {"d2f", d2f, LANDER_REF(std::bit_cast<u32>(static_cast<float>(d(a)))), Same::as_float},
+    {"d2iz", d2iz, LANDER_REF_IF(fits(d(a), -0x1p31 - 1, 0x1p31), static_cast<u64>(static_cast<std::int32_t>(d(a))))},
+    {"d2uiz", d2uiz, LANDER_REF_IF(fits(d(a), -1, 0x1p32), static_cast<u64>(static_cast<u32>(d(a))))},
+    {"d2lz", d2lz},
+    {"d2ulz", d2ulz},
+    {"dcmpeq", dcmpeq, LANDER_REF(d(a) == d(b))},
+    {"dcmplt", dcmplt, LANDER_REF(d(a) < d(b))},
+    {"dcmple", dcmple, LANDER_REF(d(a) <= d(b))},
+    {"dcmpge", dcmpge, LANDER_REF(d(a) >= d(b))},
+    {"dcmpgt", dcmpgt, LANDER_REF(d(a) > d(b))},
+    {"dcmpun", dcmpun, LANDER_REF(d(a) != d(a) || d(b) != d(b))},
+    {"cdcmple", cdcmple, LANDER_REF(flags(d(a), d(b)))},
+    {"cdcmpeq", cdcmpeq, LANDER_REF(flags(d(a), d(b))), Same::zero_flag},
+    {"cdrcmple", cdrcmple, LANDER_REF(flags(d(b), d(a)))},
+    {"floor", floor_, LANDER_REF(bits(__builtin_floor(d(a)))), Same::as_double},
+    {"sqrt", sqrt_, LANDER_REF(bits(__builtin_sqrt(d(a)))), Same::as_double},
+    {"cmpdf2", cmpdf2, LANDER_REF(d(a) < d(b)), Same::negative},  // ordered operands: like __ltdf2
+    {"eqdf2", eqdf2, LANDER_REF(d(a) == d(b)), Same::zero},
+    {"nedf2", nedf2, LANDER_REF(!(d(a) == d(b))), Same::nonzero},
+    {"ltdf2", ltdf2, LANDER_REF(d(a) < d(b)), Same::negative},
+    {"ledf2", ledf2, LANDER_REF(d(a) <= d(b)), Same::not_positive},
+    {"gtdf2", gtdf2, LANDER_REF(d(a) > d(b)), Same::positive},
+    {"gedf2", gedf2, LANDER_REF(d(a) >= d(b)), Same::not_negative},
+    {"unorddf2", unorddf2, LANDER_REF(d(a) != d(a) || d(b) != d(b)), Same::nonzero},
 };
+#undef LANDER_REF
+#undef LANDER_REF_IF
 constexpr int kHelperCount = sizeof kHelpers / sizeof kHelpers[0];
 constexpr Helper kLibgcc[] = {{"dadd", libgcc_dadd}, {"dmul", libgcc_dmul}, {"ddiv", libgcc_ddiv}, {"f2d", libgcc_f2d}};
+#if defined(__ARM_FP) && (__ARM_FP & 8)
+constexpr bool kFpuReference = true;
+#else
+constexpr bool kFpuReference = false;  // doubles are these helpers themselves: nothing to compare
+#endif
+
+bool same_result(Same how, u64 got, u64 want) {
+  switch (how) {
+    case Same::as_double: return got == want || (d(got) != d(got) && d(want) != d(want));
+    case Same::as_float: {
+      const float g = std::bit_cast<float>(static_cast<u32>(got)), w = std::bit_cast<float>(static_cast<u32>(want));
+      return got == want || (g != g && w != w);
+    }
+    case Same::zero_flag: return ((got ^ want) & 2) == 0;
+    case Same::exactly: return got == want;
+    default: break;
+  }
+  const auto v = static_cast<std::int64_t>(got);
+  const bool holds = how == Same::zero ? v == 0
+                     : how == Same::nonzero ? v != 0
+                     : how == Same::negative ? v < 0
+                     : how == Same::not_positive ? v <= 0
+                     : how == Same::positive ? v > 0
+                                             : v >= 0;
+  return holds == (want != 0);
+}
 constexpr int kLibgccCount = sizeof kLibgcc / sizeof kLibgcc[0];
 
 // Operands of every class (as doubles; the float and integer probes take their bits).
@@ -175,6 +267,8 @@ int main() {
   timer_start();
   Range ranges[kHelperCount];
   Range libgcc[kLibgccCount];
+  u64 checked = 0;
+  int mismatches[kHelperCount] = {};
   lander::fw::Rng rng(0x50F7D0B1EULL);
   // Every pair of the special operands, then random pairs: exponents near each other or anywhere.
   for (int i = 0; i < kSpecialCount * kSpecialCount + kRandomPairs; ++i) {
@@ -187,7 +281,13 @@ int main() {
       const u64 r = rng.next();
       call.b = i % 2 ? (call.a & 0xFFF0000000000000ULL) ^ ((r & 0x03F0000000000000ULL) >> (r & 3)) ^ (r >> 12) : r;
     }
-    for (int h = 0; h < kHelperCount; ++h) ranges[h].add(measure_instructions(kHelpers[h].probe, &call));
+    for (int h = 0; h < kHelperCount; ++h) {
+      ranges[h].add(measure_instructions(kHelpers[h].probe, &call));
+      u64 want = 0;
+      if (!kFpuReference || kHelpers[h].reference == nullptr || !kHelpers[h].reference(call.a, call.b, want)) continue;
+      ++checked;
+      mismatches[h] += same_result(kHelpers[h].same, call.result, want) ? 0 : 1;
+    }
     for (int h = 0; h < kLibgccCount; ++h) libgcc[h].add(measure_instructions(kLibgcc[h].probe, &call));
   }
   write("{\"image\":\"" LANDER_TARGET_IMAGE "\",\"cpu\":\"" LANDER_TARGET_CPU "\"");
@@ -195,7 +295,19 @@ int main() {
   const int varying = write_counts("helpers", kHelpers, ranges, kHelperCount);
   write_field("varying", static_cast<u64>(varying));
   write_counts("libgcc", kLibgcc, libgcc, kLibgccCount);  // the routines these replace
+  // The results against the FPU's (M7; 0 checked where the core has no double instructions).
+  write_field("checked_against_fpu", checked);
+  write(",\"differing_from_fpu\":[");
+  int differing = 0;
+  for (int h = 0; h < kHelperCount; ++h) {
+    if (mismatches[h] == 0) continue;
+    write(differing++ ? ",\"" : "\"");
+    write(kHelpers[h].name);
+    write("\"");
+  }
+  write("]");
   write_field("calibration_instructions", calibration_instructions());
   write("}\n");
-  return varying == 0 && ranges[0].min > 0 ? kExitOk : kExitFailed;
+  const bool checked_enough = !kFpuReference || checked > 10000;
+  return varying == 0 && differing == 0 && checked_enough && ranges[0].min > 0 ? kExitOk : kExitFailed;
 }
