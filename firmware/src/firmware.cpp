@@ -9,6 +9,7 @@
 #include "lander/fw/rng.hpp"
 #include "lander/fw/samplers.hpp"
 #include "lander/fw/soft_double.hpp"
+#include "lander/fw/soft_double_abi.hpp"
 #include "lander/fw/tile_coder.hpp"
 #include "lander/fw/tile_config.hpp"
 

@@ -74,18 +74,16 @@ function(lander_target_test name)
   set_tests_properties(${name} PROPERTIES TIMEOUT 60)
 endfunction()
 
-# The symbol check itself must fail on what it is there to find (fed nm lines by a stand-in nm).
-set(lander_symbol_data ${CMAKE_CURRENT_SOURCE_DIR}/cmake/testdata)
-foreach(case IN ITEMS "malloc|linked in: malloc"
-                      "libgcc_dmul|__aeabi_dmul, __muldf3")
-  string(REPLACE "|" ";" case "${case}")
-  list(GET case 0 data)
-  list(GET case 1 expect)
+# The symbol check itself must fail on what it is there to find: fed the nm lines of
+# cmake/testdata/symbols_DATA.txt by a stand-in nm, it must print EXPECT.
+function(lander_symbol_check_test data expect)
+  set(dir ${CMAKE_CURRENT_SOURCE_DIR}/cmake/testdata)
   add_test(NAME target_symbol_check_finds_${data} COMMAND ${CMAKE_COMMAND}
-    -DNM=${lander_symbol_data}/fake_nm.sh -DELF=${lander_symbol_data}/symbols_${data}.txt
-    -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/check_symbols.cmake)
+    -DNM=${dir}/fake_nm.sh -DELF=${dir}/symbols_${data}.txt -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/check_symbols.cmake)
   set_tests_properties(target_symbol_check_finds_${data} PROPERTIES PASS_REGULAR_EXPRESSION "${expect}")
-endforeach()
+endfunction()
+lander_symbol_check_test(malloc "linked in: malloc")
+lander_symbol_check_test(libgcc_dmul "__aeabi_dmul, __muldf3")
 
 # The tile-coder golden set as a header: states, statuses, digests and family weights.
 set(LANDER_GOLDEN_TILES ${PROJECT_SOURCE_DIR}/tests/golden/tiles.txt)

@@ -10,6 +10,7 @@
 #include <cstdint>
 
 #include "lander/fw/rng.hpp"
+#include "lander/fw/soft_double_abi.hpp"
 #include "lander/target/runtime.hpp"
 #include "lander/target/timing.hpp"
 #include "timing_cases.hpp"
@@ -18,37 +19,6 @@ using u64 = std::uint64_t;
 using u32 = std::uint32_t;
 
 extern "C" {
-u64 __wrap___aeabi_dadd(u64, u64);
-u64 __wrap___aeabi_dsub(u64, u64);
-u64 __wrap___aeabi_drsub(u64, u64);
-u64 __wrap___aeabi_dmul(u64, u64);
-u64 __wrap___aeabi_ddiv(u64, u64);
-u64 __wrap___aeabi_i2d(std::int32_t);
-u64 __wrap___aeabi_ui2d(u32);
-u64 __wrap___aeabi_l2d(std::int64_t);
-u64 __wrap___aeabi_ul2d(u64);
-u64 __wrap___aeabi_f2d(u32);
-u32 __wrap___aeabi_d2f(u64);
-std::int32_t __wrap___aeabi_d2iz(u64);
-u32 __wrap___aeabi_d2uiz(u64);
-std::int64_t __wrap___aeabi_d2lz(u64);
-u64 __wrap___aeabi_d2ulz(u64);
-int __wrap___aeabi_dcmpeq(u64, u64);
-int __wrap___aeabi_dcmplt(u64, u64);
-int __wrap___aeabi_dcmple(u64, u64);
-int __wrap___aeabi_dcmpge(u64, u64);
-int __wrap___aeabi_dcmpgt(u64, u64);
-int __wrap___aeabi_dcmpun(u64, u64);
-double __wrap_floor(double);
-double __wrap_sqrt(double);
-int __wrap___cmpdf2(u64, u64);
-int __wrap___eqdf2(u64, u64);
-int __wrap___nedf2(u64, u64);
-int __wrap___ltdf2(u64, u64);
-int __wrap___ledf2(u64, u64);
-int __wrap___gtdf2(u64, u64);
-int __wrap___gedf2(u64, u64);
-int __wrap___unorddf2(u64, u64);
 // libgcc's own routines, for comparison (the --wrap options name them __real_).
 u64 __real___aeabi_dadd(u64, u64);
 u64 __real___aeabi_dmul(u64, u64);

@@ -8,8 +8,8 @@
 //   a controller step built on them has no single instruction path (an M4F step varied by 9 %).
 //   Every function here is straight-line: no branch depends on the operands' values. Selections
 //   are masks, shifts are clamped to 0..63, and the division's Newton and correction steps and the
-//   square root's digit loop run fixed counts. `target_soft_double_timing` counts each helper's instructions over operands of
-//   every class and requires one count.
+//   square root's digit loop run fixed counts. `target_soft_double_timing` counts each helper's
+//   instructions over operands of every class and requires one count.
 // - Its addition (arm-none-eabi-gcc 12.2, config/arm/ieee754-df.S) truncates instead of rounding
 //   in about half of the sums whose operands have opposite signs and exponents exactly 33 apart and
 //   whose difference loses its leading bit (target_arith's groups add33 and sub33).
@@ -44,10 +44,10 @@ constexpr u64 select(u64 m, u64 if_set, u64 if_clear) { return (if_set & m) | (i
 constexpr u64 less(u64 a, u64 b) { return ((~a & b) | (~(a ^ b) & (a - b))) >> 63; }  // a < b, unsigned
 constexpr u32 negative(i32 v) { return static_cast<u32>(v) >> 31; }                   // 1 if v < 0
 constexpr i32 max0(i32 v) { return v & (static_cast<i32>(negative(v)) - 1); }
-constexpr u32 min63(u32 s) {  // s < 2^31
-  const u32 over = static_cast<u32>(63 - static_cast<i32>(s)) >> 31;
-  return s ^ ((s ^ 63u) & (0u - over));
+constexpr u32 smaller(u32 a, u32 b) {  // both < 2^31
+  return b ^ ((a ^ b) & (0u - negative(static_cast<i32>(a - b))));
 }
+constexpr u32 min63(u32 s) { return smaller(s, 63); }
 
 // Count of leading zeros, 32 for 0: the Arm CLZ instruction, opaque to the optimiser (which
 // otherwise knows what CLZ gives for 0 and branches on 0 to fold what follows).
@@ -148,7 +148,7 @@ constexpr u64 add(u64 a, u64 b) {
   const u64 sum = big + ((small ^ mask(subtract)) + subtract);  // big - small when subtracting
   // Normalised, but not below exponent 1: a subnormal sum is exact, and packs as one.
   const u32 lz = clz64(sum);
-  const u32 shift = lz - ((lz - static_cast<u32>(ux.exponent)) & (0u - (static_cast<u32>(ux.exponent - static_cast<i32>(lz)) >> 31)));
+  const u32 shift = smaller(lz, static_cast<u32>(ux.exponent));
   const u64 rounded = round_pack_normal<52, 11>(x >> 63, ux.exponent + 1 - static_cast<i32>(shift), sum << (shift & 63));
   const u64 zero = x & y & kSign;  // -0 only for (-0) + (-0)
   // Special operands: x, the larger magnitude, is the NaN or the infinity. Both special and of
