@@ -2,7 +2,7 @@
 // (lander/fw/soft_double.hpp says what and why). Linked in place of libgcc's with --wrap=NAME for
 // every NAME of firmware/CMakeLists.txt's LANDER_FW_SOFT_DOUBLE_HELPERS, the __aeabi_ names the
 // compiler calls and libgcc's GNU names for the same routines, which only direct calls use. Cores
-// with a double-precision FPU never call them.
+// with a double-precision FPU call only the conversions between double and 64-bit integers.
 //
 // Soft-float helpers pass doubles in core registers (r0:r1, r2:r3) whatever the float ABI, as
 // 64-bit integers are passed: the wrappers take and return the bit patterns as integers, so no

@@ -2,9 +2,9 @@
 // (firmware/src/soft_double.cpp), over operands of every class: zeros, subnormals, normals of both
 // signs, the largest, infinities, quiet and signalling NaNs, ties and cancellations, and seeded
 // random bit patterns. The helpers must be straight-line: the test fails if any helper's count
-// differs between two operands. Called by their __wrap_ names, so the M7 (which has double
-// instructions and never calls them) checks the same code, and there also compares every result
-// with the FPU's. Prints one JSON line, with libgcc's own dadd, dmul, ddiv and f2d over the same
+// differs between two operands. Called by their __wrap_ names, so the M7 (whose double
+// instructions leave it only the 64-bit integer conversions to call) checks the same code, and
+// there also compares every result with the FPU's. Prints one JSON line, with libgcc's own dadd, dmul, ddiv and f2d over the same
 // operands for comparison.
 #include <bit>
 #include <cstdint>
