@@ -9,6 +9,10 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 option(LANDER_FUZZ "Build the libFuzzer targets (clang only)" OFF)
 option(LANDER_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(LANDER_TSAN "Build with ThreadSanitizer (the Hogwild workers' shared table)" OFF)
+# The host tool and learner compile as two unity batches each: their sources share the heavy
+# header-only CLI11 and nlohmann_json, whose inline functions otherwise compile once per source
+# (README.md, "The test suite"). OFF gives one object per source, for editing one of them.
+option(LANDER_UNITY_BUILD "Compile the learner library and the lander tool as unity batches" ON)
 
 # Another project can add lander with add_subdirectory() (docs/policy-blob.md, "Embedding in
 # firmware"). It then gets only the firmware: lander_fw and lander_embed_policy()/lander_embed_file(),

@@ -31,3 +31,9 @@ add_executable(lander
 )
 target_link_libraries(lander PRIVATE lander_learn CLI11::CLI11)
 target_compile_definitions(lander PRIVATE LANDER_VERSION="${PROJECT_VERSION}")
+
+if(LANDER_UNITY_BUILD)
+  # Two batches each, so that both cores of a small machine have one to compile.
+  set_target_properties(lander_learn PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 7)
+  set_target_properties(lander PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 5)
+endif()

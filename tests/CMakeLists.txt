@@ -21,17 +21,21 @@ lander_test(test_tile_coder test_tile_coder.cpp)
 lander_test(test_golden test_golden.cpp)
 # The same golden checks with the controller (a header template) compiled without optimisation.
 # Every source it uses is compiled into it at -O0 (linking the optimised libraries would let the
-# linker pick their copies of the inline firmware functions). The gcc and clang builds check -O0;
-# the sanitizer builds run the optimised golden tests only (the -O0 copy of every library took
-# 71 of the ASan build's 571 CPU-seconds).
+# linker pick their copies of the inline firmware functions): all of the firmware and simulator,
+# and of the learner the golden generators and what they call (a source missing here fails the
+# link). The gcc and clang builds check -O0; the sanitizer builds run the optimised golden tests
+# only (the -O0 copy of every library took 71 of the ASan build's 571 CPU-seconds).
 if(NOT LANDER_SANITIZE AND NOT LANDER_TSAN)
   set(lander_O0_sources test_golden.cpp)
-  foreach(lib lander_fw lander_sim lander_learn)
+  foreach(lib lander_fw lander_sim)
     get_target_property(srcs ${lib} SOURCES)
     get_target_property(dir ${lib} SOURCE_DIR)
     foreach(src ${srcs})
       list(APPEND lander_O0_sources ${dir}/${src})
     endforeach()
+  endforeach()
+  foreach(src golden.cpp coder.cpp flight.cpp json_line.cpp)
+    list(APPEND lander_O0_sources ${PROJECT_SOURCE_DIR}/learner/src/${src})
   endforeach()
   add_executable(test_golden_O0 ${lander_O0_sources})
   target_include_directories(test_golden_O0 PRIVATE ${PROJECT_SOURCE_DIR}/firmware/include

@@ -555,8 +555,9 @@ TEST_CASE("integer options take base-10 digits in their range only") {
     for (const std::string& name : names) {
       for (const auto& [value, message] : bad) {
         INFO(command << " " << name << "=" << value);
-        require_one_line_error(run_lander(command + " " + name + "=" + value, dir), name + ": ");
-        require_one_line_error(run_lander(command + " " + name + "=" + value, dir), message);
+        const Ran r = run_lander(command + " " + name + "=" + value, dir);
+        require_one_line_error(r, name + ": ");
+        require_one_line_error(r, message);
       }
     }
   }
