@@ -12,6 +12,13 @@ ensure_packages "${LANDER_BUILD_PACKAGES[@]}" clang-14 libclang-rt-14-dev libben
   "${LANDER_TARGET_PACKAGES[@]}" valgrind
 
 jobs=$(nproc 2>/dev/null || echo 2)
+# Each stage reports its wall time, so that a slow CI log shows where the minutes went.
+stage_start=$SECONDS
+stage_done() {
+  echo "== $1: done in $((SECONDS - stage_start)) s ($((SECONDS / 60)) min $((SECONDS % 60)) s since the start)"
+  stage_start=$SECONDS
+}
+stage_done "packages"
 for preset in release clang asan tsan cortex-m7 cortex-m4f; do
   echo "== $preset: configure, build, test"
   cmake --preset "$preset" >/dev/null
@@ -21,13 +28,16 @@ for preset in release clang asan tsan cortex-m7 cortex-m4f; do
   run=()
   [ "$preset" = tsan ] && run=(setarch "$(uname -m)" -R)
   "${run[@]}" ctest --preset "$preset" -j "$jobs"
+  stage_done "$preset"
 done
 # Hardening (docs/reliability.md): memcheck of the release build's tests, then each libFuzzer target
 # for a bounded time (LANDER_FUZZ_SECONDS, default 55; two at a time); a finding fails the run.
 echo "== valgrind: memcheck of the release build's unit and controller-in-the-loop tests"
 tests/valgrind.sh build/release
+stage_done valgrind
 echo "== fuzz: configure, build, run each fuzzer for ${LANDER_FUZZ_SECONDS:-55} s"
 cmake --preset fuzz >/dev/null
 cmake --build --preset fuzz -j "$jobs"
 tests/fuzz/run-fuzzers.sh build/fuzz "${LANDER_FUZZ_SECONDS:-55}" 2
-echo "== all test suites passed"
+stage_done fuzz
+echo "== all test suites passed in $((SECONDS / 60)) min $((SECONDS % 60)) s"
