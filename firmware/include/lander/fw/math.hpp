@@ -48,6 +48,17 @@ constexpr double select(bool c, double a, double b) {
 #endif
 }
 
+// The same for 32-bit integers (a name of its own: int32_t is long on arm-none-eabi, int on the
+// host). GCC for Arm compiles some integer ?: to a branch even when optimising.
+constexpr std::int32_t select_i32(bool c, std::int32_t a, std::int32_t b) {
+#if defined(__arm__)
+  const std::int32_t m = -static_cast<std::int32_t>(c);
+  return (a & m) | (b & ~m);
+#else
+  return c ? a : b;
+#endif
+}
+
 // Rounds to the nearest integer, halves away from zero (|x| < 2^31: a 32-bit conversion, which
 // ARMv7-M and x86 do in one instruction, where a 64-bit one is a library call).
 constexpr double round_nearest(double x) {

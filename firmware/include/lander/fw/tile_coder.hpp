@@ -36,14 +36,15 @@ inline std::uint8_t variable_tiles(const Layout& layout, const Observation& obs,
     const VariableSpec& spec = layout.config.variables[static_cast<std::size_t>(v)];
     const double raw = obs[static_cast<std::size_t>(v)];
     const bool finite = math::is_finite(raw);
-    status = static_cast<std::uint8_t>(status | (finite ? 0 : kEncodeNonFinite));
-    // Doubles are chosen by math::select and conditions combined with & and |, not ?: and ||:
-    // where double comparisons are library calls (Cortex-M4F) those compile to branches.
+    // No ?: or || on anything that depends on the observation: where double comparisons are library
+    // calls (Cortex-M4F) those compile to branches, and so do integer ones in unoptimised code.
+    // Values are chosen by math::select, the status flags by arithmetic on the conditions.
+    status = static_cast<std::uint8_t>(status | !finite * kEncodeNonFinite);
     double q;
     if (spec.wraps) {
       q = math::select(finite, raw, 0.0) / spec.width;
       const bool reducible = (q <= kMaxWrapTurns) & (q >= -kMaxWrapTurns);
-      status = static_cast<std::uint8_t>(status | ((reducible | !finite) ? 0 : kEncodeOutOfRange));
+      status = static_cast<std::uint8_t>(status | (!reducible & finite) * kEncodeOutOfRange);
       q = math::select(reducible, q, 0.0);
     } else {
       double c = math::select(raw != raw, 0.0, raw);
@@ -56,8 +57,8 @@ inline std::uint8_t variable_tiles(const Layout& layout, const Observation& obs,
     const auto mi = static_cast<std::int32_t>(m);
     for (std::int32_t k = 0; k < spec.offsets; ++k) {
       // Tiling k of n sits k/n of a tile further: it uses m for k <= j, m - 1 beyond; then mod T.
-      std::int32_t r = (mi - (k > j ? 1 : 0)) % spec.tiles;
-      r += r < 0 ? spec.tiles : 0;
+      std::int32_t r = (mi - math::select_i32(k > j, 1, 0)) % spec.tiles;
+      r += math::select_i32(r < 0, spec.tiles, 0);
       out.index[static_cast<std::size_t>(v)][static_cast<std::size_t>(k)] = r;
     }
   }
