@@ -97,5 +97,6 @@ int main() {
   timing_cases::write_field("min_instructions", instructions.min);
   timing_cases::write_field("max_instructions", instructions.max);
   write("}\n");
-  return mismatches == 0 && count > 0 && faults > 0 ? kExitOk : kExitFailed;
+  const bool one = timing_cases::one_path(instructions, "the step");
+  return mismatches == 0 && count > 0 && faults > 0 && one ? kExitOk : kExitFailed;
 }

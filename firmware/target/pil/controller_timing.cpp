@@ -105,5 +105,7 @@ int main() {
   write_field("status_bits_seen", statuses);
   write("}\n");
   // The run is valid when every command was in range and ok, non-finite and out-of-range all occurred.
-  return commands_ok && (statuses & 0x7u) == 0x7u ? kExitOk : kExitFailed;
+  // Both counts must be one path (timing_cases::one_path).
+  const bool one = one_path(step_all, "the step") & one_path(encode_all, "the encoding");
+  return commands_ok && (statuses & 0x7u) == 0x7u && one ? kExitOk : kExitFailed;
 }

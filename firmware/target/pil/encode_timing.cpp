@@ -114,7 +114,8 @@ int main() {
   write_field("stack_size_bytes", stack_size());
   write("}\n");
 
-  // Sanity: the timer ran, and every status (ok, non-finite, out of range) was exercised.
-  const bool ok = g_all.min > 0 && g_all.max >= g_all.min && (g_statuses_seen & 0x7u) == 0x7u;
+  // Sanity: the timer ran, and every status (ok, non-finite, out of range) was exercised; one path.
+  const bool ok = g_all.min > 0 && g_all.max >= g_all.min && (g_statuses_seen & 0x7u) == 0x7u &&
+                  one_path(g_all, "the encoding");
   return ok ? kExitOk : kExitFailed;
 }

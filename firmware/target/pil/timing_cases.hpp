@@ -68,6 +68,28 @@ struct Range {
   }
 };
 
+// Optimised, the encoder and the step take one instruction path whatever the input or the draw
+// (SPEC 6), so the timing and processor-in-the-loop images fail when their counts differ.
+// Unoptimised code branches on the bool of every comparison; there the range is only reported.
+#if defined(__OPTIMIZE__)
+inline constexpr bool kRequireOnePath = true;
+#else
+inline constexpr bool kRequireOnePath = false;
+#endif
+
+// Whether `r` satisfies that rule; says so on the console when it does not.
+inline bool one_path(const Range& r, const char* what) {
+  if (!kRequireOnePath || r.min == r.max) return true;
+  write("lander target: ");
+  write(what);
+  write(" took ");
+  write_u64(r.min);
+  write(" to ");
+  write_u64(r.max);
+  write(" instructions: more than one path\n");
+  return false;
+}
+
 // One control step as a probe for measure_instructions (called through a function pointer).
 template <class Ctrl>
 struct StepCall {
