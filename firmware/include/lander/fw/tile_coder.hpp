@@ -37,8 +37,8 @@ inline std::uint8_t variable_tiles(const Layout& layout, const Observation& obs,
     const double raw = obs[static_cast<std::size_t>(v)];
     const bool finite = math::is_finite(raw);
     // No ?: or || on anything that depends on the observation: where double comparisons are library
-    // calls (Cortex-M4F) those compile to branches, and so do integer ones in unoptimised code.
-    // Values are chosen by math::select, the status flags by arithmetic on the conditions.
+    // calls (Cortex-M4F) those compile to branches, and GCC for Arm branches on some integer ?: too.
+    // Values are chosen by math::select(_i32), the status flags by arithmetic on the conditions.
     status = static_cast<std::uint8_t>(status | !finite * kEncodeNonFinite);
     double q;
     if (spec.wraps) {
