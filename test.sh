@@ -12,8 +12,9 @@ ensure_packages "${LANDER_BUILD_PACKAGES[@]}" clang-14 libclang-rt-14-dev libben
   "${LANDER_TARGET_PACKAGES[@]}" valgrind
 
 jobs=$(nproc 2>/dev/null || echo 2)
-# Each stage reports its wall time, so that a slow CI log shows where the minutes went.
-stage_start=$SECONDS
+# Each stage reports its wall time, so that a slow CI log shows where the minutes went. SECONDS
+# counts from the script's start, so the first stage, "packages", includes ensure_packages.
+stage_start=0
 stage_done() {
   echo "== $1: done in $((SECONDS - stage_start)) s ($((SECONDS / 60)) min $((SECONDS % 60)) s since the start)"
   stage_start=$SECONDS
