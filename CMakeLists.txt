@@ -11,7 +11,8 @@ option(LANDER_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitiz
 option(LANDER_TSAN "Build with ThreadSanitizer (the Hogwild workers' shared table)" OFF)
 # The host tool and learner compile as two unity batches each: their sources share the heavy
 # header-only CLI11 and nlohmann_json, whose inline functions otherwise compile once per source
-# (README.md, "The test suite"). OFF gives one object per source, for editing one of them.
+# (README.md, "The test suite"). OFF gives one object per source, for editing one of them; the
+# clang preset builds that way, so that the suite still compiles every source with only its own includes.
 option(LANDER_UNITY_BUILD "Compile the learner library and the lander tool as unity batches" ON)
 
 # Another project can add lander with add_subdirectory() (docs/policy-blob.md, "Embedding in
