@@ -134,17 +134,12 @@ void CheckedFile::check() const {
 
 void CheckedFile::finish() {
   stream_.flush();
-  if (!target_.temporary.empty() && fd_ >= 0 && error_ == 0 && ::fsync(fd_) != 0) error_ = errno;
-  if (fd_ >= 0 && ::close(fd_) != 0 && error_ == 0) error_ = errno;
+  check();
+  std::string failure;  // the message names the output, as every other of its errors does
+  error_ = target_.commit(fd_, failure);
   fd_ = -1;
   check();
-  if (!target_.temporary.empty()) {
-    if (::rename(target_.temporary.c_str(), target_.path.c_str()) != 0) {
-      error_ = errno;
-      check();
-    }
-    target_.temporary.clear();
-  }
+  target_.temporary.clear();  // renamed into place: the destructor must leave it
 }
 
 learn::FlightSummary fly_traced(const learn::Controller& controller, learn::FlightOptions options,

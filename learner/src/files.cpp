@@ -15,17 +15,21 @@ void throw_io_error(std::string_view what, const std::filesystem::path& path) {
   throw std::runtime_error(std::string(what) + " '" + path.string() + "': " + std::strerror(errno));
 }
 
-void sync_path(const std::filesystem::path& path) {
+namespace {
+
+// fsync of a file or directory by name: 0, or the errno, with `failure` naming the step.
+int sync_named(const std::filesystem::path& path, std::string& failure) {
   const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
-  if (fd < 0) throw_io_error("cannot open", path);
-  if (::fsync(fd) != 0) {
-    const int e = errno;
-    ::close(fd);
-    errno = e;
-    throw_io_error("cannot sync", path);
+  int error = 0;
+  if (fd < 0 || ::fsync(fd) != 0) {
+    error = errno;
+    failure = std::string(fd < 0 ? "cannot open" : "cannot sync") + " '" + path.string() + "'";
   }
-  ::close(fd);
+  if (fd >= 0) ::close(fd);
+  return error;
 }
+
+}  // namespace
 
 OutputTarget output_target(const std::filesystem::path& path) {
   namespace fs = std::filesystem;
@@ -95,26 +99,30 @@ void AtomicFile::write(const void* data, std::size_t size) {
   }
 }
 
+int OutputTarget::commit(int fd, std::string& failure) const {
+  const auto fail = [&failure](const char* step, const std::filesystem::path& file) {
+    const int error = errno;
+    failure = std::string(step) + " '" + file.string() + "'";
+    return error;
+  };
+  if (!temporary.empty() && ::fsync(fd) != 0) {
+    const int error = fail("cannot sync", temporary);
+    ::close(fd);
+    return error;
+  }
+  // In place (a device or FIFO) there is nothing to sync or rename.
+  if (::close(fd) != 0) return fail("cannot close", written());
+  if (temporary.empty()) return 0;
+  if (::rename(temporary.c_str(), path.c_str()) != 0) return fail("cannot rename into place", path);
+  return sync_named(path.has_parent_path() ? path.parent_path() : std::filesystem::path("."), failure);
+}
+
 void AtomicFile::commit() {
-  const std::filesystem::path& path = target_.path;
-  if (target_.temporary.empty()) {  // in place: a device or FIFO has nothing to sync or rename
-    const int closed = ::close(fd_);
-    fd_ = -1;
-    if (closed != 0) throw_io_error("cannot close", path);
-    committed_ = true;
-    return;
-  }
-  const std::filesystem::path& tmp = target_.temporary;
-  if (::fsync(fd_) != 0) throw_io_error("cannot sync", tmp);
-  if (::close(fd_) != 0) {
-    fd_ = -1;
-    throw_io_error("cannot close", tmp);
-  }
+  std::string failure;
+  const int error = target_.commit(fd_, failure);
   fd_ = -1;
-  if (::rename(tmp.c_str(), path.c_str()) != 0) throw_io_error("cannot rename into place", path);
+  if (error != 0) throw std::runtime_error(failure + ": " + std::strerror(error));
   committed_ = true;
-  const auto dir = path.has_parent_path() ? path.parent_path() : std::filesystem::path(".");
-  sync_path(dir);
 }
 
 void write_file_atomically(const std::filesystem::path& path, std::string_view content) {

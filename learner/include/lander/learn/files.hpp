@@ -23,6 +23,11 @@ struct OutputTarget {
   const std::filesystem::path& written() const { return temporary.empty() ? path : temporary; }
   // Opens it for writing (the temporary created empty); -1 with errno on failure.
   int open() const;
+  // Completes the output written to `fd` (from open()) and closes it: the temporary is synced,
+  // renamed over path and its directory synced; in place, it is only closed. Returns 0, or the
+  // errno of the step that failed, with `failure` set to what failed ("cannot sync 'PATH.tmp'").
+  // The fd is closed either way.
+  int commit(int fd, std::string& failure) const;
 };
 OutputTarget output_target(const std::filesystem::path& path);
 
@@ -48,8 +53,6 @@ void write_file_atomically(const std::filesystem::path& path, std::string_view c
 std::string read_text_file(const std::filesystem::path& path);  // read_binary_file() as text
 // The whole file as bytes. Throws std::runtime_error "PATH: is a directory" or "PATH: cannot read: REASON".
 std::vector<std::uint8_t> read_binary_file(const std::filesystem::path& path);
-// fsync of a file or directory, throwing on failure.
-void sync_path(const std::filesystem::path& path);
 [[noreturn]] void throw_io_error(std::string_view what, const std::filesystem::path& path);
 // Writes all `size` bytes to `fd` (retrying short writes and EINTR); returns 0, or the errno of the
 // write that failed.
