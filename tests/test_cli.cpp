@@ -362,6 +362,9 @@ TEST_CASE("bench refuses an option of another kind instead of ignoring it") {
   require_one_line_error(run_lander("bench learner --dtype i16", dir), "--dtype applies to `bench controller`");
   require_one_line_error(run_lander("bench sim --stochastic", dir), "--stochastic applies to `bench controller`");
   CHECK(run_lander("bench learner --policy p.llpb", dir).status == 2);
+  // A given policy has its own weight type: --dtype was ignored and the line said f32.
+  require_one_line_error(run_lander("bench controller --steps 200 --dtype i16 --policy " + q(kGolden / "policy_h15.llpb"), dir),
+                         "--dtype: chooses the default policy's type; --policy has its own");
   // The options of the kind still work.
   const Ran c = run_lander("bench controller --steps 200 --dtype i16", dir);
   REQUIRE(c.status == 0);
@@ -616,6 +619,85 @@ TEST_CASE("sim --commands needs a regular file with a command row; its errors st
   CHECK(named.out == r.out);
 }
 
+TEST_CASE("sim refuses an initial state beyond its bounds, which would overflow, and takes subnormal numbers") {
+  const test::TempDir dir("cli-sim-state");
+  const fs::path rows = dir.path / "rows.csv";
+  std::ofstream(rows) << "1.6,0\n1.6,0\n";
+  const std::string commands = " --commands " + q(rows);
+  // Finite, but the contact impulses of such a speed or spin overflowed to infinity (printed as null).
+  require_one_line_error(run_lander("sim --state=0,10,0,-1e200,0,0" + commands, dir),
+                         "--state: VY = -1e+200 is outside [-1000, 1000] m/s");
+  require_one_line_error(run_lander("sim --state=0,10,0,0,1.7e308,1.7e308" + commands, dir),
+                         "--state: THETA = 1.7e+308 is outside [-1000, 1000] rad");
+  require_one_line_error(run_lander("sim --state=1.7e308,10,0,0,0,0" + commands, dir),
+                         "--state: X = 1.7e+308 is outside [-10000, 10000] m");
+  // The bounds themselves, in every corner, fly finite numbers.
+  for (const std::string state : {"1e4,1e4,1e3,-1e3,1e3,1e3", "-1e4,-1e4,-1e3,1e3,-1e3,-1e3", "0,0.1,0,-1e3,1e3,1e3"}) {
+    INFO(state);
+    const Ran r = run_lander("sim --state=" + state + commands, dir);
+    REQUIRE(r.status == 0);
+    CHECK(r.out.find("null") == std::string::npos);
+  }
+  // 1e-320 is finite (subnormal): it was refused as "not a finite number".
+  const Ran tiny = run_lander("sim --state=0,1e-320,0,0,0,0" + commands, dir);
+  CHECK(tiny.status == 0);
+  CHECK(tiny.err.empty());
+}
+
+TEST_CASE("no output replaces the command's own input: the run's files, the policy, the other output") {
+  const test::TempDir dir("cli-output-over-input");
+  const fs::path run = dir.path / "run", blob = dir.path / "p.llpb", link = dir.path / "link.json";
+  REQUIRE(run_lander("train --episodes 30 --seed 2 --quiet --out " + q(run), dir).status == 0);
+  REQUIRE(run_lander("export " + q(run) + " --out " + q(blob), dir).status == 0);
+  fs::create_symlink(run / "config.json", link);
+  const auto files = [&] {
+    std::string all;
+    for (const fs::path& f : {run / "checkpoint", run / "config.json", run / "episodes.csv", run / "summary.json", blob}) {
+      all += learn::read_text_file(f);
+    }
+    return all;
+  };
+  const std::string before = files();
+  for (const char* f : {"checkpoint", "config.json", "episodes.csv", "summary.json"}) {
+    require_one_line_error(run_lander("export " + q(run) + " --out " + q(run / f), dir),
+                           "--out: '" + (run / f).string() + "' is the input '" + (run / f).string() + "': writing it would destroy it");
+  }
+  require_one_line_error(run_lander("export " + q(run) + " --out " + q(link), dir),
+                         "--out: '" + link.string() + "' is the input '" + (run / "config.json").string() + "'");
+  require_one_line_error(run_lander("export " + q(run) + " --cpp " + q(run / "checkpoint"), dir), "--cpp: '");
+  require_one_line_error(run_lander("export " + q(blob) + " --out " + q(blob), dir), "is the input");
+  const fs::path both = dir.path / "both";
+  require_one_line_error(run_lander("export " + q(run) + " --out " + q(both) + " --cpp " + q(both), dir),
+                         "--cpp: '" + both.string() + "' is also --out: the C++ source would replace the blob");
+  CHECK(!fs::exists(both));
+  require_one_line_error(run_lander("fly " + q(blob) + " --episodes 2 --trace " + q(blob), dir), "--trace: '");
+  require_one_line_error(run_lander("record " + q(blob) + " --episodes 2 --out " + q(dir.path / "." / "p.llpb"), dir),
+                         "--out: '");
+  CHECK(files() == before);
+  // --namespace names the C++ source's namespace: without --cpp it would be silently unused.
+  require_one_line_error(run_lander("export " + q(run) + " --out " + q(dir.path / "n.llpb") + " --namespace x", dir),
+                         "--namespace: names the namespace of --cpp, which is not given");
+  CHECK(!fs::exists(dir.path / "n.llpb"));
+}
+
+TEST_CASE("export refuses to write a blob the firmware would refuse: i16 weights past their scale") {
+  // Step sizes of 2 diverge within a few hundred episodes; the checkpoint holds the huge weights.
+  const test::TempDir dir("cli-export-invalid");
+  const fs::path run = dir.path / "run", i16 = dir.path / "i16.llpb", f32 = dir.path / "f32.llpb";
+  const Ran diverged = run_lander("train --alpha-v 2 --alpha-u 2 --episodes 3000 --checkpoint-every 100 --quiet --out " + q(run), dir);
+  REQUIRE(diverged.status == 1);
+  REQUIRE(fs::exists(run / "checkpoint"));
+  const Ran r = run_lander("export " + q(run) + " --dtype i16 --out " + q(i16), dir);
+  CHECK(r.status == 1);
+  CHECK(r.err.find("export: the i16 blob of '" + run.string() +
+                   "' would not be valid (table scale out of range): its weights are too large for i16; try --dtype f32") !=
+        std::string::npos);
+  CHECK(!fs::exists(i16));
+  // The f32 blob holds the same weights exactly, and is valid.
+  REQUIRE(run_lander("export " + q(run) + " --out " + q(f32), dir).status == 0);
+  CHECK(run_lander("inspect " + q(f32), dir).status == 0);
+}
+
 TEST_CASE("golden controller fails on a policy it cannot load, and on output it cannot write") {
   const test::TempDir dir("cli-golden");
   const fs::path empty = dir.path / "empty.llpb";
@@ -627,6 +709,13 @@ TEST_CASE("golden controller fails on a policy it cannot load, and on output it 
   const Ran full = run_lander("golden tiles >/dev/full", dir);
   require_one_line_error(full, "lander: error: cannot write the output");
   CHECK(full.status == 1);
+  // Nor are the help pages and the version (they exited 0).
+  for (const std::string args : {"--help", "help train", "train --help", "--version"}) {
+    INFO(args);
+    const Ran r = run_lander(args + " >/dev/full", dir);
+    require_one_line_error(r, "lander: error: cannot write the output");
+    CHECK(r.status == 1);
+  }
 }
 
 TEST_CASE("export --cpp --namespace takes C++ namespace names only, and writes nothing otherwise") {
@@ -634,7 +723,8 @@ TEST_CASE("export --cpp --namespace takes C++ namespace names only, and writes n
   const std::string policy = q(kGolden / "policy_h15.llpb");
   const fs::path blob = dir.path / "p.llpb", cpp = dir.path / "p.cpp";
   const std::string files = " --out " + q(blob) + " --cpp " + q(cpp) + " --namespace ";
-  for (const std::string ns : {"a b", "1x", "int", "a::", "::a", "a:::b", "ok::class", "x-y", "a;b"}) {
+  for (const std::string ns : {"a b", "1x", "int", "a::", "::a", "a:::b", "ok::class", "x-y", "a;b", "std", "std::p", "_A",
+                               "a::_Policy", "a__b", "__p"}) {
     INFO(ns);
     require_one_line_error(run_lander("export " + policy + files + learn::shell_quote(ns), dir),
                            "--namespace: '" + ns + "' is not a C++ namespace name");
@@ -642,9 +732,9 @@ TEST_CASE("export --cpp --namespace takes C++ namespace names only, and writes n
     CHECK(!fs::exists(cpp));
   }
   require_one_line_error(run_lander("export " + policy + files + "''", dir), "--namespace: an empty value");
-  const Ran r = run_lander("export " + policy + files + "flight::_policy2", dir);
+  const Ran r = run_lander("export " + policy + files + "flight::_policy2::std", dir);
   REQUIRE(r.status == 0);
-  CHECK(learn::read_text_file(cpp).find("namespace flight::_policy2 {") != std::string::npos);
+  CHECK(learn::read_text_file(cpp).find("namespace flight::_policy2::std {") != std::string::npos);
 }
 
 TEST_CASE("a directory or an unreadable file where a blob belongs: the path and the reason") {

@@ -76,6 +76,13 @@ CLI::Validator given_value();
 // A file's bytes, or a UsageError "[WHAT: ]PATH: is a directory" / "...: cannot read: REASON".
 std::vector<std::uint8_t> read_input_file(const std::string& path, const std::string& what = "");
 
+// Whether two paths name the same file, directly or through links; paths that do not exist yet are
+// compared by where their names lead.
+bool same_file(const std::string& a, const std::string& b);
+// Throws UsageError "OPTION: 'OUTPUT' is the input 'INPUT': writing it would destroy it" when the
+// output is the same file as one of the command's inputs.
+void refuse_output_over(const std::string& option, const std::string& output, const std::vector<std::string>& inputs);
+
 // learn::fly with its trace written to `trace_path` (none if empty): the file is opened first, and
 // every write is checked, the final flush and close included (a full disk often shows only there),
 // "--trace: cannot write 'PATH': REASON".

@@ -326,6 +326,8 @@ void register_bench(CLI::App& app) {
         kinds += (i == 0 ? "" : i + 1 == s.kinds.size() ? " and " : ", ") + ("`bench " + s.kinds[i] + "`");
       throw UsageError(std::string(s.option) + " applies to " + kinds + ", not to `bench " + a->kind + "`");
     }
+    // A given policy has its own weight type: --dtype would be ignored.
+    if (cmd->count("--dtype") && !a->policy.empty()) throw UsageError("--dtype: chooses the default policy's type; --policy has its own");
     if (a->kind == "sim") bench_sim(a->repeat);
     if (a->kind == "learner") bench_learner(a->repeat, a->episodes, a->workers, a->seed, a->pretrain, a->simd, a->independent);
     if (a->kind == "controller") bench_controller(a->steps, a->policy, a->dtype, a->stochastic);

@@ -83,6 +83,15 @@ void register_export(CLI::App& app) {
   cmd->add_option("--namespace", a->ns, "Namespace of the generated C++")->check(given_value())->capture_default_str();
   cmd->callback([a, cmd] {
     if (a->out.empty() && a->cpp.empty()) throw UsageError("export: give --out, --cpp or both");
+    if (cmd->count("--namespace") && a->cpp.empty()) throw UsageError("--namespace: names the namespace of --cpp, which is not given");
+    // Neither output may replace what it is made from: the run's files, the source blob, each other.
+    std::vector<std::string> inputs{a->run};
+    for (const char* f : {"checkpoint", "config.json", "episodes.csv", "summary.json"}) inputs.push_back((fs::path(a->run) / f).string());
+    if (!a->out.empty()) refuse_output_over("--out", a->out, inputs);
+    if (!a->cpp.empty()) refuse_output_over("--cpp", a->cpp, inputs);
+    if (!a->out.empty() && !a->cpp.empty() && same_file(a->out, a->cpp)) {
+      throw UsageError("--cpp: '" + learn::printable(a->cpp) + "' is also --out: the C++ source would replace the blob");
+    }
     std::vector<std::uint8_t> blob;
     fw::TileCoderConfig config;
     learn::JsonLine j;
@@ -113,6 +122,14 @@ void register_export(CLI::App& app) {
       eo.dtype = a->dtype == "i16" ? learn::Dtype::i16 : learn::Dtype::f32;
       eo.with_sigma = a->with_sigma;
       blob = learn::make_blob(config, trainer.table(), options.agent.truncated, eo);
+      // What the firmware would refuse is not written: weights past i16's scale range, or non-finite
+      // weights of a run that diverged.
+      fw::PolicyView check;
+      const fw::BlobError e = fw::read_blob(blob.data(), blob.size(), check);
+      if (e != fw::BlobError::ok) {
+        throw std::runtime_error("export: the " + a->dtype + " blob of '" + a->run + "' would not be valid (" + fw::to_string(e) +
+                                 (a->dtype == "i16" ? "): its weights are too large for i16; try --dtype f32" : ")"));
+      }
       j.add("episodes", info.episodes).add("dtype", a->dtype).add("with_sigma", a->with_sigma);
     }
     // The C++ first: a bad --namespace is refused before either file is written.
@@ -205,6 +222,7 @@ void register_fly(CLI::App& app) {
                 "Sample the policy (the controller's seeded stochastic mode; needs a blob exported --with-sigma)");
   add_variant_option(*cmd, a->variant);
   cmd->callback([a] {
+    if (!a->trace.empty()) refuse_output_over("--trace", a->trace, {a->policy});
     LoadedPolicy policy(a->policy, a->stochastic, a->seed);
     learn::FlightOptions fo;
     fo.episodes = a->episodes;
@@ -233,6 +251,7 @@ void register_record(CLI::App& app) {
                 "Sample the policy (the controller's stochastic mode seeded with --seed; needs a blob exported --with-sigma)");
   add_variant_option(*cmd, a->variant);
   cmd->callback([a] {
+    refuse_output_over("--out", a->out, {a->policy});
     LoadedPolicy policy(a->policy, a->stochastic, a->seed);
     using Record = fw::record_stream::Record;
     std::vector<Record> records;

@@ -1,7 +1,9 @@
 // `lander drop` and `lander sim`: the simulator on its own, for reference checks and debugging.
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <sstream>
+#include <stdexcept>
 
 #include "cli.hpp"
 #include "lander/learn/json_line.hpp"
@@ -52,6 +54,24 @@ void register_sim(CLI::App& app) {
   add_variant_option(*cmd, args->variant);
   cmd->callback([args] {
     const std::vector<double> s = parse_numbers("--state", args->state, 6);
+    // Finite is not enough: a speed of 1e200 m/s overflows the contact impulses to infinity. These
+    // bounds are far beyond any flight (the episode ends 100 m from the pad) and keep every
+    // quantity of the step finite.
+    struct Bound {
+      const char* name;
+      double limit;
+      const char* unit;
+    };
+    constexpr Bound kStateBounds[6] = {{"X", 1e4, "m"},     {"Y", 1e4, "m"},       {"VX", 1e3, "m/s"},
+                                       {"VY", 1e3, "m/s"},  {"THETA", 1e3, "rad"}, {"OMEGA", 1e3, "rad/s"}};
+    for (std::size_t i = 0; i < 6; ++i) {
+      if (std::abs(s[i]) > kStateBounds[i].limit) {
+        std::ostringstream m;
+        m << "--state: " << kStateBounds[i].name << " = " << s[i] << " is outside [-" << kStateBounds[i].limit << ", "
+          << kStateBounds[i].limit << "] " << kStateBounds[i].unit;
+        throw UsageError(m.str());
+      }
+    }
     // A regular file or a pipe (a shell's `<(...)`, or - for standard input): a device would read
     // as no rows (/dev/null) or never end (/dev/zero).
     const std::string path = args->commands == "-" ? "/dev/stdin" : args->commands;
@@ -85,6 +105,13 @@ void register_sim(CLI::App& app) {
     for (const sim::Action& a : rows) {
       const sim::StepResult r = ep.step(a);
       const sim::Pose& p = r.info.pose;
+      // The bounds above keep it finite; should a flight still leave the finite range, say so
+      // rather than print nulls.
+      for (const double v : {p.x, p.y, p.vx, p.vy, p.theta, p.omega, r.info.impact, r.reward}) {
+        if (!std::isfinite(v)) {
+          throw std::runtime_error("sim: the state is no longer finite at decision " + std::to_string(ep.decisions()));
+        }
+      }
       JsonLine j;
       j.add("t", ep.decisions() * sim::kDecisionSeconds)
           .add("x", p.x).add("y", p.y).add("vx", p.vx).add("vy", p.vy).add("theta", p.theta).add("omega", p.omega)

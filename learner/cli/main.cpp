@@ -7,6 +7,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <exception>
+#include <filesystem>
 #include <sstream>
 #include <string_view>
 #include <vector>
@@ -22,14 +23,10 @@ std::vector<double> parse_numbers(std::string_view option, const std::string& te
   while (true) {
     const std::size_t comma = text.find(',', start);
     const std::string item = text.substr(start, comma == std::string::npos ? std::string::npos : comma - start);
-    std::size_t used = 0;
-    double v = 0.0;
-    try {
-      v = std::stod(item, &used);
-    } catch (const std::exception&) {
-      used = 0;
-    }
-    if (item.empty() || used != item.size() || !std::isfinite(v)) {
+    // strtod, not stod: stod refuses a subnormal such as 1e-320 (ERANGE), which is finite.
+    char* end = nullptr;
+    const double v = item.empty() ? 0.0 : std::strtod(item.c_str(), &end);
+    if (item.empty() || end != item.c_str() + item.size() || !std::isfinite(v)) {
       throw UsageError(std::string(option) + ": '" + learn::printable(item) + "' is not a finite number");
     }
     out.push_back(v);
@@ -88,6 +85,23 @@ std::vector<std::uint8_t> read_input_file(const std::string& path, const std::st
     return learn::read_binary_file(path);
   } catch (const std::runtime_error& e) {
     throw UsageError((what.empty() ? "" : what + ": ") + e.what());
+  }
+}
+
+bool same_file(const std::string& a, const std::string& b) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  if (fs::exists(a, ec) && fs::exists(b, ec)) return fs::equivalent(a, b, ec);
+  const fs::path ca = fs::weakly_canonical(a, ec);
+  return !ec && ca == fs::weakly_canonical(b, ec) && !ec;
+}
+
+void refuse_output_over(const std::string& option, const std::string& output, const std::vector<std::string>& inputs) {
+  for (const std::string& input : inputs) {
+    if (same_file(output, input)) {
+      throw UsageError(option + ": '" + learn::printable(output) + "' is the input '" + learn::printable(input) +
+                       "': writing it would destroy it");
+    }
   }
 }
 
@@ -206,14 +220,26 @@ int main(int argc, char** argv) {
       return 2;
     }
   }
+  // Output redirected to a full disk must not end in success (`lander golden ... > file`), the help
+  // pages' included.
+  const auto output_written = [] {
+    const bool flushed = std::fflush(stdout) == 0;
+    const int error = errno;
+    if (flushed && !std::ferror(stdout)) return 0;
+    std::fprintf(stderr, "lander: error: cannot write the output%s%s\n", flushed ? "" : ": ", flushed ? "" : std::strerror(error));
+    return 1;
+  };
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
-    return app.exit(e);
+    const int status = app.exit(e);
+    return status != 0 ? status : output_written();
   } catch (const CLI::CallForAllHelp& e) {
-    return app.exit(e);
+    const int status = app.exit(e);
+    return status != 0 ? status : output_written();
   } catch (const CLI::CallForVersion& e) {
-    return app.exit(e);
+    const int status = app.exit(e);
+    return status != 0 ? status : output_written();
   } catch (const CLI::ParseError& e) {
     std::fprintf(stderr, "lander: error: %s (see lander --help)\n", e.what());
     return 2;
@@ -224,12 +250,5 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "lander: error: %s\n", e.what());
     return 1;
   }
-  // Output redirected to a full disk must not end in success (`lander golden ... > file`).
-  const bool flushed = std::fflush(stdout) == 0;
-  const int error = errno;
-  if (!flushed || std::ferror(stdout)) {
-    std::fprintf(stderr, "lander: error: cannot write the output%s%s\n", flushed ? "" : ": ", flushed ? "" : std::strerror(error));
-    return 1;
-  }
-  return 0;
+  return output_written();
 }

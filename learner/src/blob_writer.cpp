@@ -57,6 +57,10 @@ bool is_namespace_name(std::string_view ns) {
     for (std::string_view k : kKeywords) {
       if (id == k) return false;
     }
+    // Reserved to the implementation ([lex.name]): a double underscore anywhere, or an underscore
+    // and a capital at the start; and a top-level std is the standard library's.
+    if (id.find("__") != std::string_view::npos || (id.size() > 1 && id[0] == '_' && id[1] >= 'A' && id[1] <= 'Z')) return false;
+    if (start == 0 && id == "std") return false;
     if (sep == std::string_view::npos) return true;
     start = sep + 2;
   }
@@ -153,7 +157,7 @@ std::vector<std::uint8_t> make_blob(const fw::TileCoderConfig& config, const Par
 
 std::string make_cpp_source(const std::vector<std::uint8_t>& blob, const fw::TileCoderConfig& c, const std::string& ns) {
   if (!is_namespace_name(ns)) {
-    throw std::invalid_argument("'" + printable(ns) + "' is not a C++ namespace name (identifiers joined by ::, no keywords)");
+    throw std::invalid_argument("'" + printable(ns) + "' is not a C++ namespace name (identifiers joined by ::, no keywords or reserved names)");
   }
   auto d = [](double v) { return hex_double(v); };
   std::string s;
