@@ -12,6 +12,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <numbers>
 #include <random>
@@ -97,6 +98,28 @@ void report(const fs::path& dir, const fs::path& out, const fs::path& scratch) {
                    scratch);
   INFO(r.err);
   REQUIRE(r.status == 0);
+}
+
+// A finished run of a sweep: RUN/episodes.csv with these returns (every 4th episode landed) and summary.json.
+void write_finished_run(const fs::path& run, const std::vector<double>& returns) {
+  fs::create_directories(run);
+  std::string csv = kEpisodesHeader;
+  for (std::size_t e = 0; e < returns.size(); ++e) {
+    EpisodeRecord r;
+    r.ret = returns[e];
+    r.outcome = e % 4 == 3 ? sim::Outcome::landed : sim::Outcome::crashed;
+    r.decisions = 10;
+    csv += episode_row(e + 1, r);
+  }
+  write_file_atomically(run / "episodes.csv", csv);
+  write_file_atomically(run / "summary.json", "{}\n");
+}
+
+// Every file of a directory and its bytes.
+std::map<std::string, std::string> files_of(const fs::path& dir) {
+  std::map<std::string, std::string> out;
+  for (const auto& entry : fs::directory_iterator(dir)) out[entry.path().filename().string()] = file(entry.path());
+  return out;
 }
 
 // Numerical integral of the t density from 0 to t (Simpson), an independent check of the cdf.
@@ -411,6 +434,10 @@ TEST_CASE("Welch's t-test reproduces a published example") {
   const Welch apart = welch_t_test(std::vector<double>{2, 2}, std::vector<double>{3, 3});
   CHECK(std::isinf(apart.t));
   CHECK(apart.p == 0.0);
+  // Finite values whose variance overflows: no test, where t came out 0 (no difference at all).
+  const Welch huge = welch_t_test(std::vector<double>{-1e155, 1e155}, std::vector<double>{0, 1});
+  CHECK(std::isnan(huge.t));
+  CHECK(std::isnan(huge.p));
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -531,6 +558,41 @@ TEST_CASE("lander report refuses a directory without finished runs, in one line"
   r = sh(lander_cmd("report --help"), tmp.path);
   CHECK(r.status == 0);
   CHECK(r.out.find("--window") != std::string::npos);
+}
+
+TEST_CASE("lander report refuses statistics that overflow, before it changes any file") {
+  TempDir tmp("report-overflow");
+  const fs::path dir = tmp.path / "sweep", out = dir / "report";
+  std::vector<double> returns(300, -1.0);
+  write_finished_run(dir / "runs" / "a" / "seed-1", returns);
+  Ran r = sh(lander_cmd("report " + shell_quote(dir.string()) + " --no-figures --window 50 --late 100"), tmp.path);
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  const std::map<std::string, std::string> good = files_of(out);
+  REQUIRE(good.size() == 5);
+
+  // Finite returns near DBL_MAX: the cumulative return of the run overflows at episode 200.
+  returns[198] = returns[199] = 1.7e308;
+  write_finished_run(dir / "runs" / "a" / "seed-1", returns);
+  const std::string huge = "report " + shell_quote(dir.string()) + " --window 50 --late 100";
+  r = sh(lander_cmd(huge), tmp.path);
+  CHECK(r.status == 1);
+  CHECK(r.err == "lander: error: " + (dir / "runs" / "a" / "seed-1" / "episodes.csv").string() +
+                     ": episode 200: the cumulative return overflows\n");
+  CHECK(files_of(out) == good);  // the earlier report, whole and consistent
+  r = sh(lander_cmd(huge + " --out " + shell_quote((tmp.path / "fresh").string())), tmp.path);
+  CHECK(r.status == 1);
+  CHECK_FALSE(fs::exists(tmp.path / "fresh"));
+
+  // Two runs, one return of 1e200: every sum is finite, the standard deviation over runs is not.
+  returns.assign(300, -1.0);
+  write_finished_run(dir / "runs" / "a" / "seed-1", returns);
+  returns[149] = 1e200;
+  write_finished_run(dir / "runs" / "a" / "seed-2", returns);
+  r = sh(lander_cmd(huge), tmp.path);
+  CHECK(r.status == 1);
+  CHECK(r.err == "lander: error: variant 'a': the standard deviation over runs of the cumulative return at episode 150 overflows\n");
+  CHECK(files_of(out) == good);
 }
 
 TEST_CASE("lander report of run directories: one run, several side by side, one still training") {

@@ -83,6 +83,7 @@ std::string num(double v) { return JsonLine::number(v); }  // 17 digits, exact
 
 struct Stat {
   const char* key;
+  const char* what;  // in messages
   std::vector<double> (*values)(const ReportVariant&, std::uint64_t episodes, std::uint64_t late);
 };
 
@@ -113,9 +114,9 @@ std::vector<double> late_landing(const ReportVariant& v, std::uint64_t episodes,
   }
   return out;
 }
-constexpr Stat kStats[] = {{"final_cumulative_return", final_cumulative},
-                           {"late_mean_return", late_return},
-                           {"late_landing_rate", late_landing}};
+constexpr Stat kStats[] = {{"final_cumulative_return", "the final cumulative return", final_cumulative},
+                           {"late_mean_return", "the late mean return", late_return},
+                           {"late_landing_rate", "the late landing rate", late_landing}};
 
 std::uint64_t effective(std::uint64_t want, std::uint64_t episodes) { return std::min(want, episodes); }
 
@@ -130,11 +131,28 @@ void per_episode(const ReportVariant& v, std::uint64_t from, std::uint64_t to, F
   }
 }
 
+// A statistic over runs that is not finite is refused: JSON would hold null for it and the CSV
+// files "null", and the tables would disagree with them. `episode` 0: a statistic of whole runs.
+void require_finite(const MeanSe& m, const ReportVariant& v, const char* what, std::uint64_t episode = 0) {
+  const char* part = !std::isfinite(m.mean) ? "the mean over runs"
+                     : !std::isfinite(m.sd) ? "the standard deviation over runs"
+                     : !std::isfinite(m.mean - 2 * m.se) || !std::isfinite(m.mean + 2 * m.se) ? "mean ± 2 SE over runs"
+                                                                                             : nullptr;
+  if (part == nullptr) return;
+  throw std::runtime_error("variant '" + v.name + "': " + part + " of " + what +
+                           (episode ? " at episode " + std::to_string(episode) : std::string()) + " overflows");
+}
+
 // Prefix sums per run: cumulative return and landings up to and including each episode.
 struct Prefix {
   std::vector<std::vector<double>> ret;
   std::vector<std::vector<std::uint32_t>> land;
 };
+// The name of run r of v in messages: its episode log.
+std::string run_name(const ReportVariant& v, std::size_t r) {
+  return r < v.logs.size() ? v.logs[r].string() : "variant '" + v.name + "' seed " + std::to_string(v.seeds[r]);
+}
+
 Prefix prefix(const ReportVariant& v, std::uint64_t episodes) {
   Prefix p;
   for (std::size_t r = 0; r < v.returns.size(); ++r) {
@@ -144,6 +162,10 @@ Prefix prefix(const ReportVariant& v, std::uint64_t episodes) {
     std::uint32_t n = 0;
     for (std::uint64_t i = 0; i < episodes; ++i) {
       sum += v.returns[r][i];
+      // Every return is finite (read_episodes), but two near DBL_MAX sum to infinity.
+      if (!std::isfinite(sum)) {
+        throw std::runtime_error(run_name(v, r) + ": episode " + std::to_string(i + 1) + ": the cumulative return overflows");
+      }
       n += v.landed[r][i];
       c[i] = sum;
       l[i] = n;
@@ -222,6 +244,7 @@ void append_run(ReportVariant& v, std::uint64_t seed, const fs::path& run, std::
   shortest = std::min<std::uint64_t>(shortest, log.returns.size());
   longest = std::max<std::uint64_t>(longest, log.returns.size());
   v.seeds.push_back(seed);
+  v.logs.push_back(run / "episodes.csv");
   v.returns.push_back(std::move(log.returns));
   v.landed.push_back(std::move(log.landed));
 }
@@ -394,7 +417,11 @@ std::string report_json(const Report& rep, const ReportOptions& options) {
     jv["seeds"] = v.seeds;
     for (const Stat& s : kStats) {
       const std::vector<double> x = s.values(v, rep.episodes, late);
+      for (std::size_t r = 0; r < x.size(); ++r) {
+        if (!std::isfinite(x[r])) throw std::runtime_error(run_name(v, r) + ": " + s.what + " overflows");
+      }
       const MeanSe m = mean_se(x);
+      require_finite(m, v, s.what);
       nlohmann::ordered_json js;
       js["mean"] = m.mean;
       js["se"] = m.se;
@@ -432,64 +459,12 @@ std::string report_json(const Report& rep, const ReportOptions& options) {
   return j.dump(2) + "\n";
 }
 
-void write_report(const Report& rep, const fs::path& out, const ReportOptions& options) {
-  fs::create_directories(out);
-  const std::uint64_t E = rep.episodes;
-  const std::uint64_t W = effective(options.window, E);
-  const std::uint64_t late = effective(options.late, E);
-  std::string curves = "variant,episode,n,mean,se,lower,upper\n";
-  std::string landing = "variant,episode,n,rate,se\n";
-  std::string returns = "variant,episode,n,mean,se\n";
-  std::vector<Series> cum_series, land_series, ret_series;
-  for (std::size_t vi = 0; vi < rep.variants.size(); ++vi) {
-    const ReportVariant& v = rep.variants[vi];
-    const Prefix p = prefix(v, E);
-    const std::string n = std::to_string(v.seeds.size());
-    std::vector<MeanSe> cum(E), land(E), ret(E);
-    auto window_land = [&](std::size_t r, std::uint64_t e) {
-      const std::uint32_t before = e >= W ? p.land[r][e - W] : 0;
-      return static_cast<double>(p.land[r][e] - before) / static_cast<double>(W);
-    };
-    auto window_ret = [&](std::size_t r, std::uint64_t e) {
-      return (p.ret[r][e] - (e >= W ? p.ret[r][e - W] : 0.0)) / static_cast<double>(W);
-    };
-    per_episode(v, 0, E, [&](std::size_t r, std::uint64_t e) { return p.ret[r][e]; },
-                [&](std::uint64_t e, const MeanSe& m) {
-                  cum[e] = m;
-                  curves += v.name + "," + std::to_string(e + 1) + "," + n + "," + num(m.mean) + "," + num(m.se) + "," +
-                            num(m.mean - 2 * m.se) + "," + num(m.mean + 2 * m.se) + "\n";
-                });
-    // Full windows only: the first W - 1 episodes have none.
-    per_episode(v, W - 1, E, window_land, [&](std::uint64_t e, const MeanSe& m) {
-      land[e] = m;
-      landing += v.name + "," + std::to_string(e + 1) + "," + n + "," + num(m.mean) + "," + num(m.se) + "\n";
-    });
-    per_episode(v, W - 1, E, window_ret, [&](std::uint64_t e, const MeanSe& m) {
-      ret[e] = m;
-      returns += v.name + "," + std::to_string(e + 1) + "," + n + "," + num(m.mean) + "," + num(m.se) + "\n";
-    });
-    const std::string label = v.label + " (n = " + n + ")";
-    const std::string colour = kColours[vi % std::size(kColours)];
-    auto band = [](const std::vector<MeanSe>& m, double scale) {
-      return [&m, scale](std::uint64_t e) {
-        return std::array<double, 4>{static_cast<double>(e + 1), scale * m[e].mean, scale * (m[e].mean - 2 * m[e].se),
-                                     scale * (m[e].mean + 2 * m[e].se)};
-      };
-    };
-    cum_series.push_back({label, colour, thin(0, E, band(cum, 1.0))});
-    land_series.push_back({label, colour, thin(W - 1, E, band(land, 100.0))});
-    ret_series.push_back({label, colour, thin(W - 1, E, band(ret, 1.0))});
-  }
-  write_file_atomically(out / "curves.csv", curves);
-  write_file_atomically(out / "landing.csv", landing);
-  write_file_atomically(out / "returns.csv", returns);
-  write_file_atomically(out / "report.json", report_json(rep, options));
-
-  // table.md: the same numbers for people.
-  const std::string json_text = report_json(rep, options);
+namespace {
+// table.md: the numbers of report.json for people.
+std::string table_md(const Report& rep, const std::string& json_text, std::uint64_t late) {
   const auto j = nlohmann::json::parse(json_text);
   std::string md = "### " + rep.title + "\n\n";
-  md += "After " + std::to_string(E) + " episodes; mean ± SE over n runs (SE: ddof 0); late = the last " +
+  md += "After " + std::to_string(rep.episodes) + " episodes; mean ± SE over n runs (SE: ddof 0); late = the last " +
         std::to_string(late) + " episodes.\n\n";
   md += "| variant | n | final cumulative return | ± 2 SE | mean return, late | landing rate, late |\n";
   md += "|---|---:|---:|---:|---:|---:|\n";
@@ -515,18 +490,83 @@ void write_report(const Report& rep, const fs::path& out, const ReportOptions& o
     }
   }
   for (const std::string& w : rep.warnings) md += "\nWarning: " + w + "\n";
-  write_file_atomically(out / "table.md", md);
+  return md;
+}
+}  // namespace
 
-  if (!options.figures) return;
-  const std::string title = rep.title;
+void write_report(const Report& rep, const fs::path& out, const ReportOptions& options) {
+  // Everything is computed before the first file is written: a statistic that overflows stops the
+  // report with an earlier one in `out` whole, rather than half rewritten with nulls.
+  const std::uint64_t E = rep.episodes;
+  const std::uint64_t W = effective(options.window, E);
+  const std::uint64_t late = effective(options.late, E);
+  std::string curves = "variant,episode,n,mean,se,lower,upper\n";
+  std::string landing = "variant,episode,n,rate,se\n";
+  std::string returns = "variant,episode,n,mean,se\n";
+  std::vector<Series> cum_series, land_series, ret_series;
+  for (std::size_t vi = 0; vi < rep.variants.size(); ++vi) {
+    const ReportVariant& v = rep.variants[vi];
+    const Prefix p = prefix(v, E);
+    const std::string n = std::to_string(v.seeds.size());
+    std::vector<MeanSe> cum(E), land(E), ret(E);
+    auto window_land = [&](std::size_t r, std::uint64_t e) {
+      const std::uint32_t before = e >= W ? p.land[r][e - W] : 0;
+      return static_cast<double>(p.land[r][e] - before) / static_cast<double>(W);
+    };
+    auto window_ret = [&](std::size_t r, std::uint64_t e) {
+      return (p.ret[r][e] - (e >= W ? p.ret[r][e - W] : 0.0)) / static_cast<double>(W);
+    };
+    per_episode(v, 0, E, [&](std::size_t r, std::uint64_t e) { return p.ret[r][e]; },
+                [&](std::uint64_t e, const MeanSe& m) {
+                  require_finite(m, v, "the cumulative return", e + 1);
+                  cum[e] = m;
+                  curves += v.name + "," + std::to_string(e + 1) + "," + n + "," + num(m.mean) + "," + num(m.se) + "," +
+                            num(m.mean - 2 * m.se) + "," + num(m.mean + 2 * m.se) + "\n";
+                });
+    // Full windows only: the first W - 1 episodes have none.
+    per_episode(v, W - 1, E, window_land, [&](std::uint64_t e, const MeanSe& m) {
+      land[e] = m;
+      landing += v.name + "," + std::to_string(e + 1) + "," + n + "," + num(m.mean) + "," + num(m.se) + "\n";
+    });
+    per_episode(v, W - 1, E, window_ret, [&](std::uint64_t e, const MeanSe& m) {
+      require_finite(m, v, "the mean return over the window", e + 1);
+      ret[e] = m;
+      returns += v.name + "," + std::to_string(e + 1) + "," + n + "," + num(m.mean) + "," + num(m.se) + "\n";
+    });
+    const std::string label = v.label + " (n = " + n + ")";
+    const std::string colour = kColours[vi % std::size(kColours)];
+    auto band = [](const std::vector<MeanSe>& m, double scale) {
+      return [&m, scale](std::uint64_t e) {
+        return std::array<double, 4>{static_cast<double>(e + 1), scale * m[e].mean, scale * (m[e].mean - 2 * m[e].se),
+                                     scale * (m[e].mean + 2 * m[e].se)};
+      };
+    };
+    cum_series.push_back({label, colour, thin(0, E, band(cum, 1.0))});
+    land_series.push_back({label, colour, thin(W - 1, E, band(land, 100.0))});
+    ret_series.push_back({label, colour, thin(W - 1, E, band(ret, 1.0))});
+  }
+  const std::string json_text = report_json(rep, options);
+  const std::string md = table_md(rep, json_text, late);
   // Legends below the plot: the curves cross every corner of it at some point.
   const std::string figs[3][3] = {{"cumulative", "cumulative return", "outside below"},
                                   {"landing", "landing rate (%), last " + std::to_string(W) + " episodes", "outside below"},
                                   {"returns", "mean return, last " + std::to_string(W) + " episodes", "outside below"}};
   const std::vector<Series>* series[3] = {&cum_series, &land_series, &ret_series};
+  std::string scripts[3];
+  for (int i = 0; options.figures && i < 3; ++i) {
+    scripts[i] = gnuplot_script(figs[i][0], rep.title, figs[i][1], figs[i][2], *series[i]);
+  }
+
+  fs::create_directories(out);
+  write_file_atomically(out / "curves.csv", curves);
+  write_file_atomically(out / "landing.csv", landing);
+  write_file_atomically(out / "returns.csv", returns);
+  write_file_atomically(out / "report.json", json_text);
+  write_file_atomically(out / "table.md", md);
+  if (!options.figures) return;
   for (int i = 0; i < 3; ++i) {
     const std::string script = figs[i][0] + ".gp";
-    write_file_atomically(out / script, gnuplot_script(figs[i][0], title, figs[i][1], figs[i][2], *series[i]));
+    write_file_atomically(out / script, scripts[i]);
     run_gnuplot(options.gnuplot, out, script, "is gnuplot installed? --no-figures skips the figures",
                 (out / script).string());
   }

@@ -103,6 +103,11 @@ Welch welch_t_test(std::span<const double> a, std::span<const double> b) {
   const double qb = sample_variance(b) / static_cast<double>(b.size());
   w.difference = ma - mb;
   const double q = qa + qb;
+  // A variance that overflowed (values beyond about 1e154) would make t 0: no test rather than a wrong one.
+  if (!std::isfinite(q)) {
+    w.t = w.dof = w.p = kNaN;
+    return w;
+  }
   if (!(q > 0.0)) {
     w.dof = kNaN;
     if (w.difference == 0.0) {

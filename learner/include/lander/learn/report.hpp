@@ -29,6 +29,7 @@ struct ReportOptions {
 struct ReportVariant {
   std::string name, label;
   std::vector<std::uint64_t> seeds;               // runs used, ascending
+  std::vector<std::filesystem::path> logs;        // each run's episodes.csv, for messages
   std::vector<std::vector<double>> returns;       // [run][episode], the first `episodes` of each run
   std::vector<std::vector<std::uint8_t>> landed;  // [run][episode]
 };
@@ -52,9 +53,13 @@ bool is_run_directory(const std::filesystem::path& dir);
 // with a warning. Throws std::invalid_argument for a directory without episodes.csv,
 // std::runtime_error for a file that cannot be read or is malformed.
 Report build_run_report(const std::vector<std::filesystem::path>& run_dirs, const ReportOptions& options);
-// Creates `out` and writes every file listed above (figures only if options.figures). Throws
-// std::runtime_error, e.g. when gnuplot fails.
+// Creates `out` and writes every file listed above (figures only if options.figures). Every number
+// is computed first: a statistic that is not finite (returns so large that a sum or a variance
+// overflows) throws std::runtime_error naming it, or the run and episode, before any file is
+// written, so an earlier report in `out` stays whole. Also throws std::runtime_error, e.g. when
+// gnuplot fails.
 void write_report(const Report& report, const std::filesystem::path& out, const ReportOptions& options);
+// report.json's text. Throws std::runtime_error for a statistic that is not finite.
 std::string report_json(const Report& report, const ReportOptions& options);
 // One line for stdout: where the report is and what it covers.
 std::string report_summary_json(const Report& report, const std::filesystem::path& out);

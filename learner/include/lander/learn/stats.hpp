@@ -32,7 +32,8 @@ struct Welch {
   double p = 1.0;           // two-sided
 };
 // Needs n >= 2 in both samples (NaNs otherwise). Two samples without any spread give t = +-inf and
-// p = 0 when their means differ, t = 0 and p = 1 when they do not (dof is then NaN).
+// p = 0 when their means differ, t = 0 and p = 1 when they do not (dof is then NaN). A variance that
+// overflows gives NaN for t, dof and p.
 Welch welch_t_test(std::span<const double> a, std::span<const double> b);
 
 }  // namespace lander::learn
