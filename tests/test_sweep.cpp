@@ -910,3 +910,100 @@ TEST_CASE("a tiny sweep on a private single-node Slurm gives the local sweep's r
   report(slurm, tmp.path / "report-slurm", tmp.path);
   require_same_reports(tmp.path / "report-local", tmp.path / "report-slurm");
 }
+
+// ---------------------------------------------------------------------------------------------
+// Figures: the pictures of `lander report` and `lander replay`, drawn by gnuplot
+
+namespace {
+
+const std::string kPolicy = (kTests / "golden" / "policy_h15.llpb").string();
+
+// Names and titles that gnuplot's single-quoted strings could not hold: quotes at the start, in the
+// middle and at the end, doubled quotes, backslashes, double quotes, a backquote, non-ASCII.
+const std::vector<std::string> kAwkward = {"'a", "a'b", "b'", "''", "a''''b", "back\\slash\\", "\\\\server", "\"dq\" x\"",
+                                           "`echo hi`", "\\\"", "ünï €", "@x $v0 %s", "|cat", "'quoted' title"};
+
+bool have_gnuplot(const fs::path& scratch) {
+  if (sh("command -v gnuplot", scratch).status == 0) return true;
+  std::cout << "lander-test-skip: gnuplot is not installed (Debian package: gnuplot-nox)" << std::endl;
+  WARN("gnuplot is not installed: skipped");
+  return false;
+}
+
+// The text gnuplot's SVG terminal writes for a title or legend.
+std::string svg_text(const std::string& text) {
+  std::string out;
+  for (char c : text) out += c == '&' ? "&amp;" : c == '<' ? "&lt;" : std::string(1, c);
+  return "<text>" + out + "</text>";
+}
+
+}  // namespace
+
+TEST_CASE("gnuplot reads every string lander quotes back exactly") {
+  TempDir tmp("gnuplot-quote");
+  if (!have_gnuplot(tmp.path)) return;
+  std::string script, want;
+  for (const std::string& s : kAwkward) {
+    script += "print " + gnuplot_quote(s) + "\n";
+    want += s + "\n";
+  }
+  write_file_atomically(tmp.path / "quote.gp", script);
+  const Ran r = sh("gnuplot " + shell_quote((tmp.path / "quote.gp").string()), tmp.path);  // print goes to stderr
+  CHECK(r.status == 0);
+  CHECK(r.err == want);
+  CHECK_THROWS_WITH(gnuplot_quote("a\nb"), "'a?b' has a control character, which no gnuplot string can hold");
+}
+
+TEST_CASE("replay and report draw paths, titles and labels with quotes, backslashes and non-ASCII") {
+  TempDir tmp("figure-names");
+  if (!have_gnuplot(tmp.path)) return;
+  const std::vector<std::string> names = {"'a", "b'", "a''''b", "back\\slash \"dq\" ü`x`"};
+  for (const std::string& name : names) {
+    INFO(name);
+    const fs::path png = tmp.path / (name + ".png");
+    const Ran r = sh(lander_cmd("replay " + shell_quote(kPolicy) + " --out " + shell_quote(png.string())), tmp.path);
+    INFO(r.err);
+    CHECK(r.status == 0);
+    CHECK(fs::exists(png));
+  }
+
+  // A run directory named 'R and its like: the report's title and legend.
+  const fs::path run = tmp.path / "run";
+  Ran r = sh(lander_cmd("train --hash-bits 12 --episodes 30 --quiet --out " + shell_quote(run.string())), tmp.path);
+  REQUIRE(r.status == 0);
+  for (const std::string& name : names) {
+    INFO(name);
+    fs::copy(run, tmp.path / name, fs::copy_options::recursive);
+    const fs::path out = tmp.path / ("report of " + name);
+    r = sh(lander_cmd("report " + shell_quote((tmp.path / name).string()) + " --window 5 --late 5 --out " +
+                      shell_quote(out.string())),
+           tmp.path);
+    INFO(r.err);
+    CHECK(r.status == 0);
+    const std::string svg = file(out / "cumulative.svg");
+    CHECK(svg.find(svg_text(name)) != std::string::npos);
+    CHECK(svg.find(svg_text(name + " (n = 1)")) != std::string::npos);
+  }
+
+  // An experiment's title and labels, which `lander sweep` accepts as they are.
+  const fs::path sweep = tmp.path / "sweep";
+  const std::string title = "'quoted' title \\ \"dq\" ünï €'", label = "'a' b\\ \"c\"'";
+  const Experiment ex = parse_experiment(R"({"name":"q","seeds":"1","episodes":30,"title":)" + nlohmann::json(title).dump() +
+                                         R"(,"variants":[{"name":"a","label":)" + nlohmann::json(label).dump() + "}]}");
+  write_file_atomically(tmp.path / "q.json", experiment_json(ex));
+  r = sh(lander_cmd("sweep " + shell_quote((tmp.path / "q.json").string()) + " --out " + shell_quote(sweep.string()) +
+                    " --emit parallel"),
+         tmp.path);
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  write_finished_run(sweep / "runs" / "a" / "seed-1", std::vector<double>(30, -1.0));
+  r = sh(lander_cmd("report " + shell_quote(sweep.string()) + " --window 5 --late 5"), tmp.path);
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  for (const char* figure : {"cumulative.svg", "landing.svg", "returns.svg"}) {
+    INFO(figure);
+    const std::string svg = file(sweep / "report" / figure);
+    CHECK(svg.find(svg_text(title)) != std::string::npos);
+    CHECK(svg.find(svg_text(label + " (n = 1)")) != std::string::npos);
+  }
+}

@@ -572,18 +572,21 @@ void write_report(const Report& rep, const fs::path& out, const ReportOptions& o
   }
 }
 
-// '' stands for one quote inside a single-quoted gnuplot string; nothing else is special there but
-// the end of the line, which ends the string and lets the rest run as commands.
+// A double-quoted gnuplot string, in which \\ and \" stand for \ and ", and a backquote, which would
+// run a shell command there, is written as the octal escape \140. Single quotes cannot hold every
+// text: gnuplot 5.4 reads '''a' as '' followed by a', and 'a''''b' as 'a''' followed by b'. The end
+// of the line ends any string and lets the rest run as commands, so control characters are refused.
 std::string gnuplot_quote(std::string_view text) {
-  std::string out = "'";
+  std::string out = "\"";
   for (char c : text) {
     if (static_cast<unsigned char>(c) < 0x20 || c == 0x7f) {
       throw std::invalid_argument("'" + printable(text) + "' has a control character, which no gnuplot string can hold");
     }
-    if (c == '\'') out += "''";
+    if (c == '\\' || c == '"') out += '\\';
+    if (c == '`') out += "\\140";
     else out += c;
   }
-  return out + "'";
+  return out + "\"";
 }
 
 void run_gnuplot(const std::string& gnuplot, const fs::path& dir, const std::string& script, std::string_view hint,

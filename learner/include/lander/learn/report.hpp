@@ -64,8 +64,9 @@ std::string report_json(const Report& report, const ReportOptions& options);
 // One line for stdout: where the report is and what it covers.
 std::string report_summary_json(const Report& report, const std::filesystem::path& out);
 
-// `text` as a single-quoted gnuplot string (so that no path or title can end the string early and
-// run gnuplot commands such as system()). Throws std::invalid_argument for a control character.
+// `text` as a gnuplot string that gnuplot reads back exactly, whatever it holds (so that no path or
+// title can end the string early and run gnuplot commands such as system()). Throws
+// std::invalid_argument for a control character.
 std::string gnuplot_quote(std::string_view text);
 // Runs `GNUPLOT SCRIPT` in `dir` (SCRIPT relative to it, or absolute), gnuplot's output going to
 // stderr. Throws std::runtime_error: "cannot run 'GNUPLOT' (HINT)" when it could not be started, else
