@@ -1,6 +1,8 @@
 // Experiments, sweeps and reports (SPEC 5): the experiment parser, the statistics, the report on
 // synthetic runs with known means and variances, and one tiny sweep run three ways (locally, through
 // GNU parallel, through a private single-node Slurm) with identical runs and reports.
+#include <sys/mount.h>
+#include <sys/statvfs.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -1006,4 +1008,110 @@ TEST_CASE("replay and report draw paths, titles and labels with quotes, backslas
     CHECK(svg.find(svg_text(title)) != std::string::npos);
     CHECK(svg.find(svg_text(label + " (n = 1)")) != std::string::npos);
   }
+}
+
+namespace {
+
+// The names in a directory, to see that no temporary is left.
+std::vector<std::string> names_in(const fs::path& dir) {
+  std::vector<std::string> out;
+  for (const auto& entry : fs::directory_iterator(dir)) out.push_back(entry.path().filename().string());
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+}  // namespace
+
+TEST_CASE("a picture gnuplot cuts short is refused: the old picture kept, no temporary left") {
+  TempDir tmp("cut-short");
+  // A gnuplot that writes the start of a PNG to every output of its script and exits 0, as the real
+  // one does on a full disk.
+  const fs::path fake = tmp.path / "fake";
+  fs::create_directories(fake);
+  write_file_atomically(fake / "gnuplot", "#!/bin/sh\nsed -n 's/^set output \"\\(.*\\)\"$/\\1/p' \"$1\" | "
+                                          "while IFS= read -r f; do printf '\\211PNG\\r\\n\\032\\ncut short' > \"$f\"; done\n");
+  fs::permissions(fake / "gnuplot", fs::perms::owner_all);
+  const std::string with_fake = "PATH=" + shell_quote(fake.string()) + ":/usr/bin:/bin ";
+
+  const fs::path pictures = tmp.path / "pictures";
+  fs::create_directories(pictures);
+  for (const char* name : {"a.png", "a.svg"}) {
+    INFO(name);
+    const fs::path out = pictures / name;
+    write_file_atomically(out, "OLD\n");
+    const Ran r = sh(with_fake + lander_cmd("replay " + shell_quote(kPolicy) + " --out " + shell_quote(out.string())), tmp.path);
+    CHECK(r.status == 1);
+    CHECK(r.out.empty());
+    CHECK(r.err == "lander: error: --out: gnuplot wrote an incomplete picture for '" + out.string() + "' (17 bytes, " +
+                       (out.extension() == ".png" ? "no IEND chunk" : "no </svg>") + " at its end; is the disk full?)\n");
+    CHECK(file(out) == "OLD\n");
+  }
+  CHECK(names_in(pictures) == std::vector<std::string>{"a.png", "a.svg"});
+  // A directory that is not there is named with its reason (gnuplot said "cannot open file").
+  const fs::path missing = tmp.path / "missing" / "a.png";
+  const Ran r = sh(lander_cmd("replay " + shell_quote(kPolicy) + " --out " + shell_quote(missing.string())), tmp.path);
+  CHECK(r.status == 1);
+  CHECK(r.err == "lander: error: --out: cannot write '" + missing.string() + "': No such file or directory\n");
+
+  // The report's figures the same way.
+  const fs::path sweep = tmp.path / "sweep", report = sweep / "report";
+  write_finished_run(sweep / "runs" / "a" / "seed-1", std::vector<double>(30, -1.0));
+  fs::create_directories(report);
+  for (const char* name : {"cumulative.png", "cumulative.svg"}) write_file_atomically(report / name, "OLD\n");
+  const Ran rep = sh(with_fake + lander_cmd("report " + shell_quote(sweep.string()) + " --window 5 --late 5"), tmp.path);
+  CHECK(rep.status == 1);
+  CHECK(rep.err == "lander: error: gnuplot wrote an incomplete picture for '" + (report / "cumulative.png").string() +
+                       "' (17 bytes, no IEND chunk at its end; is the disk full?)\n");
+  CHECK(file(report / "cumulative.png") == "OLD\n");
+  CHECK(file(report / "cumulative.svg") == "OLD\n");
+  for (const std::string& name : names_in(report)) CHECK(name.find(".tmp") == std::string::npos);
+}
+
+TEST_CASE("a full tmpfs: replay and report keep the old pictures and leave no temporary (root only)", "[full-disk]") {
+  TempDir tmp("full-tmpfs");
+  if (!have_gnuplot(tmp.path)) return;
+  const fs::path mnt = tmp.path / "mnt";
+  fs::create_directories(mnt);
+  if (::geteuid() != 0 || ::mount("tmpfs", mnt.c_str(), "tmpfs", 0, "size=2m") != 0) {
+    std::cout << "lander-test-skip: mounting a tmpfs needs root (the cut-short gnuplot test covers the same path)" << std::endl;
+    WARN("skipped: mounting a tmpfs needs root");
+    return;
+  }
+  struct Unmount {
+    fs::path p;
+    ~Unmount() { ::umount2(p.c_str(), MNT_DETACH); }
+  } unmount{mnt};
+  // Everything but 16 KiB taken: room for the report's small tables and scripts, not for a picture.
+  const auto fill = [&mnt] {
+    struct statvfs st {};
+    REQUIRE(::statvfs(mnt.c_str(), &st) == 0);
+    const std::uint64_t free = std::uint64_t{st.f_bavail} * st.f_frsize;
+    REQUIRE(free > 16384);
+    std::ofstream(mnt / "fill", std::ios::binary | std::ios::app) << std::string(free - 16384, 'x');
+  };
+
+  const fs::path png = mnt / "a.png";
+  Ran r = sh(lander_cmd("replay " + shell_quote(kPolicy) + " --out " + shell_quote(png.string())), tmp.path);
+  REQUIRE(r.status == 0);
+  const fs::path sweep = tmp.path / "sweep", report = mnt / "report";
+  write_finished_run(sweep / "runs" / "a" / "seed-1", std::vector<double>(30, -1.0));
+  const std::string report_cmd =
+      lander_cmd("report " + shell_quote(sweep.string()) + " --window 5 --late 5 --out " + shell_quote(report.string()));
+  r = sh(report_cmd, tmp.path);
+  REQUIRE(r.status == 0);
+  const std::string old_png = file(png), old_figure = file(report / "cumulative.png");
+  fill();
+
+  r = sh(lander_cmd("replay " + shell_quote(kPolicy) + " --seed 2 --out " + shell_quote(png.string())), tmp.path);
+  CHECK(r.status == 1);
+  CHECK(r.out.empty());
+  CHECK(r.err.rfind("lander: error: --out: gnuplot wrote an incomplete picture for '" + png.string() + "' (", 0) == 0);
+  CHECK(file(png) == old_png);
+  r = sh(report_cmd, tmp.path);
+  CHECK(r.status == 1);
+  CHECK(r.err.find("lander: error: gnuplot wrote an incomplete picture for '" + (report / "cumulative.png").string() + "' (") !=
+        std::string::npos);
+  CHECK(file(report / "cumulative.png") == old_figure);
+  CHECK(names_in(mnt) == std::vector<std::string>{"a.png", "fill", "report"});
+  for (const std::string& name : names_in(report)) CHECK(name.find(".tmp") == std::string::npos);
 }

@@ -285,15 +285,16 @@ void register_replay(CLI::App& app) {
   cmd->callback([a] {
     const std::string ext = fs::path(a->out).extension().string();
     if (ext != ".png" && ext != ".svg") throw UsageError("--out: the picture must end in .png or .svg");
-    // Quoted for gnuplot: an --out of x.png'; system('...'); print '.png ran a command.
-    std::string out;
+    // The script names the picture (a temporary beside it) in a gnuplot string, which cannot hold a
+    // control character: refused before the flight.
     try {
-      out = learn::gnuplot_quote(a->out);
+      learn::gnuplot_quote(a->out);
     } catch (const std::invalid_argument& e) {
       throw UsageError(std::string("--out: ") + e.what());
     }
     LoadedPolicy policy(a->policy);
-    const fs::path dir = fs::temp_directory_path() / ("lander-replay-" + std::to_string(::getpid()));
+    // Absolute: the script names the trace, and a relative name starting with '<' is a command to gnuplot.
+    const fs::path dir = fs::absolute(fs::temp_directory_path()) / ("lander-replay-" + std::to_string(::getpid()));
     fs::create_directories(dir);
     struct RemoveDir {
       fs::path p;
@@ -302,7 +303,7 @@ void register_replay(CLI::App& app) {
         fs::remove_all(p, ignored);
       }
     } remove_dir{dir};
-    const fs::path data = dir / "trace.csv", script = dir / "plot.gp";
+    const fs::path data = dir / "trace.csv";
     learn::FlightRecord rec;
     {
       CheckedFile trace("replay", data.string());
@@ -313,26 +314,27 @@ void register_replay(CLI::App& app) {
       trace.finish();
     }
     const std::string csv = learn::gnuplot_quote(data.string());
-    std::ostringstream gp;
-    gp << (ext == ".png" ? "set terminal pngcairo size 1200,900 font ',10'\n" : "set terminal svg size 1200,900 font ',10'\n");
-    gp << "set output " << out << "\nset datafile separator ','\nset key autotitle columnhead\n"
-       << "set multiplot layout 2,2 title 'lander replay: seed " << a->seed << ", "
-       << sim::to_string(rec.outcome) << ", return " << rec.ret << ", final |x| " << rec.abs_x << " m'\n"
-       << "set grid\nset title 'trajectory'\nset xlabel 'x (m)'\nset ylabel 'y (m)'\n"
-       << "plot " << csv << " using 4:5 with linespoints pt 7 ps 0.4 title 'centre of mass', "
-       << "0 with lines lw 2 lc rgb 'gray40' title 'ground'\n"
-       << "set title 'attitude'\nset xlabel 't (s)'\nset ylabel 'rad, rad/s'\n"
-       << "plot " << csv << " using 3:8 with lines title 'theta', '' using 3:9 with lines title 'omega'\n"
-       << "set title 'thrust'\nset ylabel 'm/s^2'\n"
-       << "plot " << csv << " using 3:10 with steps title 'thrust', " << sim::constants::kGravity
-       << " with lines dt 2 title 'lunar g'\n"
-       << "set title 'RCS and velocity'\nset ylabel 'rad/s^2, m/s'\nset y2tics\n"
-       << "plot " << csv << " using 3:11 with steps title 'rcs', '' using 3:6 with lines axes x1y2 title 'vx', "
-       << "'' using 3:7 with lines axes x1y2 title 'vy'\n"
-       << "unset multiplot\n";
-    learn::write_file_atomically(script, gp.str());
-    // Run in the current directory, so that a relative --out lands where the user is.
-    learn::run_gnuplot("gnuplot", ".", script.string(), "is gnuplot-nox installed?", "'" + a->out + "'");
+    const auto script = [&](const std::vector<std::string>& outputs) {
+      std::ostringstream gp;
+      gp << (ext == ".png" ? "set terminal pngcairo size 1200,900 font ',10'\n" : "set terminal svg size 1200,900 font ',10'\n");
+      gp << "set output " << outputs[0] << "\nset datafile separator ','\nset key autotitle columnhead\n"
+         << "set multiplot layout 2,2 title 'lander replay: seed " << a->seed << ", "
+         << sim::to_string(rec.outcome) << ", return " << rec.ret << ", final |x| " << rec.abs_x << " m'\n"
+         << "set grid\nset title 'trajectory'\nset xlabel 'x (m)'\nset ylabel 'y (m)'\n"
+         << "plot " << csv << " using 4:5 with linespoints pt 7 ps 0.4 title 'centre of mass', "
+         << "0 with lines lw 2 lc rgb 'gray40' title 'ground'\n"
+         << "set title 'attitude'\nset xlabel 't (s)'\nset ylabel 'rad, rad/s'\n"
+         << "plot " << csv << " using 3:8 with lines title 'theta', '' using 3:9 with lines title 'omega'\n"
+         << "set title 'thrust'\nset ylabel 'm/s^2'\n"
+         << "plot " << csv << " using 3:10 with steps title 'thrust', " << sim::constants::kGravity
+         << " with lines dt 2 title 'lunar g'\n"
+         << "set title 'RCS and velocity'\nset ylabel 'rad/s^2, m/s'\nset y2tics\n"
+         << "plot " << csv << " using 3:11 with steps title 'rcs', '' using 3:6 with lines axes x1y2 title 'vx', "
+         << "'' using 3:7 with lines axes x1y2 title 'vy'\n"
+         << "unset multiplot\n";
+      return gp.str();
+    };
+    learn::draw_pictures({"gnuplot", "is gnuplot-nox installed?", "'" + a->out + "'", "--out"}, {a->out}, script);
     learn::JsonLine j;
     j.add("out", a->out).add("seed", a->seed).add("outcome", sim::to_string(rec.outcome)).add("return", rec.ret)
         .add("decisions", rec.decisions).add("final_abs_x", rec.abs_x).add("peak_impact", rec.peak_impact);

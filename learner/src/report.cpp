@@ -1,5 +1,6 @@
 #include "lander/learn/report.hpp"
 
+#include <fcntl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -8,6 +9,7 @@
 #include <charconv>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <functional>
 #include <map>
@@ -185,8 +187,10 @@ struct Series {
   std::vector<std::array<double, 4>> points;  // x, y, lower, upper
 };
 
+// `png` and `svg`: the quoted names of the files it draws.
 std::string gnuplot_script(const std::string& name, const std::string& title, const std::string& ylabel,
-                           const std::string& key, const std::vector<Series>& series) {
+                           const std::string& key, const std::vector<Series>& series, const std::string& png,
+                           const std::string& svg) {
   std::string s = "# " + name + ": written by `lander report`; `gnuplot " + name + ".gp` redraws " + name +
                   ".png and " + name + ".svg.\nset encoding utf8\n";
   for (std::size_t i = 0; i < series.size(); ++i) {
@@ -214,8 +218,8 @@ std::string gnuplot_script(const std::string& name, const std::string& title, co
     plot += v + " using 1:3:4 with filledcurves lc rgb " + c + " notitle, \\\n     " + v +
             " using 1:2 " + style + " lc rgb " + c + " title " + gnuplot_quote(series[i].label);
   }
-  s += "set terminal pngcairo size 960,600 noenhanced font ',11'\nset output " + gnuplot_quote(name + ".png") + "\n" + plot + "\n";
-  s += "set terminal svg size 960,600 noenhanced font ',11'\nset output " + gnuplot_quote(name + ".svg") + "\nreplot\nunset output\n";
+  s += "set terminal pngcairo size 960,600 noenhanced font ',11'\nset output " + png + "\n" + plot + "\n";
+  s += "set terminal svg size 960,600 noenhanced font ',11'\nset output " + svg + "\nreplot\nunset output\n";
   return s;
 }
 
@@ -552,9 +556,15 @@ void write_report(const Report& rep, const fs::path& out, const ReportOptions& o
                                   {"landing", "landing rate (%), last " + std::to_string(W) + " episodes", "outside below"},
                                   {"returns", "mean return, last " + std::to_string(W) + " episodes", "outside below"}};
   const std::vector<Series>* series[3] = {&cum_series, &land_series, &ret_series};
+  // The .gp files draw into NAME.png and NAME.svg beside them; lander runs the same scripts with
+  // temporary files instead (draw_pictures), whose names are checked here, before any file is written.
+  const auto script = [&](int i, const std::string& png, const std::string& svg) {
+    return gnuplot_script(figs[i][0], rep.title, figs[i][1], figs[i][2], *series[i], png, svg);
+  };
   std::string scripts[3];
+  if (options.figures) gnuplot_quote(fs::absolute(out).string());  // throws for a control character
   for (int i = 0; options.figures && i < 3; ++i) {
-    scripts[i] = gnuplot_script(figs[i][0], rep.title, figs[i][1], figs[i][2], *series[i]);
+    scripts[i] = script(i, gnuplot_quote(figs[i][0] + ".png"), gnuplot_quote(figs[i][0] + ".svg"));
   }
 
   fs::create_directories(out);
@@ -565,10 +575,11 @@ void write_report(const Report& rep, const fs::path& out, const ReportOptions& o
   write_file_atomically(out / "table.md", md);
   if (!options.figures) return;
   for (int i = 0; i < 3; ++i) {
-    const std::string script = figs[i][0] + ".gp";
-    write_file_atomically(out / script, scripts[i]);
-    run_gnuplot(options.gnuplot, out, script, "is gnuplot installed? --no-figures skips the figures",
-                (out / script).string());
+    const fs::path gp = out / (figs[i][0] + ".gp");
+    write_file_atomically(gp, scripts[i]);
+    const GnuplotRun run{options.gnuplot, "is gnuplot installed? --no-figures skips the figures", gp.string(), ""};
+    draw_pictures(run, {out / (figs[i][0] + ".png"), out / (figs[i][0] + ".svg")},
+                  [&](const std::vector<std::string>& outputs) { return script(i, outputs[0], outputs[1]); });
   }
 }
 
@@ -589,16 +600,16 @@ std::string gnuplot_quote(std::string_view text) {
   return out + "\"";
 }
 
-void run_gnuplot(const std::string& gnuplot, const fs::path& dir, const std::string& script, std::string_view hint,
-                 const std::string& what) {
+namespace {
+
+// `GNUPLOT SCRIPT`, gnuplot's output going to stderr.
+void run_gnuplot(const GnuplotRun& run, const std::string& script) {
   const pid_t pid = ::fork();
   if (pid < 0) throw std::runtime_error(std::string("cannot start gnuplot: ") + std::strerror(errno));
   if (pid == 0) {
-    // Relative output names keep the .gp files free of this machine's paths.
-    if (::chdir(dir.c_str()) != 0) ::_exit(126);
     // gnuplot's messages are for the user, and stdout is for lander's JSON line.
     if (::dup2(2, 1) < 0) ::_exit(126);
-    ::execlp(gnuplot.c_str(), gnuplot.c_str(), script.c_str(), static_cast<char*>(nullptr));
+    ::execlp(run.gnuplot.c_str(), run.gnuplot.c_str(), script.c_str(), static_cast<char*>(nullptr));
     ::_exit(127);
   }
   int status = 0;
@@ -609,11 +620,100 @@ void run_gnuplot(const std::string& gnuplot, const fs::path& dir, const std::str
   // Only 127 (the exec above failed) means gnuplot is missing; any other failure is gnuplot refusing
   // the script, and its own messages on stderr say why.
   if (WIFEXITED(status) && WEXITSTATUS(status) == 127) {
-    throw std::runtime_error("cannot run '" + gnuplot + "' (" + std::string(hint) + ")");
+    throw std::runtime_error("cannot run '" + run.gnuplot + "' (" + run.hint + ")");
   }
   const std::string how = WIFEXITED(status) ? "exit status " + std::to_string(WEXITSTATUS(status))
                                             : "signal " + std::to_string(WTERMSIG(status));
-  throw std::runtime_error("gnuplot failed on " + what + " (" + how + ")");
+  throw std::runtime_error("gnuplot failed on " + run.what + " (" + how + ")");
+}
+
+// Empty if the picture is whole, else what is wrong with it. A PNG's chunks (length, type, data,
+// CRC) must run exactly to the end of the file, the last one IEND; an SVG must end with </svg>.
+std::string picture_defect(const std::vector<std::uint8_t>& b, bool png) {
+  if (!png) {
+    std::size_t end = b.size();
+    while (end > 0 && (b[end - 1] == ' ' || b[end - 1] == '\t' || b[end - 1] == '\r' || b[end - 1] == '\n')) --end;
+    const std::string_view close = "</svg>";
+    const bool whole = end >= close.size() && std::equal(close.begin(), close.end(), b.begin() + static_cast<std::ptrdiff_t>(end - close.size()));
+    return whole ? "" : "no </svg> at its end";
+  }
+  const std::uint8_t signature[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
+  if (b.size() < 8 || !std::equal(signature, signature + 8, b.begin())) return "no PNG signature";
+  std::size_t at = 8;
+  while (b.size() - at >= 12) {
+    const std::size_t length = std::size_t{b[at]} << 24 | std::size_t{b[at + 1]} << 16 | std::size_t{b[at + 2]} << 8 | b[at + 3];
+    if (length > b.size() - at - 12) break;
+    const bool iend = std::memcmp(b.data() + at + 4, "IEND", 4) == 0;
+    at += 12 + length;
+    if (iend) return at == b.size() ? "" : "bytes after its IEND chunk";
+  }
+  return "no IEND chunk at its end";
+}
+
+}  // namespace
+
+void draw_pictures(const GnuplotRun& run, const std::vector<fs::path>& pictures,
+                   const std::function<std::string(const std::vector<std::string>& outputs)>& script) {
+  const std::string prefix = run.option.empty() ? "" : run.option + ": ";
+  const auto cannot_write = [&prefix](const fs::path& picture, int error) {
+    return std::runtime_error(prefix + "cannot write '" + picture.string() + "': " + std::strerror(error));
+  };
+  // Whatever fails, no temporary stays (a picture renamed into place is no longer one).
+  struct Temporaries {
+    std::vector<fs::path> files;
+    ~Temporaries() {
+      for (const fs::path& f : files)
+        if (!f.empty()) ::unlink(f.c_str());
+    }
+  } temporaries;
+  std::vector<OutputTarget> targets;
+  std::vector<std::string> outputs;
+  for (const fs::path& picture : pictures) {
+    try {
+      targets.push_back(output_target(picture));
+    } catch (const std::runtime_error&) {  // its one refusal
+      throw cannot_write(picture, EISDIR);
+    }
+    // Created here, so that a missing directory or a read-only one is named with its reason, not
+    // left to gnuplot's "cannot open file".
+    const int fd = targets.back().open();
+    if (fd < 0) throw cannot_write(picture, errno);
+    ::close(fd);
+    const fs::path& written = targets.back().written();
+    temporaries.files.push_back(targets.back().temporary);
+    // Absolute: a name starting with '|' would be a pipe to gnuplot.
+    outputs.push_back(gnuplot_quote(fs::absolute(written).string()));
+  }
+  std::string path = (fs::absolute(fs::temp_directory_path()) / "lander-gnuplot-XXXXXX.gp").string();
+  const int fd = ::mkstemps(path.data(), 3);
+  if (fd < 0) throw_io_error("cannot create", path);
+  temporaries.files.emplace_back(path);
+  const std::string text = script(outputs);
+  int error = write_all(fd, text.data(), text.size());
+  if (::close(fd) != 0 && error == 0) error = errno;
+  if (error != 0) {
+    errno = error;
+    throw_io_error("cannot write", path);
+  }
+  run_gnuplot(run, path);
+  for (std::size_t i = 0; i < pictures.size(); ++i) {
+    if (targets[i].temporary.empty()) continue;  // a device or FIFO: drawn in place
+    const std::vector<std::uint8_t> bytes = read_binary_file(targets[i].temporary);
+    const std::string defect = picture_defect(bytes, pictures[i].extension() == ".png");
+    if (!defect.empty()) {
+      throw std::runtime_error(prefix + "gnuplot wrote an incomplete picture for '" + pictures[i].string() + "' (" +
+                               std::to_string(bytes.size()) + " bytes, " + defect + "; is the disk full?)");
+    }
+  }
+  for (std::size_t i = 0; i < pictures.size(); ++i) {
+    if (targets[i].temporary.empty()) continue;
+    const int picture_fd = ::open(targets[i].temporary.c_str(), O_RDONLY | O_CLOEXEC);
+    if (picture_fd < 0) throw cannot_write(pictures[i], errno);
+    std::string failure;
+    const int commit_error = targets[i].commit(picture_fd, failure);
+    if (commit_error != 0) throw cannot_write(pictures[i], commit_error);
+    temporaries.files[i].clear();
+  }
 }
 
 std::string report_summary_json(const Report& rep, const fs::path& out) {

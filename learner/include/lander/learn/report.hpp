@@ -13,6 +13,7 @@
 #pragma once
 #include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -68,10 +69,24 @@ std::string report_summary_json(const Report& report, const std::filesystem::pat
 // title can end the string early and run gnuplot commands such as system()). Throws
 // std::invalid_argument for a control character.
 std::string gnuplot_quote(std::string_view text);
-// Runs `GNUPLOT SCRIPT` in `dir` (SCRIPT relative to it, or absolute), gnuplot's output going to
-// stderr. Throws std::runtime_error: "cannot run 'GNUPLOT' (HINT)" when it could not be started, else
-// "gnuplot failed on WHAT (exit status N)".
-void run_gnuplot(const std::string& gnuplot, const std::filesystem::path& dir, const std::string& script,
-                 std::string_view hint, const std::string& what);
+
+// How draw_pictures() runs gnuplot and names what failed.
+struct GnuplotRun {
+  std::string gnuplot = "gnuplot";
+  std::string hint;    // "cannot run 'GNUPLOT' (HINT)" when it could not be started
+  std::string what;    // "gnuplot failed on WHAT (exit status N)" when it refused the script
+  std::string option;  // starts the messages about the pictures ("--out"), or empty
+};
+// Draws pictures with gnuplot without ever leaving a partial one. `script` gets, for each picture,
+// the file gnuplot is to write it to as a quoted gnuplot string (a temporary next to it, PATH.tmp,
+// created empty first), and returns the script, which gnuplot runs from a temporary file, its
+// output going to stderr. gnuplot exits 0 when a full disk cuts a picture short, so each picture
+// must then be whole (a PNG's chunks run to the end of the file and end with IEND; an SVG ends with
+// </svg>); it is synced and renamed over PATH. Throws std::runtime_error: "[OPTION: ]cannot write
+// 'PATH': REASON", "[OPTION: ]gnuplot wrote an incomplete picture for 'PATH' (...)", or the
+// messages of GnuplotRun. On failure no temporary is left, and each picture is either the new one,
+// whole, or as it was. A PATH that is a device or a FIFO (output_target()) is drawn in place.
+void draw_pictures(const GnuplotRun& run, const std::vector<std::filesystem::path>& pictures,
+                   const std::function<std::string(const std::vector<std::string>& outputs)>& script);
 
 }  // namespace lander::learn
