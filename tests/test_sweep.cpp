@@ -707,6 +707,26 @@ TEST_CASE("lander sweep: bad arguments fail in one line") {
   CHECK(help.out.find("--emit") != std::string::npos);
 }
 
+TEST_CASE("sweep --emit slurm refuses a directory #SBATCH lines cannot carry before it creates anything") {
+  TempDir tmp("slurm-path");
+  const std::string tiny_json = shell_quote((kTests / "sweep" / "tiny.json").string());
+  for (const char* name : {"s'q", "s q", "s%q", "s\\q"}) {
+    INFO(name);
+    const fs::path dir = tmp.path / name;
+    const Ran r = sh(lander_cmd("sweep " + tiny_json + " --out " + shell_quote(dir.string()) + " --emit slurm"), tmp.path);
+    CHECK(r.status == 2);
+    CHECK(r.err == "lander: error: --emit slurm: the sweep directory '" + dir.string() +
+                       "' holds white space, quotes, backslashes or %, which #SBATCH lines cannot carry\n");
+    CHECK_FALSE(fs::exists(dir));
+  }
+  // An existing directory is left as it was.
+  const fs::path empty = tmp.path / "s q";
+  fs::create_directories(empty);
+  const Ran r = sh(lander_cmd("sweep " + tiny_json + " --out " + shell_quote(empty.string()) + " --emit slurm"), tmp.path);
+  CHECK(r.status == 2);
+  CHECK(fs::is_empty(empty));
+}
+
 TEST_CASE("a sweep is resumable: finished runs are skipped, half-written ones redone") {
   TempDir tmp("resume");
   const fs::path ref = tmp.path / "ref", dir = tmp.path / "sweep";

@@ -81,11 +81,19 @@ void register_sweep(CLI::App& app) {
       throw UsageError("--lander: '" + lander + "' is not an executable");
     }
     const fs::path dir = fs::absolute(a->out).lexically_normal();
+    // The engine's file first: a directory it cannot name is refused before the sweep creates it.
+    std::string emitted;
+    try {
+      if (a->emit == "slurm") emitted = learn::slurm_script(ex, dir, lander, cmd->count("--jobs") ? a->jobs : 0);
+      if (a->emit == "parallel") emitted = learn::parallel_jobs(ex, dir, lander);
+    } catch (const std::invalid_argument& e) {
+      throw UsageError(e.what());
+    }
     learn::prepare_sweep(ex, dir, lander);
     const std::size_t runs = learn::sweep_runs(ex).size();
     if (a->emit == "slurm") {
       const fs::path script = dir / "sweep.sbatch";
-      learn::write_file_atomically(script, learn::slurm_script(ex, dir, lander, cmd->count("--jobs") ? a->jobs : 0));
+      learn::write_file_atomically(script, emitted);
       ::chmod(script.c_str(), 0755);
       learn::JsonLine j;
       j.add("emitted", "slurm").add("file", script.string()).add("runs", static_cast<std::uint64_t>(runs));
@@ -95,7 +103,7 @@ void register_sweep(CLI::App& app) {
     }
     if (a->emit == "parallel") {
       const fs::path jobs = dir / "jobs.txt";
-      learn::write_file_atomically(jobs, learn::parallel_jobs(ex, dir, lander));
+      learn::write_file_atomically(jobs, emitted);
       learn::JsonLine j;
       j.add("emitted", "parallel").add("file", jobs.string()).add("runs", static_cast<std::uint64_t>(runs));
       j.add("run", "parallel --will-cite -j " + std::to_string(a->jobs) + " < " + learn::shell_quote(jobs.string()));

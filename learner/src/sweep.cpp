@@ -93,7 +93,7 @@ pid_t spawn(const std::vector<std::string>& argv, const fs::path& log) {
 void check_slurm_path(const fs::path& p) {
   const std::string s = p.string();
   if (s.find_first_of(" \t\n%'\"\\") != std::string::npos) {
-    throw std::runtime_error("--emit slurm: the sweep directory '" + s +
+    throw std::invalid_argument("--emit slurm: the sweep directory '" + s +
                              "' holds white space, quotes, backslashes or %, which #SBATCH lines cannot carry");
   }
 }

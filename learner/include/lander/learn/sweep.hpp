@@ -42,7 +42,9 @@ struct SweepResult {
 SweepResult run_sweep(const Experiment& experiment, const std::filesystem::path& dir, const SweepOptions& options);
 
 // The same runs for other engines (after prepare_sweep()); they run nothing themselves.
-// An sbatch job array, one task per run; max_parallel > 0 throttles it (--array=0-N%K).
+// An sbatch job array, one task per run; max_parallel > 0 throttles it (--array=0-N%K). Throws
+// std::invalid_argument for a directory whose path #SBATCH lines cannot carry (white space, quotes,
+// backslashes, %).
 std::string slurm_script(const Experiment& experiment, const std::filesystem::path& dir, const std::string& lander,
                          int max_parallel);
 // One POSIX shell command per line, for `parallel --will-cite -j K < jobs.txt` (add --sshlogin to
