@@ -702,6 +702,17 @@ TEST_CASE("lander sweep: bad arguments fail in one line") {
     CHECK(r.err.rfind("lander: error: ", 0) == 0);
   }
   CHECK_FALSE(fs::exists(tmp.path / "out"));
+  // A bad --seeds is the option's fault, not the experiment file's.
+  const std::pair<std::string, std::string> seeds[] = {
+      {"3-1", "--seeds: seed list: range '3-1' runs backwards"},
+      {"1,1", "--seeds: seed list: seed 1 given twice"},
+      {"x", "--seeds: seed list: 'x' is not a non-negative 64-bit integer"}};
+  for (const auto& [list, message] : seeds) {
+    INFO(list);
+    const Ran r = sh(lander_cmd("sweep " + tiny_json + out + " --seeds " + shell_quote(list)), tmp.path);
+    CHECK(r.status == 2);
+    CHECK(r.err == "lander: error: " + message + "\n");
+  }
   const Ran help = sh(lander_cmd("sweep --help"), tmp.path);
   CHECK(help.status == 0);
   CHECK(help.out.find("--emit") != std::string::npos);

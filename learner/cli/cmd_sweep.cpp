@@ -49,10 +49,21 @@ learn::Experiment load_experiment(const SweepArgs& a, const CLI::App& cmd) {
   learn::Experiment ex;
   try {
     ex = learn::parse_experiment(text);
-    if (cmd.count("--episodes")) learn::override_episodes(ex, a.episodes);
-    if (cmd.count("--seeds")) learn::override_seeds(ex, learn::parse_seed_list(a.seeds));
   } catch (const std::invalid_argument& e) {
     throw UsageError(a.experiment + ": " + e.what());
+  }
+  // The overrides' errors are the options' ("--seeds: ..."), not the file's.
+  std::vector<std::uint64_t> seeds;
+  try {
+    if (cmd.count("--seeds")) seeds = learn::parse_seed_list(a.seeds);
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(std::string("--seeds: ") + e.what());
+  }
+  try {
+    if (cmd.count("--episodes")) learn::override_episodes(ex, a.episodes);
+    if (cmd.count("--seeds")) learn::override_seeds(ex, seeds);
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(e.what());
   }
   return ex;
 }
