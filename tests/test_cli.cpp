@@ -378,17 +378,26 @@ TEST_CASE("replay: --out quoted for gnuplot, gnuplot's messages on stderr, a mis
   const fs::path fake = dir.path / "fake", none = dir.path / "none";
   fs::create_directories(fake);
   fs::create_directories(none);
-  // A gnuplot that keeps its script, talks on stdout, and exits with $FAKE_STATUS.
-  write_script(fake / "gnuplot", "cp \"$1\" " + q(dir.path / "seen.gp") + "\necho 'fake gnuplot: line 2: bad'\nexit ${FAKE_STATUS:-0}\n");
+  // A gnuplot that keeps its script, draws a minimal whole picture (a PNG's signature and IEND
+  // chunk, or an empty SVG) into every `set output` file, talks on stdout, and exits with $FAKE_STATUS.
+  write_script(fake / "gnuplot", "cp \"$1\" " + q(dir.path / "seen.gp") + "\n" +
+                                     R"SH(sed -n 's/^set output "\(.*\)"$/\1/p' "$1" | while IFS= read -r f; do
+  case "$f" in *.png.tmp) printf '\211PNG\r\n\032\n\000\000\000\000IEND\256B`\202' ;; *) printf '<svg>\n</svg>\n' ;; esac > "$f"
+done
+echo 'fake gnuplot: line 2: bad'
+exit ${FAKE_STATUS:-0}
+)SH");
   const std::string in_dir = "cd " + q(dir.path) + " && ";
   const std::string with_fake = in_dir + "PATH=" + q(fake) + ":/usr/bin:/bin ";
   const std::string evil = "x.png'; system('touch PWNED'); print '.png";
   const Ran ok = test::sh(with_fake + learn::shell_quote(LANDER_EXE) + " replay " + policy + " --out " + learn::shell_quote(evil), dir.path);
   INFO(ok.err);
   REQUIRE(ok.status == 0);
-  // Doubled quotes: the whole name stays one gnuplot string.
-  CHECK(learn::read_text_file(dir.path / "seen.gp").find("set output 'x.png''; system(''touch PWNED''); print ''.png'\n") !=
+  // In gnuplot's double quotes the single quotes are plain characters: the whole name stays one
+  // string (gnuplot draws into a temporary beside it, renamed over it when complete).
+  CHECK(learn::read_text_file(dir.path / "seen.gp").find("set output \"" + (dir.path / evil).string() + ".tmp\"\n") !=
         std::string::npos);
+  CHECK(fs::exists(dir.path / evil));
   CHECK(ok.out.find("fake gnuplot") == std::string::npos);  // stdout is the JSON line only
   CHECK(last_json(ok)["out"] == evil);
   CHECK(ok.err.find("fake gnuplot: line 2: bad") != std::string::npos);

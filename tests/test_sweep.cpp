@@ -1,6 +1,8 @@
 // Experiments, sweeps and reports (SPEC 5): the experiment parser, the statistics, the report on
 // synthetic runs with known means and variances, and one tiny sweep run three ways (locally, through
 // GNU parallel, through a private single-node Slurm) with identical runs and reports.
+#include <sys/mount.h>
+#include <sys/statvfs.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -12,6 +14,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <numbers>
 #include <random>
@@ -97,6 +100,28 @@ void report(const fs::path& dir, const fs::path& out, const fs::path& scratch) {
                    scratch);
   INFO(r.err);
   REQUIRE(r.status == 0);
+}
+
+// A finished run of a sweep: RUN/episodes.csv with these returns (every 4th episode landed) and summary.json.
+void write_finished_run(const fs::path& run, const std::vector<double>& returns) {
+  fs::create_directories(run);
+  std::string csv = kEpisodesHeader;
+  for (std::size_t e = 0; e < returns.size(); ++e) {
+    EpisodeRecord r;
+    r.ret = returns[e];
+    r.outcome = e % 4 == 3 ? sim::Outcome::landed : sim::Outcome::crashed;
+    r.decisions = 10;
+    csv += episode_row(e + 1, r);
+  }
+  write_file_atomically(run / "episodes.csv", csv);
+  write_file_atomically(run / "summary.json", "{}\n");
+}
+
+// Every file of a directory and its bytes.
+std::map<std::string, std::string> files_of(const fs::path& dir) {
+  std::map<std::string, std::string> out;
+  for (const auto& entry : fs::directory_iterator(dir)) out[entry.path().filename().string()] = file(entry.path());
+  return out;
 }
 
 // Numerical integral of the t density from 0 to t (Simpson), an independent check of the cdf.
@@ -411,6 +436,10 @@ TEST_CASE("Welch's t-test reproduces a published example") {
   const Welch apart = welch_t_test(std::vector<double>{2, 2}, std::vector<double>{3, 3});
   CHECK(std::isinf(apart.t));
   CHECK(apart.p == 0.0);
+  // Finite values whose variance overflows: no test, where t came out 0 (no difference at all).
+  const Welch huge = welch_t_test(std::vector<double>{-1e155, 1e155}, std::vector<double>{0, 1});
+  CHECK(std::isnan(huge.t));
+  CHECK(std::isnan(huge.p));
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -533,6 +562,41 @@ TEST_CASE("lander report refuses a directory without finished runs, in one line"
   CHECK(r.out.find("--window") != std::string::npos);
 }
 
+TEST_CASE("lander report refuses statistics that overflow, before it changes any file") {
+  TempDir tmp("report-overflow");
+  const fs::path dir = tmp.path / "sweep", out = dir / "report";
+  std::vector<double> returns(300, -1.0);
+  write_finished_run(dir / "runs" / "a" / "seed-1", returns);
+  Ran r = sh(lander_cmd("report " + shell_quote(dir.string()) + " --no-figures --window 50 --late 100"), tmp.path);
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  const std::map<std::string, std::string> good = files_of(out);
+  REQUIRE(good.size() == 5);
+
+  // Finite returns near DBL_MAX: the cumulative return of the run overflows at episode 200.
+  returns[198] = returns[199] = 1.7e308;
+  write_finished_run(dir / "runs" / "a" / "seed-1", returns);
+  const std::string huge = "report " + shell_quote(dir.string()) + " --window 50 --late 100";
+  r = sh(lander_cmd(huge), tmp.path);
+  CHECK(r.status == 1);
+  CHECK(r.err == "lander: error: " + (dir / "runs" / "a" / "seed-1" / "episodes.csv").string() +
+                     ": episode 200: the cumulative return overflows\n");
+  CHECK(files_of(out) == good);  // the earlier report, whole and consistent
+  r = sh(lander_cmd(huge + " --out " + shell_quote((tmp.path / "fresh").string())), tmp.path);
+  CHECK(r.status == 1);
+  CHECK_FALSE(fs::exists(tmp.path / "fresh"));
+
+  // Two runs, one return of 1e200: every sum is finite, the standard deviation over runs is not.
+  returns.assign(300, -1.0);
+  write_finished_run(dir / "runs" / "a" / "seed-1", returns);
+  returns[149] = 1e200;
+  write_finished_run(dir / "runs" / "a" / "seed-2", returns);
+  r = sh(lander_cmd(huge), tmp.path);
+  CHECK(r.status == 1);
+  CHECK(r.err == "lander: error: variant 'a': the standard deviation over runs of the cumulative return at episode 150 overflows\n");
+  CHECK(files_of(out) == good);
+}
+
 TEST_CASE("lander report of run directories: one run, several side by side, one still training") {
   TempDir tmp("report-runs");
   const fs::path a = tmp.path / "a", b = tmp.path / "b,2";  // a comma: no valid variant name
@@ -638,9 +702,40 @@ TEST_CASE("lander sweep: bad arguments fail in one line") {
     CHECK(r.err.rfind("lander: error: ", 0) == 0);
   }
   CHECK_FALSE(fs::exists(tmp.path / "out"));
+  // A bad --seeds is the option's fault, not the experiment file's.
+  const std::pair<std::string, std::string> seeds[] = {
+      {"3-1", "--seeds: seed list: range '3-1' runs backwards"},
+      {"1,1", "--seeds: seed list: seed 1 given twice"},
+      {"x", "--seeds: seed list: 'x' is not a non-negative 64-bit integer"}};
+  for (const auto& [list, message] : seeds) {
+    INFO(list);
+    const Ran r = sh(lander_cmd("sweep " + tiny_json + out + " --seeds " + shell_quote(list)), tmp.path);
+    CHECK(r.status == 2);
+    CHECK(r.err == "lander: error: " + message + "\n");
+  }
   const Ran help = sh(lander_cmd("sweep --help"), tmp.path);
   CHECK(help.status == 0);
   CHECK(help.out.find("--emit") != std::string::npos);
+}
+
+TEST_CASE("sweep --emit slurm refuses a directory #SBATCH lines cannot carry before it creates anything") {
+  TempDir tmp("slurm-path");
+  const std::string tiny_json = shell_quote((kTests / "sweep" / "tiny.json").string());
+  for (const char* name : {"s'q", "s q", "s%q", "s\\q"}) {
+    INFO(name);
+    const fs::path dir = tmp.path / name;
+    const Ran r = sh(lander_cmd("sweep " + tiny_json + " --out " + shell_quote(dir.string()) + " --emit slurm"), tmp.path);
+    CHECK(r.status == 2);
+    CHECK(r.err == "lander: error: --emit slurm: the sweep directory '" + dir.string() +
+                       "' holds white space, quotes, backslashes or %, which #SBATCH lines cannot carry\n");
+    CHECK_FALSE(fs::exists(dir));
+  }
+  // An existing directory is left as it was.
+  const fs::path empty = tmp.path / "s q";
+  fs::create_directories(empty);
+  const Ran r = sh(lander_cmd("sweep " + tiny_json + " --out " + shell_quote(empty.string()) + " --emit slurm"), tmp.path);
+  CHECK(r.status == 2);
+  CHECK(fs::is_empty(empty));
 }
 
 TEST_CASE("a sweep is resumable: finished runs are skipped, half-written ones redone") {
@@ -847,4 +942,207 @@ TEST_CASE("a tiny sweep on a private single-node Slurm gives the local sweep's r
   report(local, tmp.path / "report-local", tmp.path);
   report(slurm, tmp.path / "report-slurm", tmp.path);
   require_same_reports(tmp.path / "report-local", tmp.path / "report-slurm");
+}
+
+// ---------------------------------------------------------------------------------------------
+// Figures: the pictures of `lander report` and `lander replay`, drawn by gnuplot
+
+namespace {
+
+const std::string kPolicy = (kTests / "golden" / "policy_h15.llpb").string();
+
+// Names and titles that gnuplot's single-quoted strings could not hold: quotes at the start, in the
+// middle and at the end, doubled quotes, backslashes, double quotes, a backquote, non-ASCII.
+const std::vector<std::string> kAwkward = {"'a", "a'b", "b'", "''", "a''''b", "back\\slash\\", "\\\\server", "\"dq\" x\"",
+                                           "`echo hi`", "\\\"", "ünï €", "@x $v0 %s", "|cat", "'quoted' title"};
+
+bool have_gnuplot(const fs::path& scratch) {
+  if (sh("command -v gnuplot", scratch).status == 0) return true;
+  std::cout << "lander-test-skip: gnuplot is not installed (Debian package: gnuplot-nox)" << std::endl;
+  WARN("gnuplot is not installed: skipped");
+  return false;
+}
+
+// The text gnuplot's SVG terminal writes for a title or legend.
+std::string svg_text(const std::string& text) {
+  std::string out;
+  for (char c : text) out += c == '&' ? "&amp;" : c == '<' ? "&lt;" : std::string(1, c);
+  return "<text>" + out + "</text>";
+}
+
+}  // namespace
+
+TEST_CASE("gnuplot reads every string lander quotes back exactly") {
+  TempDir tmp("gnuplot-quote");
+  if (!have_gnuplot(tmp.path)) return;
+  std::string script, want;
+  for (const std::string& s : kAwkward) {
+    script += "print " + gnuplot_quote(s) + "\n";
+    want += s + "\n";
+  }
+  write_file_atomically(tmp.path / "quote.gp", script);
+  const Ran r = sh("gnuplot " + shell_quote((tmp.path / "quote.gp").string()), tmp.path);  // print goes to stderr
+  CHECK(r.status == 0);
+  CHECK(r.err == want);
+  CHECK_THROWS_WITH(gnuplot_quote("a\nb"), "'a?b' has a control character, which no gnuplot string can hold");
+}
+
+TEST_CASE("replay and report draw paths, titles and labels with quotes, backslashes and non-ASCII") {
+  TempDir tmp("figure-names");
+  if (!have_gnuplot(tmp.path)) return;
+  const std::vector<std::string> names = {"'a", "b'", "a''''b", "back\\slash \"dq\" ü`x`"};
+  for (const std::string& name : names) {
+    INFO(name);
+    const fs::path png = tmp.path / (name + ".png");
+    const Ran r = sh(lander_cmd("replay " + shell_quote(kPolicy) + " --out " + shell_quote(png.string())), tmp.path);
+    INFO(r.err);
+    CHECK(r.status == 0);
+    CHECK(fs::exists(png));
+  }
+
+  // A run directory named 'R and its like: the report's title and legend.
+  const fs::path run = tmp.path / "run";
+  Ran r = sh(lander_cmd("train --hash-bits 12 --episodes 30 --quiet --out " + shell_quote(run.string())), tmp.path);
+  REQUIRE(r.status == 0);
+  for (const std::string& name : names) {
+    INFO(name);
+    fs::copy(run, tmp.path / name, fs::copy_options::recursive);
+    const fs::path out = tmp.path / ("report of " + name);
+    r = sh(lander_cmd("report " + shell_quote((tmp.path / name).string()) + " --window 5 --late 5 --out " +
+                      shell_quote(out.string())),
+           tmp.path);
+    INFO(r.err);
+    CHECK(r.status == 0);
+    const std::string svg = file(out / "cumulative.svg");
+    CHECK(svg.find(svg_text(name)) != std::string::npos);
+    CHECK(svg.find(svg_text(name + " (n = 1)")) != std::string::npos);
+  }
+
+  // An experiment's title and labels, which `lander sweep` accepts as they are.
+  const fs::path sweep = tmp.path / "sweep";
+  const std::string title = "'quoted' title \\ \"dq\" ünï €'", label = "'a' b\\ \"c\"'";
+  const Experiment ex = parse_experiment(R"({"name":"q","seeds":"1","episodes":30,"title":)" + nlohmann::json(title).dump() +
+                                         R"(,"variants":[{"name":"a","label":)" + nlohmann::json(label).dump() + "}]}");
+  write_file_atomically(tmp.path / "q.json", experiment_json(ex));
+  r = sh(lander_cmd("sweep " + shell_quote((tmp.path / "q.json").string()) + " --out " + shell_quote(sweep.string()) +
+                    " --emit parallel"),
+         tmp.path);
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  write_finished_run(sweep / "runs" / "a" / "seed-1", std::vector<double>(30, -1.0));
+  r = sh(lander_cmd("report " + shell_quote(sweep.string()) + " --window 5 --late 5"), tmp.path);
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  for (const char* figure : {"cumulative.svg", "landing.svg", "returns.svg"}) {
+    INFO(figure);
+    const std::string svg = file(sweep / "report" / figure);
+    CHECK(svg.find(svg_text(title)) != std::string::npos);
+    CHECK(svg.find(svg_text(label + " (n = 1)")) != std::string::npos);
+  }
+}
+
+namespace {
+
+// The names in a directory, to see that no temporary is left.
+std::vector<std::string> names_in(const fs::path& dir) {
+  std::vector<std::string> out;
+  for (const auto& entry : fs::directory_iterator(dir)) out.push_back(entry.path().filename().string());
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+}  // namespace
+
+TEST_CASE("a picture gnuplot cuts short is refused: the old picture kept, no temporary left") {
+  TempDir tmp("cut-short");
+  // A gnuplot that writes the start of a PNG to every output of its script and exits 0, as the real
+  // one does on a full disk.
+  const fs::path fake = tmp.path / "fake";
+  fs::create_directories(fake);
+  write_file_atomically(fake / "gnuplot", "#!/bin/sh\nsed -n 's/^set output \"\\(.*\\)\"$/\\1/p' \"$1\" | "
+                                          "while IFS= read -r f; do printf '\\211PNG\\r\\n\\032\\ncut short' > \"$f\"; done\n");
+  fs::permissions(fake / "gnuplot", fs::perms::owner_all);
+  const std::string with_fake = "PATH=" + shell_quote(fake.string()) + ":/usr/bin:/bin ";
+
+  const fs::path pictures = tmp.path / "pictures";
+  fs::create_directories(pictures);
+  for (const char* name : {"a.png", "a.svg"}) {
+    INFO(name);
+    const fs::path out = pictures / name;
+    write_file_atomically(out, "OLD\n");
+    const Ran r = sh(with_fake + lander_cmd("replay " + shell_quote(kPolicy) + " --out " + shell_quote(out.string())), tmp.path);
+    CHECK(r.status == 1);
+    CHECK(r.out.empty());
+    CHECK(r.err == "lander: error: --out: gnuplot wrote an incomplete picture for '" + out.string() + "' (17 bytes, " +
+                       (out.extension() == ".png" ? "no IEND chunk" : "no </svg>") + " at its end; is the disk full?)\n");
+    CHECK(file(out) == "OLD\n");
+  }
+  CHECK(names_in(pictures) == std::vector<std::string>{"a.png", "a.svg"});
+  // A directory that is not there is named with its reason (gnuplot said "cannot open file").
+  const fs::path missing = tmp.path / "missing" / "a.png";
+  const Ran r = sh(lander_cmd("replay " + shell_quote(kPolicy) + " --out " + shell_quote(missing.string())), tmp.path);
+  CHECK(r.status == 1);
+  CHECK(r.err == "lander: error: --out: cannot write '" + missing.string() + "': No such file or directory\n");
+
+  // The report's figures the same way.
+  const fs::path sweep = tmp.path / "sweep", report = sweep / "report";
+  write_finished_run(sweep / "runs" / "a" / "seed-1", std::vector<double>(30, -1.0));
+  fs::create_directories(report);
+  for (const char* name : {"cumulative.png", "cumulative.svg"}) write_file_atomically(report / name, "OLD\n");
+  const Ran rep = sh(with_fake + lander_cmd("report " + shell_quote(sweep.string()) + " --window 5 --late 5"), tmp.path);
+  CHECK(rep.status == 1);
+  CHECK(rep.err == "lander: error: gnuplot wrote an incomplete picture for '" + (report / "cumulative.png").string() +
+                       "' (17 bytes, no IEND chunk at its end; is the disk full?)\n");
+  CHECK(file(report / "cumulative.png") == "OLD\n");
+  CHECK(file(report / "cumulative.svg") == "OLD\n");
+  for (const std::string& name : names_in(report)) CHECK(name.find(".tmp") == std::string::npos);
+}
+
+TEST_CASE("a full tmpfs: replay and report keep the old pictures and leave no temporary (root only)", "[full-disk]") {
+  TempDir tmp("full-tmpfs");
+  if (!have_gnuplot(tmp.path)) return;
+  const fs::path mnt = tmp.path / "mnt";
+  fs::create_directories(mnt);
+  if (::geteuid() != 0 || ::mount("tmpfs", mnt.c_str(), "tmpfs", 0, "size=2m") != 0) {
+    std::cout << "lander-test-skip: mounting a tmpfs needs root (the cut-short gnuplot test covers the same path)" << std::endl;
+    WARN("skipped: mounting a tmpfs needs root");
+    return;
+  }
+  struct Unmount {
+    fs::path p;
+    ~Unmount() { ::umount2(p.c_str(), MNT_DETACH); }
+  } unmount{mnt};
+  // Everything but 16 KiB taken: room for the report's small tables and scripts, not for a picture.
+  const auto fill = [&mnt] {
+    struct statvfs st {};
+    REQUIRE(::statvfs(mnt.c_str(), &st) == 0);
+    const std::uint64_t free = std::uint64_t{st.f_bavail} * st.f_frsize;
+    REQUIRE(free > 16384);
+    std::ofstream(mnt / "fill", std::ios::binary | std::ios::app) << std::string(free - 16384, 'x');
+  };
+
+  const fs::path png = mnt / "a.png";
+  Ran r = sh(lander_cmd("replay " + shell_quote(kPolicy) + " --out " + shell_quote(png.string())), tmp.path);
+  REQUIRE(r.status == 0);
+  const fs::path sweep = tmp.path / "sweep", report = mnt / "report";
+  write_finished_run(sweep / "runs" / "a" / "seed-1", std::vector<double>(30, -1.0));
+  const std::string report_cmd =
+      lander_cmd("report " + shell_quote(sweep.string()) + " --window 5 --late 5 --out " + shell_quote(report.string()));
+  r = sh(report_cmd, tmp.path);
+  REQUIRE(r.status == 0);
+  const std::string old_png = file(png), old_figure = file(report / "cumulative.png");
+  fill();
+
+  r = sh(lander_cmd("replay " + shell_quote(kPolicy) + " --seed 2 --out " + shell_quote(png.string())), tmp.path);
+  CHECK(r.status == 1);
+  CHECK(r.out.empty());
+  CHECK(r.err.rfind("lander: error: --out: gnuplot wrote an incomplete picture for '" + png.string() + "' (", 0) == 0);
+  CHECK(file(png) == old_png);
+  r = sh(report_cmd, tmp.path);
+  CHECK(r.status == 1);
+  CHECK(r.err.find("lander: error: gnuplot wrote an incomplete picture for '" + (report / "cumulative.png").string() + "' (") !=
+        std::string::npos);
+  CHECK(file(report / "cumulative.png") == old_figure);
+  CHECK(names_in(mnt) == std::vector<std::string>{"a.png", "fill", "report"});
+  for (const std::string& name : names_in(report)) CHECK(name.find(".tmp") == std::string::npos);
 }

@@ -1,5 +1,6 @@
 #include "lander/learn/report.hpp"
 
+#include <fcntl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -8,6 +9,7 @@
 #include <charconv>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <functional>
 #include <map>
@@ -83,6 +85,7 @@ std::string num(double v) { return JsonLine::number(v); }  // 17 digits, exact
 
 struct Stat {
   const char* key;
+  const char* what;  // in messages
   std::vector<double> (*values)(const ReportVariant&, std::uint64_t episodes, std::uint64_t late);
 };
 
@@ -113,9 +116,9 @@ std::vector<double> late_landing(const ReportVariant& v, std::uint64_t episodes,
   }
   return out;
 }
-constexpr Stat kStats[] = {{"final_cumulative_return", final_cumulative},
-                           {"late_mean_return", late_return},
-                           {"late_landing_rate", late_landing}};
+constexpr Stat kStats[] = {{"final_cumulative_return", "the final cumulative return", final_cumulative},
+                           {"late_mean_return", "the late mean return", late_return},
+                           {"late_landing_rate", "the late landing rate", late_landing}};
 
 std::uint64_t effective(std::uint64_t want, std::uint64_t episodes) { return std::min(want, episodes); }
 
@@ -130,11 +133,28 @@ void per_episode(const ReportVariant& v, std::uint64_t from, std::uint64_t to, F
   }
 }
 
+// A statistic over runs that is not finite is refused: JSON would hold null for it and the CSV
+// files "null", and the tables would disagree with them. `episode` 0: a statistic of whole runs.
+void require_finite(const MeanSe& m, const ReportVariant& v, const char* what, std::uint64_t episode = 0) {
+  const char* part = !std::isfinite(m.mean) ? "the mean over runs"
+                     : !std::isfinite(m.sd) ? "the standard deviation over runs"
+                     : !std::isfinite(m.mean - 2 * m.se) || !std::isfinite(m.mean + 2 * m.se) ? "mean ± 2 SE over runs"
+                                                                                             : nullptr;
+  if (part == nullptr) return;
+  throw std::runtime_error("variant '" + v.name + "': " + part + " of " + what +
+                           (episode ? " at episode " + std::to_string(episode) : std::string()) + " overflows");
+}
+
 // Prefix sums per run: cumulative return and landings up to and including each episode.
 struct Prefix {
   std::vector<std::vector<double>> ret;
   std::vector<std::vector<std::uint32_t>> land;
 };
+// The name of run r of v in messages: its episode log.
+std::string run_name(const ReportVariant& v, std::size_t r) {
+  return r < v.logs.size() ? v.logs[r].string() : "variant '" + v.name + "' seed " + std::to_string(v.seeds[r]);
+}
+
 Prefix prefix(const ReportVariant& v, std::uint64_t episodes) {
   Prefix p;
   for (std::size_t r = 0; r < v.returns.size(); ++r) {
@@ -144,6 +164,10 @@ Prefix prefix(const ReportVariant& v, std::uint64_t episodes) {
     std::uint32_t n = 0;
     for (std::uint64_t i = 0; i < episodes; ++i) {
       sum += v.returns[r][i];
+      // Every return is finite (read_episodes), but two near DBL_MAX sum to infinity.
+      if (!std::isfinite(sum)) {
+        throw std::runtime_error(run_name(v, r) + ": episode " + std::to_string(i + 1) + ": the cumulative return overflows");
+      }
       n += v.landed[r][i];
       c[i] = sum;
       l[i] = n;
@@ -163,8 +187,10 @@ struct Series {
   std::vector<std::array<double, 4>> points;  // x, y, lower, upper
 };
 
+// `png` and `svg`: the quoted names of the files it draws.
 std::string gnuplot_script(const std::string& name, const std::string& title, const std::string& ylabel,
-                           const std::string& key, const std::vector<Series>& series) {
+                           const std::string& key, const std::vector<Series>& series, const std::string& png,
+                           const std::string& svg) {
   std::string s = "# " + name + ": written by `lander report`; `gnuplot " + name + ".gp` redraws " + name +
                   ".png and " + name + ".svg.\nset encoding utf8\n";
   for (std::size_t i = 0; i < series.size(); ++i) {
@@ -192,8 +218,8 @@ std::string gnuplot_script(const std::string& name, const std::string& title, co
     plot += v + " using 1:3:4 with filledcurves lc rgb " + c + " notitle, \\\n     " + v +
             " using 1:2 " + style + " lc rgb " + c + " title " + gnuplot_quote(series[i].label);
   }
-  s += "set terminal pngcairo size 960,600 noenhanced font ',11'\nset output " + gnuplot_quote(name + ".png") + "\n" + plot + "\n";
-  s += "set terminal svg size 960,600 noenhanced font ',11'\nset output " + gnuplot_quote(name + ".svg") + "\nreplot\nunset output\n";
+  s += "set terminal pngcairo size 960,600 noenhanced font ',11'\nset output " + png + "\n" + plot + "\n";
+  s += "set terminal svg size 960,600 noenhanced font ',11'\nset output " + svg + "\nreplot\nunset output\n";
   return s;
 }
 
@@ -222,6 +248,7 @@ void append_run(ReportVariant& v, std::uint64_t seed, const fs::path& run, std::
   shortest = std::min<std::uint64_t>(shortest, log.returns.size());
   longest = std::max<std::uint64_t>(longest, log.returns.size());
   v.seeds.push_back(seed);
+  v.logs.push_back(run / "episodes.csv");
   v.returns.push_back(std::move(log.returns));
   v.landed.push_back(std::move(log.landed));
 }
@@ -394,7 +421,11 @@ std::string report_json(const Report& rep, const ReportOptions& options) {
     jv["seeds"] = v.seeds;
     for (const Stat& s : kStats) {
       const std::vector<double> x = s.values(v, rep.episodes, late);
+      for (std::size_t r = 0; r < x.size(); ++r) {
+        if (!std::isfinite(x[r])) throw std::runtime_error(run_name(v, r) + ": " + s.what + " overflows");
+      }
       const MeanSe m = mean_se(x);
+      require_finite(m, v, s.what);
       nlohmann::ordered_json js;
       js["mean"] = m.mean;
       js["se"] = m.se;
@@ -432,64 +463,12 @@ std::string report_json(const Report& rep, const ReportOptions& options) {
   return j.dump(2) + "\n";
 }
 
-void write_report(const Report& rep, const fs::path& out, const ReportOptions& options) {
-  fs::create_directories(out);
-  const std::uint64_t E = rep.episodes;
-  const std::uint64_t W = effective(options.window, E);
-  const std::uint64_t late = effective(options.late, E);
-  std::string curves = "variant,episode,n,mean,se,lower,upper\n";
-  std::string landing = "variant,episode,n,rate,se\n";
-  std::string returns = "variant,episode,n,mean,se\n";
-  std::vector<Series> cum_series, land_series, ret_series;
-  for (std::size_t vi = 0; vi < rep.variants.size(); ++vi) {
-    const ReportVariant& v = rep.variants[vi];
-    const Prefix p = prefix(v, E);
-    const std::string n = std::to_string(v.seeds.size());
-    std::vector<MeanSe> cum(E), land(E), ret(E);
-    auto window_land = [&](std::size_t r, std::uint64_t e) {
-      const std::uint32_t before = e >= W ? p.land[r][e - W] : 0;
-      return static_cast<double>(p.land[r][e] - before) / static_cast<double>(W);
-    };
-    auto window_ret = [&](std::size_t r, std::uint64_t e) {
-      return (p.ret[r][e] - (e >= W ? p.ret[r][e - W] : 0.0)) / static_cast<double>(W);
-    };
-    per_episode(v, 0, E, [&](std::size_t r, std::uint64_t e) { return p.ret[r][e]; },
-                [&](std::uint64_t e, const MeanSe& m) {
-                  cum[e] = m;
-                  curves += v.name + "," + std::to_string(e + 1) + "," + n + "," + num(m.mean) + "," + num(m.se) + "," +
-                            num(m.mean - 2 * m.se) + "," + num(m.mean + 2 * m.se) + "\n";
-                });
-    // Full windows only: the first W - 1 episodes have none.
-    per_episode(v, W - 1, E, window_land, [&](std::uint64_t e, const MeanSe& m) {
-      land[e] = m;
-      landing += v.name + "," + std::to_string(e + 1) + "," + n + "," + num(m.mean) + "," + num(m.se) + "\n";
-    });
-    per_episode(v, W - 1, E, window_ret, [&](std::uint64_t e, const MeanSe& m) {
-      ret[e] = m;
-      returns += v.name + "," + std::to_string(e + 1) + "," + n + "," + num(m.mean) + "," + num(m.se) + "\n";
-    });
-    const std::string label = v.label + " (n = " + n + ")";
-    const std::string colour = kColours[vi % std::size(kColours)];
-    auto band = [](const std::vector<MeanSe>& m, double scale) {
-      return [&m, scale](std::uint64_t e) {
-        return std::array<double, 4>{static_cast<double>(e + 1), scale * m[e].mean, scale * (m[e].mean - 2 * m[e].se),
-                                     scale * (m[e].mean + 2 * m[e].se)};
-      };
-    };
-    cum_series.push_back({label, colour, thin(0, E, band(cum, 1.0))});
-    land_series.push_back({label, colour, thin(W - 1, E, band(land, 100.0))});
-    ret_series.push_back({label, colour, thin(W - 1, E, band(ret, 1.0))});
-  }
-  write_file_atomically(out / "curves.csv", curves);
-  write_file_atomically(out / "landing.csv", landing);
-  write_file_atomically(out / "returns.csv", returns);
-  write_file_atomically(out / "report.json", report_json(rep, options));
-
-  // table.md: the same numbers for people.
-  const std::string json_text = report_json(rep, options);
+namespace {
+// table.md: the numbers of report.json for people.
+std::string table_md(const Report& rep, const std::string& json_text, std::uint64_t late) {
   const auto j = nlohmann::json::parse(json_text);
   std::string md = "### " + rep.title + "\n\n";
-  md += "After " + std::to_string(E) + " episodes; mean ± SE over n runs (SE: ddof 0); late = the last " +
+  md += "After " + std::to_string(rep.episodes) + " episodes; mean ± SE over n runs (SE: ddof 0); late = the last " +
         std::to_string(late) + " episodes.\n\n";
   md += "| variant | n | final cumulative return | ± 2 SE | mean return, late | landing rate, late |\n";
   md += "|---|---:|---:|---:|---:|---:|\n";
@@ -515,47 +494,122 @@ void write_report(const Report& rep, const fs::path& out, const ReportOptions& o
     }
   }
   for (const std::string& w : rep.warnings) md += "\nWarning: " + w + "\n";
-  write_file_atomically(out / "table.md", md);
+  return md;
+}
+}  // namespace
 
-  if (!options.figures) return;
-  const std::string title = rep.title;
+void write_report(const Report& rep, const fs::path& out, const ReportOptions& options) {
+  // Everything is computed before the first file is written: a statistic that overflows stops the
+  // report with an earlier one in `out` whole, rather than half rewritten with nulls.
+  const std::uint64_t E = rep.episodes;
+  const std::uint64_t W = effective(options.window, E);
+  const std::uint64_t late = effective(options.late, E);
+  std::string curves = "variant,episode,n,mean,se,lower,upper\n";
+  std::string landing = "variant,episode,n,rate,se\n";
+  std::string returns = "variant,episode,n,mean,se\n";
+  std::vector<Series> cum_series, land_series, ret_series;
+  for (std::size_t vi = 0; vi < rep.variants.size(); ++vi) {
+    const ReportVariant& v = rep.variants[vi];
+    const Prefix p = prefix(v, E);
+    const std::string n = std::to_string(v.seeds.size());
+    std::vector<MeanSe> cum(E), land(E), ret(E);
+    auto window_land = [&](std::size_t r, std::uint64_t e) {
+      const std::uint32_t before = e >= W ? p.land[r][e - W] : 0;
+      return static_cast<double>(p.land[r][e] - before) / static_cast<double>(W);
+    };
+    auto window_ret = [&](std::size_t r, std::uint64_t e) {
+      return (p.ret[r][e] - (e >= W ? p.ret[r][e - W] : 0.0)) / static_cast<double>(W);
+    };
+    per_episode(v, 0, E, [&](std::size_t r, std::uint64_t e) { return p.ret[r][e]; },
+                [&](std::uint64_t e, const MeanSe& m) {
+                  require_finite(m, v, "the cumulative return", e + 1);
+                  cum[e] = m;
+                  curves += v.name + "," + std::to_string(e + 1) + "," + n + "," + num(m.mean) + "," + num(m.se) + "," +
+                            num(m.mean - 2 * m.se) + "," + num(m.mean + 2 * m.se) + "\n";
+                });
+    // Full windows only: the first W - 1 episodes have none.
+    per_episode(v, W - 1, E, window_land, [&](std::uint64_t e, const MeanSe& m) {
+      land[e] = m;
+      landing += v.name + "," + std::to_string(e + 1) + "," + n + "," + num(m.mean) + "," + num(m.se) + "\n";
+    });
+    per_episode(v, W - 1, E, window_ret, [&](std::uint64_t e, const MeanSe& m) {
+      require_finite(m, v, "the mean return over the window", e + 1);
+      ret[e] = m;
+      returns += v.name + "," + std::to_string(e + 1) + "," + n + "," + num(m.mean) + "," + num(m.se) + "\n";
+    });
+    const std::string label = v.label + " (n = " + n + ")";
+    const std::string colour = kColours[vi % std::size(kColours)];
+    auto band = [](const std::vector<MeanSe>& m, double scale) {
+      return [&m, scale](std::uint64_t e) {
+        return std::array<double, 4>{static_cast<double>(e + 1), scale * m[e].mean, scale * (m[e].mean - 2 * m[e].se),
+                                     scale * (m[e].mean + 2 * m[e].se)};
+      };
+    };
+    cum_series.push_back({label, colour, thin(0, E, band(cum, 1.0))});
+    land_series.push_back({label, colour, thin(W - 1, E, band(land, 100.0))});
+    ret_series.push_back({label, colour, thin(W - 1, E, band(ret, 1.0))});
+  }
+  const std::string json_text = report_json(rep, options);
+  const std::string md = table_md(rep, json_text, late);
   // Legends below the plot: the curves cross every corner of it at some point.
   const std::string figs[3][3] = {{"cumulative", "cumulative return", "outside below"},
                                   {"landing", "landing rate (%), last " + std::to_string(W) + " episodes", "outside below"},
                                   {"returns", "mean return, last " + std::to_string(W) + " episodes", "outside below"}};
   const std::vector<Series>* series[3] = {&cum_series, &land_series, &ret_series};
+  // The .gp files draw into NAME.png and NAME.svg beside them; lander runs the same scripts with
+  // temporary files instead (draw_pictures), whose names are checked here, before any file is written.
+  const auto script = [&](int i, const std::string& png, const std::string& svg) {
+    return gnuplot_script(figs[i][0], rep.title, figs[i][1], figs[i][2], *series[i], png, svg);
+  };
+  std::string scripts[3];
+  if (options.figures) gnuplot_quote(fs::absolute(out).string());  // throws for a control character
+  for (int i = 0; options.figures && i < 3; ++i) {
+    scripts[i] = script(i, gnuplot_quote(figs[i][0] + ".png"), gnuplot_quote(figs[i][0] + ".svg"));
+  }
+
+  fs::create_directories(out);
+  write_file_atomically(out / "curves.csv", curves);
+  write_file_atomically(out / "landing.csv", landing);
+  write_file_atomically(out / "returns.csv", returns);
+  write_file_atomically(out / "report.json", json_text);
+  write_file_atomically(out / "table.md", md);
+  if (!options.figures) return;
   for (int i = 0; i < 3; ++i) {
-    const std::string script = figs[i][0] + ".gp";
-    write_file_atomically(out / script, gnuplot_script(figs[i][0], title, figs[i][1], figs[i][2], *series[i]));
-    run_gnuplot(options.gnuplot, out, script, "is gnuplot installed? --no-figures skips the figures",
-                (out / script).string());
+    const fs::path gp = out / (figs[i][0] + ".gp");
+    write_file_atomically(gp, scripts[i]);
+    const GnuplotRun run{options.gnuplot, "is gnuplot installed? --no-figures skips the figures", gp.string(), ""};
+    draw_pictures(run, {out / (figs[i][0] + ".png"), out / (figs[i][0] + ".svg")},
+                  [&](const std::vector<std::string>& outputs) { return script(i, outputs[0], outputs[1]); });
   }
 }
 
-// '' stands for one quote inside a single-quoted gnuplot string; nothing else is special there but
-// the end of the line, which ends the string and lets the rest run as commands.
+// A double-quoted gnuplot string, in which \\ and \" stand for \ and ", and a backquote, which would
+// run a shell command there, is written as the octal escape \140. Single quotes cannot hold every
+// text: gnuplot 5.4 reads '''a' as '' followed by a', and 'a''''b' as 'a''' followed by b'. The end
+// of the line ends any string and lets the rest run as commands, so control characters are refused.
 std::string gnuplot_quote(std::string_view text) {
-  std::string out = "'";
+  std::string out = "\"";
   for (char c : text) {
     if (static_cast<unsigned char>(c) < 0x20 || c == 0x7f) {
       throw std::invalid_argument("'" + printable(text) + "' has a control character, which no gnuplot string can hold");
     }
-    if (c == '\'') out += "''";
+    if (c == '\\' || c == '"') out += '\\';
+    if (c == '`') out += "\\140";
     else out += c;
   }
-  return out + "'";
+  return out + "\"";
 }
 
-void run_gnuplot(const std::string& gnuplot, const fs::path& dir, const std::string& script, std::string_view hint,
-                 const std::string& what) {
+namespace {
+
+// `GNUPLOT SCRIPT`, gnuplot's output going to stderr.
+void run_gnuplot(const GnuplotRun& run, const std::string& script) {
   const pid_t pid = ::fork();
   if (pid < 0) throw std::runtime_error(std::string("cannot start gnuplot: ") + std::strerror(errno));
   if (pid == 0) {
-    // Relative output names keep the .gp files free of this machine's paths.
-    if (::chdir(dir.c_str()) != 0) ::_exit(126);
     // gnuplot's messages are for the user, and stdout is for lander's JSON line.
     if (::dup2(2, 1) < 0) ::_exit(126);
-    ::execlp(gnuplot.c_str(), gnuplot.c_str(), script.c_str(), static_cast<char*>(nullptr));
+    ::execlp(run.gnuplot.c_str(), run.gnuplot.c_str(), script.c_str(), static_cast<char*>(nullptr));
     ::_exit(127);
   }
   int status = 0;
@@ -566,11 +620,100 @@ void run_gnuplot(const std::string& gnuplot, const fs::path& dir, const std::str
   // Only 127 (the exec above failed) means gnuplot is missing; any other failure is gnuplot refusing
   // the script, and its own messages on stderr say why.
   if (WIFEXITED(status) && WEXITSTATUS(status) == 127) {
-    throw std::runtime_error("cannot run '" + gnuplot + "' (" + std::string(hint) + ")");
+    throw std::runtime_error("cannot run '" + run.gnuplot + "' (" + run.hint + ")");
   }
   const std::string how = WIFEXITED(status) ? "exit status " + std::to_string(WEXITSTATUS(status))
                                             : "signal " + std::to_string(WTERMSIG(status));
-  throw std::runtime_error("gnuplot failed on " + what + " (" + how + ")");
+  throw std::runtime_error("gnuplot failed on " + run.what + " (" + how + ")");
+}
+
+// Empty if the picture is whole, else what is wrong with it. A PNG's chunks (length, type, data,
+// CRC) must run exactly to the end of the file, the last one IEND; an SVG must end with </svg>.
+std::string picture_defect(const std::vector<std::uint8_t>& b, bool png) {
+  if (!png) {
+    std::size_t end = b.size();
+    while (end > 0 && (b[end - 1] == ' ' || b[end - 1] == '\t' || b[end - 1] == '\r' || b[end - 1] == '\n')) --end;
+    const std::string_view close = "</svg>";
+    const bool whole = end >= close.size() && std::equal(close.begin(), close.end(), b.begin() + static_cast<std::ptrdiff_t>(end - close.size()));
+    return whole ? "" : "no </svg> at its end";
+  }
+  const std::uint8_t signature[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
+  if (b.size() < 8 || !std::equal(signature, signature + 8, b.begin())) return "no PNG signature";
+  std::size_t at = 8;
+  while (b.size() - at >= 12) {
+    const std::size_t length = std::size_t{b[at]} << 24 | std::size_t{b[at + 1]} << 16 | std::size_t{b[at + 2]} << 8 | b[at + 3];
+    if (length > b.size() - at - 12) break;
+    const bool iend = std::memcmp(b.data() + at + 4, "IEND", 4) == 0;
+    at += 12 + length;
+    if (iend) return at == b.size() ? "" : "bytes after its IEND chunk";
+  }
+  return "no IEND chunk at its end";
+}
+
+}  // namespace
+
+void draw_pictures(const GnuplotRun& run, const std::vector<fs::path>& pictures,
+                   const std::function<std::string(const std::vector<std::string>& outputs)>& script) {
+  const std::string prefix = run.option.empty() ? "" : run.option + ": ";
+  const auto cannot_write = [&prefix](const fs::path& picture, int error) {
+    return std::runtime_error(prefix + "cannot write '" + picture.string() + "': " + std::strerror(error));
+  };
+  // Whatever fails, no temporary stays (a picture renamed into place is no longer one).
+  struct Temporaries {
+    std::vector<fs::path> files;
+    ~Temporaries() {
+      for (const fs::path& f : files)
+        if (!f.empty()) ::unlink(f.c_str());
+    }
+  } temporaries;
+  std::vector<OutputTarget> targets;
+  std::vector<std::string> outputs;
+  for (const fs::path& picture : pictures) {
+    try {
+      targets.push_back(output_target(picture));
+    } catch (const std::runtime_error&) {  // its one refusal
+      throw cannot_write(picture, EISDIR);
+    }
+    // Created here, so that a missing directory or a read-only one is named with its reason, not
+    // left to gnuplot's "cannot open file".
+    const int fd = targets.back().open();
+    if (fd < 0) throw cannot_write(picture, errno);
+    ::close(fd);
+    const fs::path& written = targets.back().written();
+    temporaries.files.push_back(targets.back().temporary);
+    // Absolute: a name starting with '|' would be a pipe to gnuplot.
+    outputs.push_back(gnuplot_quote(fs::absolute(written).string()));
+  }
+  std::string path = (fs::absolute(fs::temp_directory_path()) / "lander-gnuplot-XXXXXX.gp").string();
+  const int fd = ::mkstemps(path.data(), 3);
+  if (fd < 0) throw_io_error("cannot create", path);
+  temporaries.files.emplace_back(path);
+  const std::string text = script(outputs);
+  int error = write_all(fd, text.data(), text.size());
+  if (::close(fd) != 0 && error == 0) error = errno;
+  if (error != 0) {
+    errno = error;
+    throw_io_error("cannot write", path);
+  }
+  run_gnuplot(run, path);
+  for (std::size_t i = 0; i < pictures.size(); ++i) {
+    if (targets[i].temporary.empty()) continue;  // a device or FIFO: drawn in place
+    const std::vector<std::uint8_t> bytes = read_binary_file(targets[i].temporary);
+    const std::string defect = picture_defect(bytes, pictures[i].extension() == ".png");
+    if (!defect.empty()) {
+      throw std::runtime_error(prefix + "gnuplot wrote an incomplete picture for '" + pictures[i].string() + "' (" +
+                               std::to_string(bytes.size()) + " bytes, " + defect + "; is the disk full?)");
+    }
+  }
+  for (std::size_t i = 0; i < pictures.size(); ++i) {
+    if (targets[i].temporary.empty()) continue;
+    const int picture_fd = ::open(targets[i].temporary.c_str(), O_RDONLY | O_CLOEXEC);
+    if (picture_fd < 0) throw cannot_write(pictures[i], errno);
+    std::string failure;
+    const int commit_error = targets[i].commit(picture_fd, failure);
+    if (commit_error != 0) throw cannot_write(pictures[i], commit_error);
+    temporaries.files[i].clear();
+  }
 }
 
 std::string report_summary_json(const Report& rep, const fs::path& out) {

@@ -13,6 +13,7 @@
 #pragma once
 #include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -29,6 +30,7 @@ struct ReportOptions {
 struct ReportVariant {
   std::string name, label;
   std::vector<std::uint64_t> seeds;               // runs used, ascending
+  std::vector<std::filesystem::path> logs;        // each run's episodes.csv, for messages
   std::vector<std::vector<double>> returns;       // [run][episode], the first `episodes` of each run
   std::vector<std::vector<std::uint8_t>> landed;  // [run][episode]
 };
@@ -52,20 +54,39 @@ bool is_run_directory(const std::filesystem::path& dir);
 // with a warning. Throws std::invalid_argument for a directory without episodes.csv,
 // std::runtime_error for a file that cannot be read or is malformed.
 Report build_run_report(const std::vector<std::filesystem::path>& run_dirs, const ReportOptions& options);
-// Creates `out` and writes every file listed above (figures only if options.figures). Throws
-// std::runtime_error, e.g. when gnuplot fails.
+// Creates `out` and writes every file listed above (figures only if options.figures). Every number
+// is computed first: a statistic that is not finite (returns so large that a sum or a variance
+// overflows) throws std::runtime_error naming it, or the run and episode, before any file is
+// written, so an earlier report in `out` stays whole. Also throws std::runtime_error, e.g. when
+// gnuplot fails.
 void write_report(const Report& report, const std::filesystem::path& out, const ReportOptions& options);
+// report.json's text. Throws std::runtime_error for a statistic that is not finite.
 std::string report_json(const Report& report, const ReportOptions& options);
 // One line for stdout: where the report is and what it covers.
 std::string report_summary_json(const Report& report, const std::filesystem::path& out);
 
-// `text` as a single-quoted gnuplot string (so that no path or title can end the string early and
-// run gnuplot commands such as system()). Throws std::invalid_argument for a control character.
+// `text` as a gnuplot string that gnuplot reads back exactly, whatever it holds (so that no path or
+// title can end the string early and run gnuplot commands such as system()). Throws
+// std::invalid_argument for a control character.
 std::string gnuplot_quote(std::string_view text);
-// Runs `GNUPLOT SCRIPT` in `dir` (SCRIPT relative to it, or absolute), gnuplot's output going to
-// stderr. Throws std::runtime_error: "cannot run 'GNUPLOT' (HINT)" when it could not be started, else
-// "gnuplot failed on WHAT (exit status N)".
-void run_gnuplot(const std::string& gnuplot, const std::filesystem::path& dir, const std::string& script,
-                 std::string_view hint, const std::string& what);
+
+// How draw_pictures() runs gnuplot and names what failed.
+struct GnuplotRun {
+  std::string gnuplot = "gnuplot";
+  std::string hint;    // "cannot run 'GNUPLOT' (HINT)" when it could not be started
+  std::string what;    // "gnuplot failed on WHAT (exit status N)" when it refused the script
+  std::string option;  // starts the messages about the pictures ("--out"), or empty
+};
+// Draws pictures with gnuplot without ever leaving a partial one. `script` gets, for each picture,
+// the file gnuplot is to write it to as a quoted gnuplot string (a temporary next to it, PATH.tmp,
+// created empty first), and returns the script, which gnuplot runs from a temporary file, its
+// output going to stderr. gnuplot exits 0 when a full disk cuts a picture short, so each picture
+// must then be whole (a PNG's chunks run to the end of the file and end with IEND; an SVG ends with
+// </svg>); it is synced and renamed over PATH. Throws std::runtime_error: "[OPTION: ]cannot write
+// 'PATH': REASON", "[OPTION: ]gnuplot wrote an incomplete picture for 'PATH' (...)", or the
+// messages of GnuplotRun. On failure no temporary is left, and each picture is either the new one,
+// whole, or as it was. A PATH that is a device or a FIFO (output_target()) is drawn in place.
+void draw_pictures(const GnuplotRun& run, const std::vector<std::filesystem::path>& pictures,
+                   const std::function<std::string(const std::vector<std::string>& outputs)>& script);
 
 }  // namespace lander::learn
