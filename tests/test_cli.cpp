@@ -682,6 +682,9 @@ TEST_CASE("no output replaces the command's own input: the run's files, the poli
   require_one_line_error(run_lander("fly " + q(blob) + " --episodes 2 --trace " + q(blob), dir), "--trace: '");
   require_one_line_error(run_lander("record " + q(blob) + " --episodes 2 --out " + q(dir.path / "." / "p.llpb"), dir),
                          "--out: '");
+  const fs::path png = dir.path / "p.png";
+  fs::copy_file(blob, png);
+  require_one_line_error(run_lander("replay " + q(png) + " --out " + q(png), dir), "--out: '");
   CHECK(files() == before);
   // --namespace names the C++ source's namespace: without --cpp it would be silently unused.
   require_one_line_error(run_lander("export " + q(run) + " --out " + q(dir.path / "n.llpb") + " --namespace x", dir),

@@ -304,6 +304,7 @@ void register_replay(CLI::App& app) {
   cmd->callback([a] {
     const std::string ext = fs::path(a->out).extension().string();
     if (ext != ".png" && ext != ".svg") throw UsageError("--out: the picture must end in .png or .svg");
+    refuse_output_over("--out", a->out, {a->policy});
     // The script names the picture (a temporary beside it) in a gnuplot string, which cannot hold a
     // control character: refused before the flight.
     try {
