@@ -7,6 +7,7 @@
 #include <fcntl.h>
 #include <sys/mount.h>
 #include <sys/resource.h>
+#include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -16,6 +17,7 @@
 #include <csignal>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <iterator>
 #include <string>
 #include <thread>
@@ -58,10 +60,15 @@ std::string read_bytes(const fs::path& p) {
   return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
 }
 
-// Starts LANDER_EXE with `args`, stdout and stderr to files, and optionally a file-size limit
-// (RLIMIT_FSIZE: writes beyond it fail with EFBIG, as on a full disk). Only async-signal-safe calls
-// between fork and exec: the test has a watcher thread running.
-pid_t spawn(const std::vector<std::string>& args, const fs::path& log, rlim_t fsize_limit = 0) {
+// How a child starts, besides its arguments.
+struct Start {
+  rlim_t fsize_limit = 0;       // RLIMIT_FSIZE: writes beyond it fail with EFBIG, as on a full disk
+  rlim_t memory_limit = 0;      // RLIMIT_AS: an unbounded read ends in std::bad_alloc, not in a machine out of memory
+};
+
+// Starts LANDER_EXE with `args`, stdout and stderr to files. Only async-signal-safe calls between
+// fork and exec: the test has a watcher thread running.
+pid_t spawn(const std::vector<std::string>& args, const fs::path& log, const Start& start = {}) {
   std::vector<std::string> full = {LANDER_EXE};
   full.insert(full.end(), args.begin(), args.end());
   std::vector<char*> argv;
@@ -71,9 +78,13 @@ pid_t spawn(const std::vector<std::string>& args, const fs::path& log, rlim_t fs
   const pid_t pid = ::fork();
   REQUIRE(pid >= 0);
   if (pid == 0) {
-    if (fsize_limit != 0) {
-      const rlimit rl{fsize_limit, fsize_limit};
+    if (start.fsize_limit != 0) {
+      const rlimit rl{start.fsize_limit, start.fsize_limit};
       if (::setrlimit(RLIMIT_FSIZE, &rl) != 0) ::_exit(126);
+    }
+    if (start.memory_limit != 0) {
+      const rlimit rl{start.memory_limit, start.memory_limit};
+      if (::setrlimit(RLIMIT_AS, &rl) != 0) ::_exit(126);
     }
     const int fo = ::open(out.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
     const int fe = ::open(err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
@@ -86,9 +97,9 @@ pid_t spawn(const std::vector<std::string>& args, const fs::path& log, rlim_t fs
   return pid;
 }
 
-// Waits for the child (at most two minutes, then kills it: a hang is a failure too).
-int wait_exit(pid_t pid) {
-  const auto deadline = Clock::now() + std::chrono::minutes(2);
+// Waits for the child (at most `limit`, then kills it: a hang is a failure too).
+int wait_exit(pid_t pid, Clock::duration limit = std::chrono::minutes(2)) {
+  const auto deadline = Clock::now() + limit;
   int status = 0;
   while (true) {
     const pid_t r = ::waitpid(pid, &status, WNOHANG);
@@ -97,7 +108,7 @@ int wait_exit(pid_t pid) {
     if (Clock::now() > deadline) {
       ::kill(pid, SIGKILL);
       ::waitpid(pid, &status, 0);
-      FAIL("lander did not finish within two minutes");
+      FAIL("lander did not finish within " << std::chrono::duration_cast<std::chrono::seconds>(limit).count() << " s");
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(2));
   }
@@ -106,11 +117,12 @@ int wait_exit(pid_t pid) {
 
 struct Result {
   int code;
-  std::string err;
+  std::string err, out;
 };
-Result run(const std::vector<std::string>& args, const fs::path& log, rlim_t fsize_limit = 0) {
-  const int code = wait_exit(spawn(args, log, fsize_limit));
-  return {code, read_bytes(log.string() + ".err")};
+Result run(const std::vector<std::string>& args, const fs::path& log, const Start& start = {},
+           Clock::duration limit = std::chrono::minutes(2)) {
+  const int code = wait_exit(spawn(args, log, start), limit);
+  return {code, read_bytes(log.string() + ".err"), read_bytes(log.string() + ".out")};
 }
 
 std::vector<std::string> train_args(const fs::path& dir, std::uint64_t episodes, int hash_bits, int every, int workers = 1) {
@@ -297,7 +309,7 @@ TEST_CASE("a file-size limit on the checkpoint: a clear error, the previous chec
   // be written.
   std::vector<std::string> more = resume_args(dir);
   more.insert(more.end(), {"--episodes", "1200"});
-  const Result r = run(more, scratch.log("limited"), 200000);
+  const Result r = run(more, scratch.log("limited"), {.fsize_limit = 200000});
   INFO(r.err);
   CHECK(r.code == 1);
   CHECK(r.err.find("lander: error: cannot write '" + (dir / "checkpoint.tmp").string() + "': File too large") !=
@@ -319,7 +331,7 @@ TEST_CASE("a file-size limit on the episode log: a clear error, the previous che
   const fs::path ref = scratch / "ref", dir = scratch / "run";
   REQUIRE(run(train_args(ref, 600, 8, 50), scratch.log("ref")).code == 0);
   // 2^8 rows: a checkpoint of a few KiB, so the episode log reaches 30,000 bytes first.
-  const Result r = run(train_args(dir, 600, 8, 50), scratch.log("limited"), 30000);
+  const Result r = run(train_args(dir, 600, 8, 50), scratch.log("limited"), {.fsize_limit = 30000});
   INFO(r.err);
   CHECK(r.code == 1);
   CHECK(r.err.find("lander: error: cannot write '" + (dir / "episodes.csv").string() + "': File too large") !=
@@ -366,4 +378,109 @@ TEST_CASE("a full tmpfs: a clear error, the previous checkpoint intact and resum
   REQUIRE(done.code == 0);
   CHECK(read_bytes(copy / "episodes.csv") == read_bytes(ref / "episodes.csv"));
   CHECK(read_bytes(copy / "checkpoint") == read_bytes(ref / "checkpoint"));
+}
+
+TEST_CASE("file inputs: /dev/zero, sparse files, FIFOs without a writer and non-regular run files are refused at once",
+          "[inputs]") {
+  const Scratch scratch("inputs");
+  const fs::path run_dir = scratch / "run";
+  REQUIRE(run(train_args(run_dir, 50, 10, 50), scratch.log("train")).code == 0);
+  const fs::path fifo = scratch / "fifo", sparse3 = scratch / "sparse3", sparse5 = scratch / "sparse5";
+  REQUIRE(::mkfifo(fifo.c_str(), 0600) == 0);
+  for (const auto& [file, size] : {std::pair{sparse3, 3ULL << 30}, std::pair{sparse5, 5ULL << 30}}) {
+    std::ofstream(file).close();
+    fs::resize_file(file, size);  // holes: no disk space
+  }
+  const fs::path experiment = scratch / "ex.json";
+  learn::write_file_atomically(experiment, R"({"name": "t", "episodes": 20, "seeds": [1], "variants": [{"name": "a"}]})");
+  // Copies of the run, each with one file replaced.
+  int copies = 0;
+  const auto run_with = [&](const std::string& file, const std::function<void(const fs::path&)>& replace) {
+    const fs::path copy = scratch / ("copy" + std::to_string(++copies));
+    fs::copy(run_dir, copy);
+    fs::remove(copy / file);
+    replace(copy / file);
+    return copy.string();
+  };
+  const auto to_zero = [](const fs::path& p) { fs::create_symlink("/dev/zero", p); };
+  const std::string zero_config = run_with("config.json", to_zero), zero_log = run_with("episodes.csv", to_zero);
+  const std::string fifo_checkpoint = run_with("checkpoint", [](const fs::path& p) { REQUIRE(::mkfifo(p.c_str(), 0600) == 0); });
+  const std::string big_config = run_with("config.json", [](const fs::path& p) { learn::write_file_atomically(p, std::string(2 << 20, ' ')); });
+  const fs::path sweep_dir = scratch / "sweep";
+  fs::create_directories(sweep_dir);
+  to_zero(sweep_dir / "experiment.json");
+  const std::string out = (scratch / "out").string(), no_writer = fifo.string() + ": no process wrote to this FIFO within 2 s";
+  const std::string not_blob = "lander: error: '/dev/zero' is not a valid policy: wrong magic: not a lander policy blob\n";
+  struct Case {
+    std::vector<std::string> args;
+    int code;
+    std::string out, err;  // the whole of stdout; stderr
+  };
+  const std::vector<Case> cases = {
+      // A policy is read to one byte past the size its header declares (385 bytes when it is not a blob).
+      {{"inspect", "/dev/zero"}, 1, R"({"policy":"/dev/zero","valid":false,"bytes":385,"error":"wrong magic: not a lander policy blob"})" "\n", ""},
+      {{"fly", "/dev/zero"}, 1, "", not_blob},
+      {{"record", "/dev/zero", "--out", out}, 1, "", not_blob},
+      {{"golden", "controller", "--policy", "/dev/zero"}, 1, "", not_blob},
+      {{"bench", "controller", "--policy", "/dev/zero"}, 1, "", "lander: error: policy: wrong magic: not a lander policy blob\n"},
+      {{"inspect", sparse3.string()}, 1,
+       R"({"policy":")" + sparse3.string() + R"(","valid":false,"bytes":3221225472,"error":"wrong magic: not a lander policy blob"})" "\n", ""},
+      {{"inspect", sparse5.string()}, 2, "", "lander: error: " + sparse5.string() + ": more than 4294967295 bytes, the limit for a policy blob\n"},
+      {{"inspect", fifo.string()}, 2, "", "lander: error: " + no_writer + "\n"},
+      {{"fly", fifo.string()}, 2, "", "lander: error: " + no_writer + "\n"},
+      {{"sweep", fifo.string(), "--out", out}, 2, "", "lander: error: " + no_writer + "\n"},
+      {{"sweep", "/dev/zero", "--out", out}, 2, "", "lander: error: /dev/zero: more than 1048576 bytes, the limit for an experiment file\n"},
+      {{"sweep", experiment.string(), "--out", sweep_dir.string()}, 1, "",
+       "lander: error: " + (sweep_dir / "experiment.json").string() + ": a sweep's experiment.json must be a regular file\n"},
+      {{"train", "--out", zero_config, "--resume", "--quiet"}, 2, "",
+       "lander: error: --resume: " + zero_config + "/config.json: a run's config.json must be a regular file\n"},
+      {{"export", zero_config, "--out", out}, 2, "",
+       "lander: error: export: " + zero_config + "/config.json: a run's config.json must be a regular file\n"},
+      {{"train", "--out", big_config, "--resume", "--quiet"}, 2, "",
+       "lander: error: --resume: " + big_config + "/config.json: more than 1048576 bytes, the limit for a run's config.json\n"},
+      {{"train", "--out", zero_log, "--resume", "--episodes", "100", "--quiet"}, 1, "",
+       "lander: error: " + zero_log + "/episodes.csv: a run's episodes.csv must be a regular file\n"},
+      {{"train", "--out", fifo_checkpoint, "--resume", "--episodes", "100", "--quiet"}, 1, "",
+       "lander: error: " + fifo_checkpoint + "/checkpoint: a run's checkpoint must be a regular file\n"},
+      {{"export", fifo_checkpoint, "--out", out}, 1, "",
+       "lander: error: " + fifo_checkpoint + "/checkpoint: a run's checkpoint must be a regular file\n"},
+  };
+  int n = 0;
+  for (const Case& c : cases) {
+    std::string line;
+    for (const std::string& a : c.args) line += " " + a;
+    INFO("lander" << line);
+    const auto t0 = Clock::now();
+    // Before the fix each of these read until std::bad_alloc (16.8 GB) or hung.
+    const Result r = run(c.args, scratch.log("input" + std::to_string(++n)), {.memory_limit = 1ULL << 30}, std::chrono::seconds(30));
+    CHECK(r.code == c.code);
+    CHECK(r.out == c.out);
+    CHECK(r.err == c.err);
+    CHECK(seconds_since(t0) < 10.0);
+  }
+  CHECK(!fs::exists(out));
+  // A FIFO whose writer comes a moment after lander opened it is still read: the open does not wait,
+  // the read gives a writer 2 s to come.
+  const std::string blob = read_bytes(fs::path(LANDER_GOLDEN_DIR) / "policy_h15.llpb");
+  std::thread writer([&] {
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    int fd = -1;
+    for (int tries = 0; fd < 0 && tries < 1000; ++tries) {
+      fd = ::open(fifo.c_str(), O_WRONLY | O_NONBLOCK);  // ENXIO until lander holds the read end
+      if (fd < 0) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+    if (fd < 0) return;
+    ::fcntl(fd, F_SETFL, 0);
+    for (std::size_t at = 0; at < blob.size();) {
+      const ssize_t w = ::write(fd, blob.data() + at, blob.size() - at);
+      if (w <= 0) break;
+      at += static_cast<std::size_t>(w);
+    }
+    ::close(fd);
+  });
+  const Result late = run({"inspect", fifo.string()}, scratch.log("late"), {}, std::chrono::seconds(30));
+  writer.join();
+  INFO(late.err);
+  CHECK(late.code == 0);
+  CHECK(late.out.find(R"("valid":true,"bytes":)" + std::to_string(blob.size())) != std::string::npos);
 }

@@ -562,7 +562,7 @@ TEST_CASE("bad options and bad checkpoints give clear errors") {
   CHECK_THROWS_WITH(read_text_file(dir / "config.json"), Catch::Contains("config.json: is a directory"));
   std::filesystem::remove(dir / "checkpoint");
   std::filesystem::create_directories(dir / "checkpoint");
-  CHECK_THROWS_WITH(read_checkpoint(dir / "checkpoint", t3), Catch::Contains("Is a directory"));
+  CHECK_THROWS_WITH(read_checkpoint(dir / "checkpoint", t3), Catch::Contains("checkpoint: is a directory"));
   std::filesystem::remove_all(dir);
 }
 

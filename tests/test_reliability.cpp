@@ -2,10 +2,14 @@
 // adversarial observations, the blob corruption matrices (every header and directory bit, every
 // payload byte, each with the exact error value), and regression tests for what the fuzzers found.
 #include <catch2/catch.hpp>
+#include <sys/stat.h>
+#include <unistd.h>
+
 #include <bit>
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <filesystem>
 #include <limits>
 #include <map>
 #include <sstream>
@@ -15,12 +19,14 @@
 #include "lander/fw/crc32.hpp"
 #include "blob_edit.hpp"
 #include "lander/learn/blob_writer.hpp"
+#include "lander/learn/files.hpp"
 #include "lander/learn/trainer.hpp"
 
 using namespace lander;
 using namespace lander::learn;
 using fw::BlobError;
 using namespace fw::blob_layout;
+namespace fs = std::filesystem;
 
 namespace {
 
@@ -364,6 +370,32 @@ TEST_CASE("config.json integers must be JSON integers in range", "[reliability]"
   }
   CHECK(options_from_config_json(with("workers", "2")).workers == 2);
   CHECK(options_from_config_json(with("seed", "18446744073709551615")).seed == 18446744073709551615ULL);
+}
+
+TEST_CASE("file inputs: a size limit from st_size or while reading, no open that waits for a FIFO's writer", "[reliability]") {
+  const fs::path dir = fs::temp_directory_path() / ("lander-inputs-" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  constexpr InputKind kSmall{"a small input", 1000};
+  constexpr InputKind kRegular{"a run's file", 1000, true};
+  // A regular file: refused from its size, before it is read.
+  const fs::path big = dir / "big";
+  write_file_atomically(big, std::string(1001, 'x'));
+  CHECK_THROWS_WITH(read_text_file(big, kSmall), big.string() + ": more than 1000 bytes, the limit for a small input");
+  write_file_atomically(big, std::string(1000, 'x'));
+  CHECK(read_text_file(big, kSmall).size() == 1000);
+  CHECK(read_text_file(big, kRegular).size() == 1000);
+  // Anything else: while reading (it read /dev/zero until std::bad_alloc).
+  CHECK_THROWS_WITH(read_text_file("/dev/zero", kSmall), "/dev/zero: more than 1000 bytes, the limit for a small input");
+  CHECK_THROWS_WITH(read_text_file("/dev/zero", kRegular), "/dev/zero: a run's file must be a regular file");
+  // A FIFO that no process writes to: refused after a short wait, never a hang.
+  const fs::path fifo = dir / "fifo";
+  REQUIRE(::mkfifo(fifo.c_str(), 0600) == 0);
+  const auto t0 = std::chrono::steady_clock::now();
+  CHECK_THROWS_WITH(read_text_file(fifo, kRegular), fifo.string() + ": a run's file must be a regular file");
+  CHECK_THROWS_WITH(read_text_file(fifo, kSmall), fifo.string() + ": no process wrote to this FIFO within 2 s");
+  CHECK(std::chrono::steady_clock::now() - t0 < std::chrono::seconds(10));
+  fs::remove_all(dir);
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -73,8 +73,22 @@ CLI::Validator finite_in(double lo, double hi);
 // (`--subsets= --quiet` made "--quiet" the subset list).
 CLI::Validator given_value();
 
-// A file's bytes, or a UsageError "[WHAT: ]PATH: is a directory" / "...: cannot read: REASON".
-std::vector<std::uint8_t> read_input_file(const std::string& path, const std::string& what = "");
+// A file's bytes, or a UsageError "[WHAT: ]PATH: REASON" with learn::InputFile's reasons ("is a
+// directory", "cannot read: ...", "more than N bytes, the limit for KIND", ...).
+std::vector<std::uint8_t> read_input_file(const std::string& path, const learn::InputKind& kind, const std::string& what = "");
+
+// A policy blob's total size is a u32 of its header, so no valid blob is larger; four f32 tables of
+// 2^30 entries (hash bits 30) would need 16 GiB, so the field, not the tables, is the bound.
+inline constexpr learn::InputKind kPolicyInput{"a policy blob", 0xFFFFFFFFu};
+// --commands: one row per decision, of the 1,201 an episode can take; comments and blank lines
+// make a file larger, never by this much.
+inline constexpr learn::InputKind kCommandsInput{"a --commands file", 64u << 20};
+// A policy blob's bytes as read_input_file() gives them, but read only to one byte past the size
+// its header declares (past 385 bytes when it is not a blob): more cannot change what fw::read_blob
+// says of them, and /dev/zero or a sparse file is not read whole. `length`: the file's length (of a
+// pipe, the bytes read).
+std::vector<std::uint8_t> read_policy_file(const std::string& path, const std::string& what = "",
+                                           std::uint64_t* length = nullptr);
 
 // learn::fly with its trace written to `trace_path` (none if empty): the file is opened first, and
 // every write is checked, the final flush and close included (a full disk often shows only there),

@@ -155,7 +155,7 @@ void bench_controller(std::uint64_t steps, const std::string& policy_path, const
       for (int o = 0; o < learn::kParamCount; ++o) table.data()[i].p[o] = rng.uniform(-0.3, 0.6);
     blob = learn::make_blob(fw::kPaperConfig, table, true, {dtype == "i16" ? learn::Dtype::i16 : learn::Dtype::f32, stochastic});
   } else {
-    blob = read_input_file(policy_path, "--policy");
+    blob = read_policy_file(policy_path, "--policy");
   }
   static fw::Controller<fw::PaperConfig>::Workspace ws;
   fw::Controller<fw::PaperConfig> ctrl(ws);

@@ -21,7 +21,7 @@ void register_golden(CLI::App& app) {
     if (*kind == "arith") text = learn::golden_arith();
     if (*kind == "controller") {
       try {
-        text = learn::golden_controller(read_input_file(*policy, "--policy"));
+        text = learn::golden_controller(read_policy_file(*policy, "--policy"));
       } catch (const std::invalid_argument& e) {
         throw std::runtime_error("'" + *policy + "' is " + e.what());
       }

@@ -36,7 +36,7 @@ struct LoadedPolicy {
   fw::AdoptingController controller{indices.data()};
 
   explicit LoadedPolicy(const std::string& path, bool stochastic = false, std::uint64_t seed = 0)
-      : bytes(read_input_file(path)) {
+      : bytes(read_policy_file(path)) {
     const fw::BlobError e = controller.load(
         bytes.data(), bytes.size(), stochastic ? fw::AdoptingController::Mode::stochastic : fw::AdoptingController::Mode::greedy,
         seed);
@@ -89,7 +89,7 @@ void register_export(CLI::App& app) {
     if (fs::is_regular_file(a->run)) {
       // An existing blob: validated, then written again (--out) and/or as C++ (--cpp) unchanged.
       if (cmd->count("--dtype") || a->with_sigma) throw UsageError("export: --dtype and --with-sigma need a run directory");
-      blob = read_input_file(a->run);
+      blob = read_policy_file(a->run);
       fw::PolicyView v;
       const fw::BlobError e = fw::read_blob(blob.data(), blob.size(), v);
       if (e != fw::BlobError::ok) throw std::runtime_error("'" + a->run + "' is not a valid policy: " + fw::to_string(e));
@@ -142,11 +142,12 @@ void register_inspect(CLI::App& app) {
   CLI::App* cmd = app.add_subcommand("inspect", "Print a policy blob's header as JSON and whether it is valid");
   cmd->add_option("policy", *path, "Blob file (.llpb)")->required()->check(given_value());
   cmd->callback([path] {
-    const std::vector<std::uint8_t> bytes = read_input_file(*path);
+    std::uint64_t length = 0;
+    const std::vector<std::uint8_t> bytes = read_policy_file(*path, "", &length);
     fw::PolicyView v;
     const fw::BlobError e = fw::read_blob(bytes.data(), bytes.size(), v);
     learn::JsonLine j;
-    j.add("policy", *path).add("valid", e == fw::BlobError::ok).add("bytes", static_cast<std::uint64_t>(bytes.size()));
+    j.add("policy", *path).add("valid", e == fw::BlobError::ok).add("bytes", length);
     if (e != fw::BlobError::ok) {
       j.add("error", fw::to_string(e));
       std::printf("%s\n", j.str().c_str());

@@ -60,7 +60,7 @@ void register_sim(CLI::App& app) {
     if (fs::exists(st) && !fs::is_regular_file(st) && !fs::is_directory(st) && !fs::is_fifo(st)) {
       throw UsageError("--commands: " + args->commands + ": not a regular file or a pipe");
     }
-    const std::vector<std::uint8_t> bytes = read_input_file(path, "--commands");
+    const std::vector<std::uint8_t> bytes = read_input_file(path, kCommandsInput, "--commands");
     std::istringstream in(std::string(bytes.begin(), bytes.end()));
     std::vector<sim::Action> rows;
     std::string line;

@@ -42,7 +42,7 @@ std::string this_executable() {
 learn::Experiment load_experiment(const SweepArgs& a, const CLI::App& cmd) {
   std::string text;
   try {
-    text = learn::read_text_file(a.experiment);
+    text = learn::read_text_file(a.experiment, learn::kExperimentInput);
   } catch (const std::exception& e) {
     throw UsageError(e.what());
   }

@@ -1,6 +1,7 @@
 // `lander`: one executable, one subcommand per job (see `lander --help`).
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
@@ -12,6 +13,7 @@
 #include <vector>
 
 #include "cli.hpp"
+#include "lander/fw/blob.hpp"
 #include "lander/learn/files.hpp"
 
 namespace lander::cli {
@@ -83,9 +85,29 @@ CLI::Validator given_value() {
       "");
 }
 
-std::vector<std::uint8_t> read_input_file(const std::string& path, const std::string& what) {
+std::vector<std::uint8_t> read_input_file(const std::string& path, const learn::InputKind& kind, const std::string& what) {
   try {
-    return learn::read_binary_file(path);
+    return learn::read_binary_file(path, kind);
+  } catch (const std::runtime_error& e) {
+    throw UsageError((what.empty() ? "" : what + ": ") + e.what());
+  }
+}
+
+std::vector<std::uint8_t> read_policy_file(const std::string& path, const std::string& what, std::uint64_t* length) {
+  try {
+    learn::InputFile in(path, kPolicyInput);
+    std::vector<std::uint8_t> bytes;
+    in.append(bytes, fw::kBlobHeaderBytes + 1);
+    // fw::read_blob judges bytes without the magic by their first 384, and a blob whose length is
+    // not the size it declares by its header alone (truncated, bad_size): one byte past the
+    // declared end tells it all that the whole file would.
+    if (bytes.size() > fw::kBlobHeaderBytes && std::memcmp(bytes.data(), fw::kBlobMagic, sizeof fw::kBlobMagic) == 0) {
+      std::uint32_t total = 0;
+      std::memcpy(&total, bytes.data() + fw::blob_layout::kTotalBytes, sizeof total);
+      in.append(bytes, std::max<std::uint64_t>(total, fw::kBlobHeaderBytes) + 1);
+    }
+    if (length != nullptr) *length = in.regular() ? in.size() : bytes.size();
+    return bytes;
   } catch (const std::runtime_error& e) {
     throw UsageError((what.empty() ? "" : what + ": ") + e.what());
   }

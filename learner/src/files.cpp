@@ -1,10 +1,12 @@
 #include "lander/learn/files.hpp"
 
 #include <fcntl.h>
+#include <poll.h>
 #include <sys/file.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstring>
 #include <stdexcept>
@@ -83,14 +85,6 @@ int write_all(int fd, const void* data, std::size_t size) {
   return 0;
 }
 
-void refuse_directory(std::string_view what, const std::filesystem::path& path) {
-  std::error_code ec;
-  if (std::filesystem::is_directory(path, ec)) {
-    errno = EISDIR;
-    throw_io_error(what, path);
-  }
-}
-
 void AtomicFile::write(const void* data, std::size_t size) {
   const int error = write_all(fd_, data, size);
   if (error != 0) {
@@ -131,8 +125,8 @@ void write_file_atomically(const std::filesystem::path& path, std::string_view c
   f.commit();
 }
 
-std::string read_text_file(const std::filesystem::path& path) {
-  const std::vector<std::uint8_t> bytes = read_binary_file(path);  // one reader, one message shape
+std::string read_text_file(const std::filesystem::path& path, const InputKind& kind) {
+  const std::vector<std::uint8_t> bytes = read_binary_file(path, kind);  // one reader, one message shape
   return std::string(bytes.begin(), bytes.end());
 }
 
@@ -152,35 +146,83 @@ ExclusiveLock::ExclusiveLock(const std::filesystem::path& path, const std::strin
 
 ExclusiveLock::~ExclusiveLock() { ::close(fd_); }
 
-std::vector<std::uint8_t> read_binary_file(const std::filesystem::path& path) {
+InputFile::InputFile(const std::filesystem::path& path, const InputKind& kind) : path_(path), kind_(kind) {
   // Plain read(2), not an ifstream: a directory opens as a stream and then fails with a message
-  // that names neither the file nor the problem.
-  const auto fail = [&path](int error) {
-    throw std::runtime_error(path.string() + ": " + (error == EISDIR ? std::string("is a directory")
-                                                                     : "cannot read: " + std::string(std::strerror(error))));
-  };
-  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
-  if (fd < 0) fail(errno);
+  // that names neither the file nor the problem. O_NONBLOCK: a FIFO's open waits for a writer.
+  fd_ = ::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NONBLOCK);
+  if (fd_ < 0) fail("cannot read: " + std::string(std::strerror(errno)));
   struct stat st {};
-  if (::fstat(fd, &st) != 0 || S_ISDIR(st.st_mode)) {
-    const int e = S_ISDIR(st.st_mode) ? EISDIR : errno;
-    ::close(fd);
-    fail(e);
-  }
-  std::vector<std::uint8_t> bytes;
-  std::uint8_t buf[1 << 16];
-  while (true) {
-    const ssize_t n = ::read(fd, buf, sizeof buf);
-    if (n == 0) break;
-    if (n < 0) {
+  if (::fstat(fd_, &st) != 0) fail("cannot read: " + std::string(std::strerror(errno)));
+  if (S_ISDIR(st.st_mode)) fail("is a directory");
+  regular_ = S_ISREG(st.st_mode);
+  fifo_ = S_ISFIFO(st.st_mode);
+  if (kind.regular_only && !regular_) fail(std::string(kind.name) + " must be a regular file");
+  size_ = regular_ ? static_cast<std::uint64_t>(st.st_size) : 0;
+  if (size_ > kind.max_bytes) fail(too_large());
+  const int flags = ::fcntl(fd_, F_GETFL);
+  if (flags < 0 || ::fcntl(fd_, F_SETFL, flags & ~O_NONBLOCK) != 0) fail("cannot read: " + std::string(std::strerror(errno)));
+}
+
+InputFile::~InputFile() {
+  if (fd_ >= 0) ::close(fd_);
+}
+
+std::string InputFile::too_large() const {
+  return "more than " + std::to_string(kind_.max_bytes) + " bytes, the limit for " + kind_.name;
+}
+
+void InputFile::fail(const std::string& what) {
+  if (fd_ >= 0) ::close(fd_);  // a throwing constructor runs no destructor
+  fd_ = -1;
+  throw std::runtime_error(path_.string() + ": " + what);
+}
+
+std::size_t InputFile::read(void* p, std::size_t n) {
+  std::size_t got = 0;
+  while (got < n) {
+    const ssize_t r = ::read(fd_, static_cast<char*>(p) + got, n - got);
+    if (r < 0) {
       if (errno == EINTR) continue;
-      const int e = errno;
-      ::close(fd);
-      fail(e);
+      fail("cannot read: " + std::string(std::strerror(errno)));
     }
-    bytes.insert(bytes.end(), buf, buf + n);
+    if (r == 0) {
+      // A FIFO reads as ended while no process has it open for writing: give a writer that starts
+      // beside us (`cat FILE > FIFO &`) a moment to open it, but not forever.
+      if (fifo_ && read_ == 0 && !waited_) {
+        waited_ = true;
+        pollfd pfd{fd_, POLLIN, 0};
+        int ready = 0;
+        do {
+          ready = ::poll(&pfd, 1, kFifoWriterWaitMs);
+        } while (ready < 0 && errno == EINTR);
+        if (ready > 0) continue;  // data, or a writer came and went
+        fail("no process wrote to this FIFO within " + std::to_string(kFifoWriterWaitMs / 1000) + " s");
+      }
+      break;
+    }
+    got += static_cast<std::size_t>(r);
+    read_ += static_cast<std::uint64_t>(r);
+    if (read_ > kind_.max_bytes) fail(too_large());
   }
-  ::close(fd);
+  return got;
+}
+
+void InputFile::append(std::vector<std::uint8_t>& out, std::uint64_t until) {
+  // A regular file's size is known: one allocation, not a doubling vector's up to 2x.
+  if (regular_ && size_ > read_) out.reserve(static_cast<std::size_t>(std::min<std::uint64_t>(until, out.size() + (size_ - read_))));
+  std::uint8_t buf[1 << 16];
+  while (out.size() < until) {
+    const std::size_t want = static_cast<std::size_t>(std::min<std::uint64_t>(until - out.size(), sizeof buf));
+    const std::size_t got = read(buf, want);
+    out.insert(out.end(), buf, buf + got);
+    if (got < want) break;
+  }
+}
+
+std::vector<std::uint8_t> read_binary_file(const std::filesystem::path& path, const InputKind& kind) {
+  InputFile in(path, kind);
+  std::vector<std::uint8_t> bytes;
+  in.append(bytes);
   return bytes;
 }
 

@@ -33,7 +33,7 @@ struct RunLog {
 
 // Streams the two columns the report needs out of an episode log (the trainer's format).
 RunLog read_episodes(const fs::path& path) {
-  const std::string text = read_text_file(path);
+  const std::string text = read_text_file(path, kEpisodeLogInput);
   const std::string_view header(kEpisodesHeader);
   if (text.compare(0, header.size(), header) != 0) throw std::runtime_error(path.string() + ": not an episode log (bad header)");
   RunLog log;
@@ -246,7 +246,7 @@ Report build_report(const fs::path& dir, const ReportOptions& options) {
   const fs::path ex_file = dir / "experiment.json";
   if (fs::exists(ex_file)) {
     try {
-      const Experiment ex = parse_experiment(read_text_file(ex_file));
+      const Experiment ex = parse_experiment(read_text_file(ex_file, kSweepExperimentInput));
       rep.title = ex.title.empty() ? ex.name : ex.title;
       for (const ExperimentVariant& v : ex.variants) order.emplace_back(v.name, v.label);
     } catch (const std::exception& e) {

@@ -58,10 +58,13 @@ std::string mismatch(const fs::path& run_dir, const SweepRun& r) {
   return "";
 }
 
+// A run's log, for its last line: its own file (spawn() creates it), a few lines a minute.
+constexpr InputKind kRunLogInput{"a run's log", 64 << 20, true};
+
 std::string last_line(const fs::path& path) {
   std::string text;
   try {
-    text = read_text_file(path);
+    text = read_text_file(path, kRunLogInput);
   } catch (const std::exception&) {
     return "";
   }
@@ -114,7 +117,7 @@ void prepare_sweep(const Experiment& ex, const fs::path& dir_in, const std::stri
   if (fs::exists(saved)) {
     Experiment existing;
     try {
-      existing = parse_experiment(read_text_file(saved));
+      existing = parse_experiment(read_text_file(saved, kSweepExperimentInput));
     } catch (const std::invalid_argument& e) {
       throw std::runtime_error(saved.string() + ": " + e.what());
     }

@@ -9,7 +9,6 @@
 #include <cstdio>
 #include <cstring>
 #include <exception>
-#include <fstream>
 #include <limits>
 #include <mutex>
 #include <nlohmann/json.hpp>
@@ -394,14 +393,10 @@ void write_checkpoint(const fs::path& path, const Trainer& trainer, std::uint64_
 }
 
 CheckpointInfo read_checkpoint(const fs::path& path, Trainer& trainer) {
-  refuse_directory("cannot read checkpoint", path);  // it would read as a truncated checkpoint
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw_io_error("cannot read checkpoint", path);
+  InputFile in(path, kCheckpointInput);
   std::uint32_t crc = 0;
   auto read = [&](void* p, std::size_t n) {
-    if (!in.read(static_cast<char*>(p), static_cast<std::streamsize>(n))) {
-      throw std::runtime_error("corrupt checkpoint '" + path.string() + "': truncated");
-    }
+    if (in.read(p, n) != n) throw std::runtime_error("corrupt checkpoint '" + path.string() + "': truncated");
     crc = fw::crc32_update(crc, static_cast<const std::uint8_t*>(p), n);
   };
   CheckpointHeader h{};
@@ -436,9 +431,10 @@ CheckpointInfo read_checkpoint(const fs::path& path, Trainer& trainer) {
   }
   const std::uint32_t computed = crc;
   std::uint32_t stored = 0;
-  if (!in.read(reinterpret_cast<char*>(&stored), sizeof stored)) throw std::runtime_error("corrupt " + where + ": truncated");
+  if (in.read(&stored, sizeof stored) != sizeof stored) throw std::runtime_error("corrupt " + where + ": truncated");
   if (stored != computed) throw std::runtime_error("corrupt " + where + ": CRC mismatch");
-  if (in.peek() != std::char_traits<char>::eof()) throw std::runtime_error("corrupt " + where + ": trailing bytes");
+  char extra = 0;
+  if (in.read(&extra, 1) != 0) throw std::runtime_error("corrupt " + where + ": trailing bytes");
   trainer.set_rng_states(states);
   return {h.episodes, h.csv_bytes};
 }
@@ -530,7 +526,7 @@ const char* const kRunFiles[] = {"episodes.csv", "config.json", "checkpoint", "s
 }  // namespace
 
 TrainOptions load_run_options(const fs::path& dir) {
-  return options_from_config_json(read_text_file(dir / "config.json"));
+  return options_from_config_json(read_text_file(dir / "config.json", kConfigInput));
 }
 
 RunResult train_to_directory(const TrainOptions& options, const fs::path& dir, RunMode mode, bool quiet) {
@@ -571,11 +567,19 @@ RunResult train_to_directory(const TrainOptions& options, const fs::path& dir, R
   if (resume) {
     const CheckpointInfo info = read_checkpoint(checkpoint, trainer);
     csv_bytes = info.csv_bytes;
+    // Only the rows the checkpoint covers are read: those written after it are dropped, and the
+    // resumed run writes them again.
     const fs::path csv_path = dir / "episodes.csv";
-    const std::string csv = read_text_file(csv_path);
-    if (csv.size() < csv_bytes) throw std::runtime_error(csv_path.string() + " is shorter than its checkpoint says");
-    // Rows written after the checkpoint are dropped: the resumed run writes them again.
-    trainer.restore_records(parse_episodes_csv(csv.substr(0, csv_bytes), info.episodes));
+    InputFile log_in(csv_path, kEpisodeLogInput);
+    const auto shorter = [&](std::uint64_t size) {
+      return std::runtime_error(csv_path.string() + ": " + std::to_string(size) + " bytes, fewer than the " +
+                                std::to_string(csv_bytes) + " its checkpoint covers");
+    };
+    if (log_in.size() < csv_bytes) throw shorter(log_in.size());
+    std::string csv(csv_bytes, '\0');
+    const std::size_t got = log_in.read(csv.data(), csv.size());
+    if (got < csv.size()) throw shorter(got);
+    trainer.restore_records(parse_episodes_csv(csv, info.episodes));
   }
   if (mode == RunMode::resume) fs::remove(dir / "summary.json");  // no longer finished
   write_file_atomically(dir / "config.json", config_json(options));

@@ -20,6 +20,10 @@ namespace lander::learn {
 
 // Bounds that keep a hostile file from costing unbounded time or memory.
 inline constexpr std::size_t kMaxExperimentBytes = 1 << 20;
+// An experiment file as input: one given on the command line may be a pipe; a sweep directory's
+// experiment.json is the sweep's own, a regular file.
+inline constexpr InputKind kExperimentInput{"an experiment file", kMaxExperimentBytes};
+inline constexpr InputKind kSweepExperimentInput{"a sweep's experiment.json", kMaxExperimentBytes, true};
 inline constexpr std::size_t kMaxVariants = 64;
 inline constexpr std::size_t kMaxSeeds = 10000;  // per variant
 inline constexpr std::uint64_t kDefaultEpisodes = 20000;

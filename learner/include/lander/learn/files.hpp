@@ -50,16 +50,53 @@ class AtomicFile {
 };
 
 void write_file_atomically(const std::filesystem::path& path, std::string_view content);
-std::string read_text_file(const std::filesystem::path& path);  // read_binary_file() as text
-// The whole file as bytes. Throws std::runtime_error "PATH: is a directory" or "PATH: cannot read: REASON".
-std::vector<std::uint8_t> read_binary_file(const std::filesystem::path& path);
+
+// What a file input may be, so that no input costs unbounded memory or time or blocks forever:
+// /dev/zero, a sparse file, a FIFO that nothing writes to.
+struct InputKind {
+  const char* name;          // ends the refusals: "... the limit for a policy blob"
+  std::uint64_t max_bytes;   // more is refused: from st_size before a regular file is read, while reading anything else
+  bool regular_only = false; // a pipe or a device makes no sense here (a run directory's files)
+};
+// No limit: for files a caller wrote itself (tests). Every input of the tool has a kind of its own.
+inline constexpr InputKind kAnyInput{"a file", ~std::uint64_t{0}};
+
+// A file open for reading as an input of `kind`. Every error is a std::runtime_error "PATH: ...":
+// "is a directory", "cannot read: REASON", "KIND must be a regular file", "more than N bytes, the
+// limit for KIND", "no process wrote to this FIFO within 2 s".
+class InputFile {
+ public:
+  // Opening never blocks: O_NONBLOCK, cleared once the file is open and checked.
+  InputFile(const std::filesystem::path& path, const InputKind& kind);
+  ~InputFile();
+  InputFile(const InputFile&) = delete;
+  InputFile& operator=(const InputFile&) = delete;
+
+  // Reads up to `n` bytes into `p`, fewer only at the end of the file; returns how many.
+  std::size_t read(void* p, std::size_t n);
+  // Appends to `out` until it holds `until` bytes or the file ends.
+  void append(std::vector<std::uint8_t>& out, std::uint64_t until = ~std::uint64_t{0});
+  bool regular() const { return regular_; }
+  std::uint64_t size() const { return size_; }  // st_size of a regular file; 0 otherwise
+
+ private:
+  static constexpr int kFifoWriterWaitMs = 2000;
+  [[noreturn]] void fail(const std::string& what);
+  std::string too_large() const;
+  std::filesystem::path path_;
+  InputKind kind_;
+  int fd_ = -1;
+  bool regular_ = false, fifo_ = false, waited_ = false;
+  std::uint64_t size_ = 0, read_ = 0;
+};
+
+std::string read_text_file(const std::filesystem::path& path, const InputKind& kind = kAnyInput);  // read_binary_file() as text
+// The whole file as bytes, through InputFile.
+std::vector<std::uint8_t> read_binary_file(const std::filesystem::path& path, const InputKind& kind = kAnyInput);
 [[noreturn]] void throw_io_error(std::string_view what, const std::filesystem::path& path);
 // Writes all `size` bytes to `fd` (retrying short writes and EINTR); returns 0, or the errno of the
 // write that failed.
 int write_all(int fd, const void* data, std::size_t size);
-// Throws "WHAT 'PATH': Is a directory" when PATH is one: an ifstream opens a directory and reads it
-// as empty.
-void refuse_directory(std::string_view what, const std::filesystem::path& path);
 
 // An exclusive advisory lock (flock) held for the object's life, on PATH: an existing directory is
 // locked itself (nothing is added to it), anything else is a lock file, created if missing. When

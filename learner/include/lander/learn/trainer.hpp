@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "lander/learn/actor_critic.hpp"
+#include "lander/learn/files.hpp"
 
 namespace lander::learn {
 
@@ -30,6 +31,12 @@ inline constexpr int kMaxWorkers = 64;
 inline constexpr std::uint64_t kMaxEpisodes = 1'000'000'000;
 inline constexpr int kMaxTrainHashBits = 26;  // 2^26 rows is 2.5 GiB
 inline constexpr std::uint64_t kSummaryWindow = 2000;
+
+// A run directory's files as inputs: lander wrote them, so they are regular files (a FIFO there
+// would hang a resume); config.json is well under a KiB, the others are bounded by what they hold.
+inline constexpr InputKind kConfigInput{"a run's config.json", 1 << 20, true};
+inline constexpr InputKind kCheckpointInput{"a run's checkpoint", ~std::uint64_t{0}, true};
+inline constexpr InputKind kEpisodeLogInput{"a run's episodes.csv", ~std::uint64_t{0}, true};
 
 // Throws std::invalid_argument naming the offending option.
 void validate(const TrainOptions& options);
