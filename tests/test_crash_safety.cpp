@@ -19,6 +19,7 @@
 #include <fstream>
 #include <functional>
 #include <iterator>
+#include <map>
 #include <string>
 #include <thread>
 #include <vector>
@@ -380,6 +381,18 @@ TEST_CASE("a full tmpfs: a clear error, the previous checkpoint intact and resum
   CHECK(read_bytes(copy / "checkpoint") == read_bytes(ref / "checkpoint"));
 }
 
+namespace {
+
+std::string episode_field(const std::string& csv, std::size_t line, int field, std::size_t* at = nullptr) {
+  std::size_t start = 0;
+  for (std::size_t l = 1; l < line; ++l) start = csv.find('\n', start) + 1;
+  for (int f = 0; f < field; ++f) start = csv.find(',', start) + 1;
+  if (at != nullptr) *at = start;
+  return csv.substr(start, csv.find_first_of(",\n", start) - start);
+}
+
+}  // namespace
+
 TEST_CASE("file inputs: /dev/zero, sparse files, FIFOs without a writer and non-regular run files are refused at once",
           "[inputs]") {
   const Scratch scratch("inputs");
@@ -483,4 +496,44 @@ TEST_CASE("file inputs: /dev/zero, sparse files, FIFOs without a writer and non-
   INFO(late.err);
   CHECK(late.code == 0);
   CHECK(late.out.find(R"("valid":true,"bytes":)" + std::to_string(blob.size())) != std::string::npos);
+}
+
+TEST_CASE("a resume refuses an episode log row that does not parse, an infinite return included, and changes nothing",
+          "[crash]") {
+  const Scratch scratch("rows");
+  const fs::path dir = scratch / "run";
+  REQUIRE(run(train_args(dir, 300, 10, 100), scratch.log("train")).code == 0);
+  std::map<std::string, std::string> before;
+  for (const auto& e : fs::directory_iterator(dir)) before[e.path().filename().string()] = read_bytes(e.path());
+  const std::string csv = before.at("episodes.csv");
+  std::vector<std::string> more = resume_args(dir);
+  more.insert(more.end(), {"--episodes", "400"});
+  const std::string log = (dir / "episodes.csv").string();
+  // Same-length edits: a return that overflows to infinity (it was resumed, and summary.json said
+  // "cumulative_return":null), an unknown outcome (taken as "flying"), the header.
+  std::size_t at = 0;
+  const std::string ret = episode_field(csv, 201, 1, &at);
+  REQUIRE(ret.size() >= 5);
+  std::string infinite = csv, outcome = csv, header = csv;
+  infinite.replace(at, ret.size(), "1e" + std::string(ret.size() - 2, '3'));
+  const std::string o = episode_field(csv, 101, 2, &at);
+  outcome.replace(at + o.size() - 1, 1, "x");
+  header[3] = 'X';
+  for (const auto& [text, why] : {std::pair{infinite, "row 200 (line 201): bad return"}, std::pair{outcome, "row 100 (line 101): bad outcome"},
+                                  std::pair{header, "line 1 is not the episode log's header"}}) {
+    learn::write_file_atomically(dir / "episodes.csv", text);
+    const Result r = run(more, scratch.log("resume"));
+    CHECK(r.code == 1);
+    CHECK(r.err == "lander: error: " + log + ": " + why + "\n");
+    for (const auto& [name, bytes] : before) CHECK(read_bytes(dir / name) == (name == "episodes.csv" ? text : bytes));
+  }
+  // A log shorter than its checkpoint says so, with both sizes.
+  learn::write_file_atomically(dir / "episodes.csv", csv.substr(0, 1000));
+  const Result r = run(more, scratch.log("short"));
+  CHECK(r.code == 1);
+  CHECK(r.err == "lander: error: " + log + ": 1000 bytes, fewer than the " + std::to_string(csv.size()) + " its checkpoint covers\n");
+  // Restored, the run resumes.
+  learn::write_file_atomically(dir / "episodes.csv", csv);
+  CHECK(run(more, scratch.log("resumed")).code == 0);
+  CHECK(read_bytes(dir / "summary.json").find("null") == std::string::npos);
 }

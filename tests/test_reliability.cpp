@@ -13,6 +13,7 @@
 #include <limits>
 #include <map>
 #include <sstream>
+#include <tuple>
 #include <vector>
 
 #include "lander/fw/controller.hpp"
@@ -370,6 +371,46 @@ TEST_CASE("config.json integers must be JSON integers in range", "[reliability]"
   }
   CHECK(options_from_config_json(with("workers", "2")).workers == 2);
   CHECK(options_from_config_json(with("seed", "18446744073709551615")).seed == 18446744073709551615ULL);
+}
+
+TEST_CASE("episodes.csv rows: non-finite or malformed values are refused, naming the row", "[reliability]") {
+  // A resumed run read `1e300000000000000000` as infinity and wrote "cumulative_return":null.
+  const std::string header = kEpisodesHeader;
+  const std::string row1 = "1,-1.5365719657225081,crashed,11,-9.9377060706117195,1.6521151284305806,3.5325891866226922\n";
+  const std::string row2 = "2,-2.8802253121431654,landed,7,-22.436582430673326,1.5007477078104972,1.7226020687248149\n";
+  const std::vector<EpisodeRecord> rows = parse_episodes_csv(header + row1 + row2, 2, "RUN/episodes.csv");
+  REQUIRE(rows.size() == 2);
+  CHECK(rows[1].ret == -2.8802253121431654);
+  CHECK(rows[1].outcome == sim::Outcome::landed);
+  CHECK(rows[1].decisions == 7);
+  CHECK(rows[1].fuel == 1.7226020687248149);
+  const auto second_row_as = [&](const std::string& from, const std::string& to) {
+    std::string r = row2;
+    const std::size_t at = r.find(from);
+    REQUIRE(at != std::string::npos);
+    return header + row1 + r.replace(at, from.size(), to);
+  };
+  for (const auto& [from, to, why] : std::vector<std::tuple<std::string, std::string, std::string>>{
+           {"-2.8802253121431654", "1e300000000000000000", "bad return"},  // overflows to infinity
+           {"-2.8802253121431654", "inf", "bad return"},
+           {"-2.8802253121431654", "nan", "bad return"},
+           {"-2.8802253121431654", " -2.88", "bad return"},
+           {"-22.436582430673326", "-1e999", "bad final_x"},
+           {"1.5007477078104972", "infinity", "bad peak_impact"},
+           {"1.7226020687248149", "1.7x", "bad fuel"},
+           {"landed", "landex", "bad outcome"},  // sscanf's %[a-z] took it, as "flying"
+           {",7,", ",-7,", "bad decisions"},
+           {"2,", "+2,", "bad episode number"},
+           {"2,", "3,", "episode number out of order"},
+           {"1.7226020687248149", "1.7226020687248149,0", "more than 7 fields"},  // sscanf ignored the rest
+           {",7,", ",", "fewer than 7 fields"}}) {
+    INFO(from << " -> " << to);
+    CHECK_THROWS_WITH(parse_episodes_csv(second_row_as(from, to), 2, "RUN/episodes.csv"),
+                      "RUN/episodes.csv: row 2 (line 3): " + why);
+  }
+  CHECK_THROWS_WITH(parse_episodes_csv("episode,retuRN,outcome,decisions,final_x,peak_impact,fuel\n" + row1, 1, "RUN/episodes.csv"),
+                    "RUN/episodes.csv: line 1 is not the episode log's header");
+  CHECK_THROWS_WITH(parse_episodes_csv(header + row1, 2, "RUN/episodes.csv"), "RUN/episodes.csv holds 1 episodes, the checkpoint 2");
 }
 
 TEST_CASE("file inputs: a size limit from st_size or while reading, no open that waits for a FIFO's writer", "[reliability]") {

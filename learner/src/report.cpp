@@ -43,25 +43,17 @@ RunLog read_episodes(const fs::path& path) {
     ++line;
     std::size_t end = text.find('\n', pos);
     if (end == std::string::npos) break;  // a row cut short by a crash is not an episode
-    const char* p = text.data() + pos;
-    const char* e = text.data() + end;
+    const std::string_view row(text.data() + pos, end - pos);
     pos = end + 1;
     auto bad = [&](const char* what) {
       return std::runtime_error(path.string() + ": line " + std::to_string(line) + ": " + what);
     };
     std::uint64_t number = 0;
-    auto r1 = std::from_chars(p, e, number);
-    if (r1.ec != std::errc() || r1.ptr == e || *r1.ptr != ',') throw bad("bad episode number");
+    EpisodeRecord r;
+    if (const char* why = parse_episode_row(row, number, r)) throw bad(why);
     if (number != log.returns.size() + 1) throw bad("episodes out of order");
-    double ret = 0.0;
-    auto r2 = std::from_chars(r1.ptr + 1, e, ret);
-    if (r2.ec != std::errc() || r2.ptr == e || *r2.ptr != ',' || !std::isfinite(ret)) throw bad("bad return");
-    const char* o = r2.ptr + 1;
-    const char* comma = std::find(o, e, ',');
-    const std::string_view outcome(o, static_cast<std::size_t>(comma - o));
-    if (outcome != "landed" && outcome != "crashed" && outcome != "timeout" && outcome != "flying") throw bad("bad outcome");
-    log.returns.push_back(ret);
-    log.landed.push_back(outcome == "landed");
+    log.returns.push_back(r.ret);
+    log.landed.push_back(r.outcome == sim::Outcome::landed);
   }
   return log;
 }

@@ -2,6 +2,8 @@
 
 #include <unistd.h>
 
+#include <algorithm>
+#include <charconv>
 #include <chrono>
 #include <cinttypes>
 #include <cmath>
@@ -12,7 +14,6 @@
 #include <limits>
 #include <mutex>
 #include <nlohmann/json.hpp>
-#include <sstream>
 #include <stdexcept>
 #include <thread>
 
@@ -300,29 +301,65 @@ std::string episode_row(std::uint64_t number, const EpisodeRecord& r) {
   return buf;
 }
 
-std::vector<EpisodeRecord> parse_episodes_csv(const std::string& text, std::uint64_t expected) {
-  std::istringstream in(text);
-  std::string line;
-  if (!std::getline(in, line) || line + "\n" != kEpisodesHeader) throw std::runtime_error("episodes.csv: bad header");
+const char* parse_episode_row(std::string_view line, std::uint64_t& number, EpisodeRecord& r) {
+  std::string_view field[7];
+  std::size_t fields = 0, start = 0;
+  while (true) {
+    const std::size_t comma = line.find(',', start);
+    if (fields == 7) return "more than 7 fields";
+    field[fields++] = line.substr(start, comma == std::string_view::npos ? std::string_view::npos : comma - start);
+    if (comma == std::string_view::npos) break;
+    start = comma + 1;
+  }
+  if (fields != 7) return "fewer than 7 fields";
+  // from_chars, not sscanf: all of the field, no sign or space in front, and an overflow is an error.
+  const auto whole = [](std::string_view f, auto& v) {
+    const auto [end, ec] = std::from_chars(f.data(), f.data() + f.size(), v);
+    return !f.empty() && ec == std::errc() && end == f.data() + f.size();
+  };
+  // A written row's numbers are finite: an infinite return would make the summary's sums null.
+  const auto finite = [&whole](std::string_view f, double& v) { return whole(f, v) && std::isfinite(v); };
+  if (!whole(field[0], number)) return "bad episode number";
+  if (!finite(field[1], r.ret)) return "bad return";
+  const std::string_view o = field[2];
+  if (o == "landed") {
+    r.outcome = sim::Outcome::landed;
+  } else if (o == "crashed") {
+    r.outcome = sim::Outcome::crashed;
+  } else if (o == "timeout") {
+    r.outcome = sim::Outcome::timeout;
+  } else if (o == "flying") {
+    r.outcome = sim::Outcome::flying;
+  } else {
+    return "bad outcome";
+  }
+  if (!whole(field[3], r.decisions) || r.decisions < 0) return "bad decisions";
+  if (!finite(field[4], r.final_x)) return "bad final_x";
+  if (!finite(field[5], r.peak_impact)) return "bad peak_impact";
+  if (!finite(field[6], r.fuel)) return "bad fuel";
+  return nullptr;
+}
+
+std::vector<EpisodeRecord> parse_episodes_csv(const std::string& text, std::uint64_t expected, const std::string& name) {
+  const std::string_view header(kEpisodesHeader);
+  if (text.compare(0, header.size(), header) != 0) throw std::runtime_error(name + ": line 1 is not the episode log's header");
   std::vector<EpisodeRecord> out;
-  while (std::getline(in, line)) {
+  for (std::size_t pos = header.size(); pos < text.size();) {
+    const std::size_t nl = std::min(text.find('\n', pos), text.size());
+    const std::string_view line(text.data() + pos, nl - pos);
+    pos = nl + 1;
+    const std::uint64_t row = out.size() + 1;
     EpisodeRecord r;
-    unsigned long long n = 0;
-    char outcome[16] = {};
-    if (std::sscanf(line.c_str(), "%llu,%lf,%15[a-z],%d,%lf,%lf,%lf", &n, &r.ret, outcome, &r.decisions, &r.final_x,
-                    &r.peak_impact, &r.fuel) != 7 ||
-        n != out.size() + 1) {
-      throw std::runtime_error("episodes.csv: malformed row " + std::to_string(out.size() + 1));
+    std::uint64_t number = 0;
+    const char* bad = parse_episode_row(line, number, r);
+    if (bad == nullptr && number != row) bad = "episode number out of order";
+    if (bad != nullptr) {
+      throw std::runtime_error(name + ": row " + std::to_string(row) + " (line " + std::to_string(row + 1) + "): " + bad);
     }
-    const std::string o = outcome;
-    r.outcome = o == "landed" ? sim::Outcome::landed
-                : o == "crashed" ? sim::Outcome::crashed
-                : o == "timeout" ? sim::Outcome::timeout
-                                 : sim::Outcome::flying;
     out.push_back(r);
   }
   if (out.size() != expected) {
-    throw std::runtime_error("episodes.csv holds " + std::to_string(out.size()) + " episodes, the checkpoint " +
+    throw std::runtime_error(name + " holds " + std::to_string(out.size()) + " episodes, the checkpoint " +
                              std::to_string(expected));
   }
   return out;
@@ -579,7 +616,7 @@ RunResult train_to_directory(const TrainOptions& options, const fs::path& dir, R
     std::string csv(csv_bytes, '\0');
     const std::size_t got = log_in.read(csv.data(), csv.size());
     if (got < csv.size()) throw shorter(got);
-    trainer.restore_records(parse_episodes_csv(csv, info.episodes));
+    trainer.restore_records(parse_episodes_csv(csv, info.episodes, csv_path.string()));
   }
   if (mode == RunMode::resume) fs::remove(dir / "summary.json");  // no longer finished
   write_file_atomically(dir / "config.json", config_json(options));

@@ -9,6 +9,7 @@
 #include <functional>
 #include <memory>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "lander/learn/actor_critic.hpp"
@@ -95,7 +96,13 @@ class Trainer {
 // exact returns).
 inline constexpr const char* kEpisodesHeader = "episode,return,outcome,decisions,final_x,peak_impact,fuel\n";
 std::string episode_row(std::uint64_t number, const EpisodeRecord& r);
-std::vector<EpisodeRecord> parse_episodes_csv(const std::string& text, std::uint64_t expected);  // throws
+// One row as episode_row() writes it: seven fields, finite numbers, a known outcome. Returns nullptr,
+// or what is wrong ("bad return").
+const char* parse_episode_row(std::string_view line, std::uint64_t& number, EpisodeRecord& r);
+// The rows of a log that must hold `expected` episodes. Throws std::runtime_error naming `name` and
+// what is wrong: "NAME: row N (line N+1): bad return".
+std::vector<EpisodeRecord> parse_episodes_csv(const std::string& text, std::uint64_t expected,
+                                              const std::string& name = "episodes.csv");
 
 // Checkpoint: the parameter table, every worker's random state, the episode count and how much of
 // episodes.csv belongs to it, behind a CRC-32. Written atomically; read back streaming (the table is
