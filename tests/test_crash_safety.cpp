@@ -65,6 +65,7 @@ std::string read_bytes(const fs::path& p) {
 struct Start {
   rlim_t fsize_limit = 0;       // RLIMIT_FSIZE: writes beyond it fail with EFBIG, as on a full disk
   rlim_t memory_limit = 0;      // RLIMIT_AS: an unbounded read ends in std::bad_alloc, not in a machine out of memory
+  bool sigint_ignored = false;  // as a shell script's `&` starts a command
 };
 
 // Starts LANDER_EXE with `args`, stdout and stderr to files. Only async-signal-safe calls between
@@ -87,6 +88,7 @@ pid_t spawn(const std::vector<std::string>& args, const fs::path& log, const Sta
       const rlimit rl{start.memory_limit, start.memory_limit};
       if (::setrlimit(RLIMIT_AS, &rl) != 0) ::_exit(126);
     }
+    if (start.sigint_ignored) ::signal(SIGINT, SIG_IGN);
     const int fo = ::open(out.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
     const int fe = ::open(err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
     if (fo < 0 || fe < 0) ::_exit(126);
@@ -383,6 +385,20 @@ TEST_CASE("a full tmpfs: a clear error, the previous checkpoint intact and resum
 
 namespace {
 
+// Whether `pid` runs lander and has a handler installed for `sig` (SigCgt of /proc/PID/status).
+// Before its exec the child is a copy of this test, with Catch2's handlers.
+bool catches(pid_t pid, int sig) {
+  const std::string proc = "/proc/" + std::to_string(pid);
+  std::error_code ec;
+  if (fs::read_symlink(proc + "/exe", ec) != fs::canonical(LANDER_EXE)) return false;
+  std::ifstream in(proc + "/status");
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.rfind("SigCgt:", 0) == 0) return (std::stoull(line.substr(7), nullptr, 16) >> (sig - 1) & 1) != 0;
+  }
+  return false;
+}
+
 std::string episode_field(const std::string& csv, std::size_t line, int field, std::size_t* at = nullptr) {
   std::size_t start = 0;
   for (std::size_t l = 1; l < line; ++l) start = csv.find('\n', start) + 1;
@@ -536,4 +552,35 @@ TEST_CASE("a resume refuses an episode log row that does not parse, an infinite 
   learn::write_file_atomically(dir / "episodes.csv", csv);
   CHECK(run(more, scratch.log("resumed")).code == 0);
   CHECK(read_bytes(dir / "summary.json").find("null") == std::string::npos);
+}
+
+TEST_CASE("SIGINT is never lost: a train started with SIGINT ignored catches it before it touches its run", "[crash]") {
+  // A shell script's `cmd &` starts cmd with SIGINT ignored; the handler came after the run's
+  // files were rewritten, so a Ctrl-C or `kill -INT` in the first 8 ms (100 ms on --resume) was dropped.
+  const Scratch scratch("sigint");
+  const fs::path dir = scratch / "run";
+  // 2^20 rows: reading the checkpoint back takes tens of milliseconds before anything is written.
+  REQUIRE(run(train_args(dir, 50, 20, 50), scratch.log("train")).code == 0);
+  const auto inode = [](const fs::path& p) {
+    struct stat st {};
+    return ::stat(p.c_str(), &st) == 0 ? st.st_ino : 0;
+  };
+  const ino_t config = inode(dir / "config.json");
+  REQUIRE(config != 0);
+  std::vector<std::string> more = resume_args(dir);
+  more.insert(more.end(), {"--episodes", "100000"});
+  const pid_t pid = spawn(more, scratch.log("resume"), {.sigint_ignored = true});
+  const auto deadline = Clock::now() + std::chrono::seconds(30);
+  while (!catches(pid, SIGINT)) {
+    int status = 0;
+    REQUIRE(::waitpid(pid, &status, WNOHANG) == 0);  // still running
+    REQUIRE(Clock::now() < deadline);
+  }
+  // The handler is in place, and the run as it was: config.json not yet rewritten, summary.json
+  // not yet removed.
+  CHECK(inode(dir / "config.json") == config);
+  CHECK(fs::exists(dir / "summary.json"));
+  ::kill(pid, SIGINT);
+  CHECK(wait_exit(pid) == 130);
+  CHECK(check_checkpoint(dir).episodes < 100000);
 }

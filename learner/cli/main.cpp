@@ -15,6 +15,7 @@
 #include "cli.hpp"
 #include "lander/fw/blob.hpp"
 #include "lander/learn/files.hpp"
+#include "lander/learn/stop_signals.hpp"
 
 namespace lander::cli {
 
@@ -184,6 +185,8 @@ learn::FlightSummary fly_traced(const learn::Controller& controller, learn::Flig
 
 int main(int argc, char** argv) {
   using namespace lander::cli;
+  // First: a Ctrl-C or SIGTERM in the milliseconds before `train` reaches its loop must not be lost.
+  lander::learn::StopSignals::install_early();
   CLI::App app{"lander: learn to land the Apollo lunar module, and fly the learned policy as firmware"};
   app.require_subcommand(1, 1);
   app.set_version_flag("--version", std::string(LANDER_VERSION));

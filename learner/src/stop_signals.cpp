@@ -4,16 +4,47 @@ namespace lander::learn {
 
 namespace {
 std::atomic<bool> g_stop_requested{false};
-extern "C" void on_stop_signal(int) { g_stop_requested.store(true); }
-}  // namespace
+std::atomic<bool> g_in_scope{false};
+// How the process was started to treat SIGINT and SIGTERM (install_early).
+volatile sig_atomic_t g_int_ignored = 0, g_term_ignored = 0;
 
-StopSignals::StopSignals(bool ignore_file_size_signal) : xfsz_(ignore_file_size_signal) {
-  g_stop_requested = false;
+extern "C" void on_stop_signal(int sig) {
+  if (!g_in_scope.load() && (sig == SIGINT ? g_int_ignored : g_term_ignored) == 0) {
+    // Before any scope, a signal the process was not started to ignore ends it, as it would have
+    // without the early handler: nothing has been written yet.
+    ::signal(sig, SIG_DFL);
+    ::raise(sig);  // delivered when the handler returns
+    return;
+  }
+  // In a scope, or kept for the one to come: started with the signal ignored (a script's `&`),
+  // the process still takes it as a request to stop, as it does once a scope has begun.
+  g_stop_requested.store(true);
+}
+
+void install(int sig, struct sigaction* old) {
   struct sigaction sa {};
   sa.sa_handler = on_stop_signal;
   sigemptyset(&sa.sa_mask);
-  sigaction(SIGINT, &sa, &old_int_);
-  sigaction(SIGTERM, &sa, &old_term_);
+  sigaction(sig, &sa, old);
+}
+}  // namespace
+
+void StopSignals::install_early() {
+  // The inherited dispositions first: the handler consults them from the moment it is installed.
+  struct sigaction inherited {};
+  sigaction(SIGINT, nullptr, &inherited);
+  g_int_ignored = inherited.sa_handler == SIG_IGN;
+  sigaction(SIGTERM, nullptr, &inherited);
+  g_term_ignored = inherited.sa_handler == SIG_IGN;
+  install(SIGINT, nullptr);
+  install(SIGTERM, nullptr);
+}
+
+StopSignals::StopSignals(bool ignore_file_size_signal) : xfsz_(ignore_file_size_signal) {
+  // The flag is not cleared here: a signal that came before the scope (install_early) is its stop request.
+  install(SIGINT, &old_int_);
+  install(SIGTERM, &old_term_);
+  g_in_scope = true;
   if (xfsz_) {
     struct sigaction ignore {};
     ignore.sa_handler = SIG_IGN;
@@ -23,9 +54,11 @@ StopSignals::StopSignals(bool ignore_file_size_signal) : xfsz_(ignore_file_size_
 }
 
 StopSignals::~StopSignals() {
+  g_in_scope = false;
   sigaction(SIGINT, &old_int_, nullptr);
   sigaction(SIGTERM, &old_term_, nullptr);
   if (xfsz_) sigaction(SIGXFSZ, &old_xfsz_, nullptr);
+  g_stop_requested = false;  // answered by this scope; the next one starts afresh
 }
 
 const std::atomic<bool>& StopSignals::flag() { return g_stop_requested; }

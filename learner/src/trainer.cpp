@@ -568,6 +568,11 @@ TrainOptions load_run_options(const fs::path& dir) {
 
 RunResult train_to_directory(const TrainOptions& options, const fs::path& dir, RunMode mode, bool quiet) {
   validate(options);
+  // SIGINT/SIGTERM from here on: finish the episodes in flight, checkpoint, exit. The scope begins
+  // before the run directory is read or written; before it a signal ends the process, or waits for
+  // the scope (StopSignals::install_early). A file-size limit must give EFBIG from write(), not
+  // kill the process.
+  const StopSignals signals(/*ignore_file_size_signal=*/true);
   const auto t0 = std::chrono::steady_clock::now();
   const bool exists = fs::exists(dir);
   if (exists && !fs::is_directory(dir)) throw std::runtime_error("'" + dir.string() + "' exists and is not a directory");
@@ -623,9 +628,6 @@ RunResult train_to_directory(const TrainOptions& options, const fs::path& dir, R
   EpisodeLog log(dir / "episodes.csv", csv_bytes, !resume);
   const std::uint64_t decisions_before = trainer.decisions();
   Progress progress(options.episodes, trainer.episodes_done(), quiet);
-  // SIGINT/SIGTERM: finish the episodes in flight, checkpoint, exit. A file-size limit must give
-  // EFBIG from write(), not kill the process.
-  const StopSignals signals(/*ignore_file_size_signal=*/true);
   RunResult result;
   while (trainer.episodes_done() < options.episodes) {
     const std::uint64_t every = options.checkpoint_every;

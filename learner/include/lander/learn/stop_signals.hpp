@@ -1,7 +1,8 @@
 // SIGINT and SIGTERM as a request to stop, for the life of a scope: the process is not killed, a
 // flag is set that the long-running loop polls (training finishes its episodes in flight and
 // checkpoints; a sweep forwards the signal to its runs). The previous handlers are restored at the
-// end of the scope.
+// end of the scope. With install_early() at the start of main(), no signal is lost before a scope
+// begins.
 #pragma once
 #include <signal.h>
 
@@ -19,8 +20,13 @@ class StopSignals {
   StopSignals& operator=(const StopSignals&) = delete;
 
   bool requested() const { return flag().load(); }
-  // The flag itself, for loops that poll it (cleared when the scope starts).
+  // The flag itself, for loops that poll it (cleared when the scope ends).
   static const std::atomic<bool>& flag();
+  // Handles SIGINT and SIGTERM from the process's start, before any scope. A signal then ends the
+  // process as before, unless the process was started with it ignored (a shell script's `&` starts
+  // commands with SIGINT ignored): then it is kept, and the next scope sees it at once. Otherwise a
+  // handler installed only when a scope begins would let the ignored disposition drop it.
+  static void install_early();
 
  private:
   struct sigaction old_int_ {}, old_term_ {}, old_xfsz_ {};
