@@ -584,3 +584,30 @@ TEST_CASE("SIGINT is never lost: a train started with SIGINT ignored catches it 
   CHECK(wait_exit(pid) == 130);
   CHECK(check_checkpoint(dir).episodes < 100000);
 }
+
+TEST_CASE("a run directory holding only lander's temporary files: empty for a fresh run, no run to resume", "[crash]") {
+  // What a SIGKILL in the first milliseconds of `train` leaves.
+  const Scratch scratch("leftovers");
+  const fs::path dir = scratch / "run";
+  fs::create_directories(dir);
+  learn::write_file_atomically(dir / "config.json.tmp", "{\n  \"vers");
+  learn::write_file_atomically(dir / "checkpoint.tmp", "LLCK");
+  const Result resume = run(resume_args(dir), scratch.log("resume"));
+  CHECK(resume.code == 2);
+  CHECK(resume.err == "lander: error: --resume: '" + dir.string() + "' holds no run (no config.json)\n");
+  const Result fresh = run(train_args(dir, 50, 10, 50), scratch.log("fresh"));
+  INFO(fresh.err);
+  CHECK(fresh.code == 0);
+  CHECK(!fs::exists(dir / "config.json.tmp"));
+  CHECK(!fs::exists(dir / "checkpoint.tmp"));
+  CHECK(check_checkpoint(dir).episodes == 50);
+  // Anything else still makes the directory not empty.
+  const fs::path other = scratch / "other";
+  fs::create_directories(other);
+  learn::write_file_atomically(other / "config.json.tmp", "{");
+  learn::write_file_atomically(other / "notes.txt", "mine");
+  const Result refused = run(train_args(other, 50, 10, 50), scratch.log("other"));
+  CHECK(refused.code == 1);
+  CHECK(refused.err.find("is not empty: use --resume") != std::string::npos);
+  CHECK(fs::exists(other / "config.json.tmp"));
+}

@@ -557,12 +557,31 @@ class Progress {
   std::vector<EpisodeRecord> window_;
 };
 
-const char* const kRunFiles[] = {"episodes.csv", "config.json", "checkpoint", "summary.json", "checkpoint.tmp",
-                                 "summary.json.tmp", "config.json.tmp"};
+const char* const kRunFiles[] = {"episodes.csv", "config.json", "checkpoint", "summary.json"};
+// What AtomicFile leaves of them when the process is killed between creating and renaming one.
+const char* const kTemporaryFiles[] = {"checkpoint.tmp", "summary.json.tmp", "config.json.tmp"};
+
+// Empty, or holding nothing but lander's own temporary files (a run killed in its first
+// milliseconds leaves config.json.tmp): a fresh run may start there.
+bool holds_no_run(const fs::path& dir) {
+  for (const fs::directory_entry& e : fs::directory_iterator(dir)) {
+    const std::string name = e.path().filename().string();
+    const bool temporary = std::any_of(std::begin(kTemporaryFiles), std::end(kTemporaryFiles),
+                                       [&name](const char* t) { return name == t; });
+    if (!temporary || !e.is_regular_file() || e.is_symlink()) return false;
+  }
+  return true;
+}
 
 }  // namespace
 
 TrainOptions load_run_options(const fs::path& dir) {
+  // No config.json is no run, not a read error: a run killed in its first milliseconds leaves at
+  // most config.json.tmp.
+  std::error_code ec;
+  if (!fs::exists(fs::symlink_status(dir / "config.json", ec))) {
+    throw std::runtime_error("'" + dir.string() + "' holds no run (no config.json)");
+  }
   return options_from_config_json(read_text_file(dir / "config.json", kConfigInput));
 }
 
@@ -582,12 +601,15 @@ RunResult train_to_directory(const TrainOptions& options, const fs::path& dir, R
   }
   const std::string not_empty = "run directory '" + dir.string() +
                                 "' is not empty: use --resume to continue it or --force to overwrite it";
-  if (mode == RunMode::fresh && exists && !fs::is_empty(dir)) throw std::runtime_error(not_empty);
+  if (mode == RunMode::fresh && exists && !holds_no_run(dir)) throw std::runtime_error(not_empty);
   fs::create_directories(dir);
   // Two trainers in one directory would interleave their rows and checkpoints. The directory itself
   // is locked (no lock file), and everything below is decided under the lock.
   const ExclusiveLock lock(dir, "run directory '" + dir.string() + "' is in use by another `lander train`");
-  if (mode == RunMode::fresh && !fs::is_empty(dir)) throw std::runtime_error(not_empty);
+  if (mode == RunMode::fresh && !holds_no_run(dir)) throw std::runtime_error(not_empty);
+  if (mode != RunMode::resume) {
+    for (const char* f : kTemporaryFiles) fs::remove(dir / f);
+  }
   if (mode == RunMode::force) {
     for (const char* f : kRunFiles) fs::remove(dir / f);
   }
