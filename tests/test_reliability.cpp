@@ -2,25 +2,32 @@
 // adversarial observations, the blob corruption matrices (every header and directory bit, every
 // payload byte, each with the exact error value), and regression tests for what the fuzzers found.
 #include <catch2/catch.hpp>
+#include <sys/stat.h>
+#include <unistd.h>
+
 #include <bit>
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <filesystem>
 #include <limits>
 #include <map>
 #include <sstream>
+#include <tuple>
 #include <vector>
 
 #include "lander/fw/controller.hpp"
 #include "lander/fw/crc32.hpp"
 #include "blob_edit.hpp"
 #include "lander/learn/blob_writer.hpp"
+#include "lander/learn/files.hpp"
 #include "lander/learn/trainer.hpp"
 
 using namespace lander;
 using namespace lander::learn;
 using fw::BlobError;
 using namespace fw::blob_layout;
+namespace fs = std::filesystem;
 
 namespace {
 
@@ -364,6 +371,72 @@ TEST_CASE("config.json integers must be JSON integers in range", "[reliability]"
   }
   CHECK(options_from_config_json(with("workers", "2")).workers == 2);
   CHECK(options_from_config_json(with("seed", "18446744073709551615")).seed == 18446744073709551615ULL);
+}
+
+TEST_CASE("episodes.csv rows: non-finite or malformed values are refused, naming the row", "[reliability]") {
+  // A resumed run read `1e300000000000000000` as infinity and wrote "cumulative_return":null.
+  const std::string header = kEpisodesHeader;
+  const std::string row1 = "1,-1.5365719657225081,crashed,11,-9.9377060706117195,1.6521151284305806,3.5325891866226922\n";
+  const std::string row2 = "2,-2.8802253121431654,landed,7,-22.436582430673326,1.5007477078104972,1.7226020687248149\n";
+  const std::vector<EpisodeRecord> rows = parse_episodes_csv(header + row1 + row2, 2, "RUN/episodes.csv");
+  REQUIRE(rows.size() == 2);
+  CHECK(rows[1].ret == -2.8802253121431654);
+  CHECK(rows[1].outcome == sim::Outcome::landed);
+  CHECK(rows[1].decisions == 7);
+  CHECK(rows[1].fuel == 1.7226020687248149);
+  const auto second_row_as = [&](const std::string& from, const std::string& to) {
+    std::string r = row2;
+    const std::size_t at = r.find(from);
+    REQUIRE(at != std::string::npos);
+    return header + row1 + r.replace(at, from.size(), to);
+  };
+  for (const auto& [from, to, why] : std::vector<std::tuple<std::string, std::string, std::string>>{
+           {"-2.8802253121431654", "1e300000000000000000", "bad return"},  // overflows to infinity
+           {"-2.8802253121431654", "inf", "bad return"},
+           {"-2.8802253121431654", "nan", "bad return"},
+           {"-2.8802253121431654", " -2.88", "bad return"},
+           {"-22.436582430673326", "-1e999", "bad final_x"},
+           {"1.5007477078104972", "infinity", "bad peak_impact"},
+           {"1.7226020687248149", "1.7x", "bad fuel"},
+           {"landed", "landex", "bad outcome"},  // sscanf's %[a-z] took it, as "flying"
+           {",7,", ",-7,", "bad decisions"},
+           {"2,", "+2,", "bad episode number"},
+           {"2,", "3,", "episode number out of order"},
+           {"1.7226020687248149", "1.7226020687248149,0", "more than 7 fields"},  // sscanf ignored the rest
+           {",7,", ",", "fewer than 7 fields"}}) {
+    INFO(from << " -> " << to);
+    CHECK_THROWS_WITH(parse_episodes_csv(second_row_as(from, to), 2, "RUN/episodes.csv"),
+                      "RUN/episodes.csv: row 2 (line 3): " + why);
+  }
+  CHECK_THROWS_WITH(parse_episodes_csv("episode,retuRN,outcome,decisions,final_x,peak_impact,fuel\n" + row1, 1, "RUN/episodes.csv"),
+                    "RUN/episodes.csv: line 1 is not the episode log's header");
+  CHECK_THROWS_WITH(parse_episodes_csv(header + row1, 2, "RUN/episodes.csv"), "RUN/episodes.csv holds 1 episodes, the checkpoint 2");
+}
+
+TEST_CASE("file inputs: a size limit from st_size or while reading, no open that waits for a FIFO's writer", "[reliability]") {
+  const fs::path dir = fs::temp_directory_path() / ("lander-inputs-" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  constexpr InputKind kSmall{"a small input", 1000};
+  constexpr InputKind kRegular{"a run's file", 1000, true};
+  // A regular file: refused from its size, before it is read.
+  const fs::path big = dir / "big";
+  write_file_atomically(big, std::string(1001, 'x'));
+  CHECK_THROWS_WITH(read_text_file(big, kSmall), big.string() + ": more than 1000 bytes, the limit for a small input");
+  write_file_atomically(big, std::string(1000, 'x'));
+  CHECK(read_text_file(big, kSmall).size() == 1000);
+  CHECK(read_text_file(big, kRegular).size() == 1000);
+  // Anything else: while reading (it read /dev/zero until std::bad_alloc).
+  CHECK_THROWS_WITH(read_text_file("/dev/zero", kSmall), "/dev/zero: more than 1000 bytes, the limit for a small input");
+  CHECK_THROWS_WITH(read_text_file("/dev/zero", kRegular), "/dev/zero: a run's file must be a regular file");
+  // A FIFO that no process writes to: refused after a short wait, never a hang.
+  const fs::path fifo = dir / "fifo";
+  REQUIRE(::mkfifo(fifo.c_str(), 0600) == 0);
+  const auto t0 = std::chrono::steady_clock::now();
+  CHECK_THROWS_WITH(read_text_file(fifo, kRegular), fifo.string() + ": a run's file must be a regular file");
+  CHECK_THROWS_WITH(read_text_file(fifo, kSmall), fifo.string() + ": no process wrote to this FIFO within 2 s");
+  CHECK(std::chrono::steady_clock::now() - t0 < std::chrono::seconds(10));
+  fs::remove_all(dir);
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -2,6 +2,8 @@
 
 #include <unistd.h>
 
+#include <algorithm>
+#include <charconv>
 #include <chrono>
 #include <cinttypes>
 #include <cmath>
@@ -9,11 +11,9 @@
 #include <cstdio>
 #include <cstring>
 #include <exception>
-#include <fstream>
 #include <limits>
 #include <mutex>
 #include <nlohmann/json.hpp>
-#include <sstream>
 #include <stdexcept>
 #include <thread>
 
@@ -301,29 +301,65 @@ std::string episode_row(std::uint64_t number, const EpisodeRecord& r) {
   return buf;
 }
 
-std::vector<EpisodeRecord> parse_episodes_csv(const std::string& text, std::uint64_t expected) {
-  std::istringstream in(text);
-  std::string line;
-  if (!std::getline(in, line) || line + "\n" != kEpisodesHeader) throw std::runtime_error("episodes.csv: bad header");
+const char* parse_episode_row(std::string_view line, std::uint64_t& number, EpisodeRecord& r) {
+  std::string_view field[7];
+  std::size_t fields = 0, start = 0;
+  while (true) {
+    const std::size_t comma = line.find(',', start);
+    if (fields == 7) return "more than 7 fields";
+    field[fields++] = line.substr(start, comma == std::string_view::npos ? std::string_view::npos : comma - start);
+    if (comma == std::string_view::npos) break;
+    start = comma + 1;
+  }
+  if (fields != 7) return "fewer than 7 fields";
+  // from_chars, not sscanf: all of the field, no sign or space in front, and an overflow is an error.
+  const auto whole = [](std::string_view f, auto& v) {
+    const auto [end, ec] = std::from_chars(f.data(), f.data() + f.size(), v);
+    return !f.empty() && ec == std::errc() && end == f.data() + f.size();
+  };
+  // A written row's numbers are finite: an infinite return would make the summary's sums null.
+  const auto finite = [&whole](std::string_view f, double& v) { return whole(f, v) && std::isfinite(v); };
+  if (!whole(field[0], number)) return "bad episode number";
+  if (!finite(field[1], r.ret)) return "bad return";
+  const std::string_view o = field[2];
+  if (o == "landed") {
+    r.outcome = sim::Outcome::landed;
+  } else if (o == "crashed") {
+    r.outcome = sim::Outcome::crashed;
+  } else if (o == "timeout") {
+    r.outcome = sim::Outcome::timeout;
+  } else if (o == "flying") {
+    r.outcome = sim::Outcome::flying;
+  } else {
+    return "bad outcome";
+  }
+  if (!whole(field[3], r.decisions) || r.decisions < 0) return "bad decisions";
+  if (!finite(field[4], r.final_x)) return "bad final_x";
+  if (!finite(field[5], r.peak_impact)) return "bad peak_impact";
+  if (!finite(field[6], r.fuel)) return "bad fuel";
+  return nullptr;
+}
+
+std::vector<EpisodeRecord> parse_episodes_csv(const std::string& text, std::uint64_t expected, const std::string& name) {
+  const std::string_view header(kEpisodesHeader);
+  if (text.compare(0, header.size(), header) != 0) throw std::runtime_error(name + ": line 1 is not the episode log's header");
   std::vector<EpisodeRecord> out;
-  while (std::getline(in, line)) {
+  for (std::size_t pos = header.size(); pos < text.size();) {
+    const std::size_t nl = std::min(text.find('\n', pos), text.size());
+    const std::string_view line(text.data() + pos, nl - pos);
+    pos = nl + 1;
+    const std::uint64_t row = out.size() + 1;
     EpisodeRecord r;
-    unsigned long long n = 0;
-    char outcome[16] = {};
-    if (std::sscanf(line.c_str(), "%llu,%lf,%15[a-z],%d,%lf,%lf,%lf", &n, &r.ret, outcome, &r.decisions, &r.final_x,
-                    &r.peak_impact, &r.fuel) != 7 ||
-        n != out.size() + 1) {
-      throw std::runtime_error("episodes.csv: malformed row " + std::to_string(out.size() + 1));
+    std::uint64_t number = 0;
+    const char* bad = parse_episode_row(line, number, r);
+    if (bad == nullptr && number != row) bad = "episode number out of order";
+    if (bad != nullptr) {
+      throw std::runtime_error(name + ": row " + std::to_string(row) + " (line " + std::to_string(row + 1) + "): " + bad);
     }
-    const std::string o = outcome;
-    r.outcome = o == "landed" ? sim::Outcome::landed
-                : o == "crashed" ? sim::Outcome::crashed
-                : o == "timeout" ? sim::Outcome::timeout
-                                 : sim::Outcome::flying;
     out.push_back(r);
   }
   if (out.size() != expected) {
-    throw std::runtime_error("episodes.csv holds " + std::to_string(out.size()) + " episodes, the checkpoint " +
+    throw std::runtime_error(name + " holds " + std::to_string(out.size()) + " episodes, the checkpoint " +
                              std::to_string(expected));
   }
   return out;
@@ -394,14 +430,10 @@ void write_checkpoint(const fs::path& path, const Trainer& trainer, std::uint64_
 }
 
 CheckpointInfo read_checkpoint(const fs::path& path, Trainer& trainer) {
-  refuse_directory("cannot read checkpoint", path);  // it would read as a truncated checkpoint
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw_io_error("cannot read checkpoint", path);
+  InputFile in(path, kCheckpointInput);
   std::uint32_t crc = 0;
   auto read = [&](void* p, std::size_t n) {
-    if (!in.read(static_cast<char*>(p), static_cast<std::streamsize>(n))) {
-      throw std::runtime_error("corrupt checkpoint '" + path.string() + "': truncated");
-    }
+    if (in.read(p, n) != n) throw std::runtime_error("corrupt checkpoint '" + path.string() + "': truncated");
     crc = fw::crc32_update(crc, static_cast<const std::uint8_t*>(p), n);
   };
   CheckpointHeader h{};
@@ -436,9 +468,10 @@ CheckpointInfo read_checkpoint(const fs::path& path, Trainer& trainer) {
   }
   const std::uint32_t computed = crc;
   std::uint32_t stored = 0;
-  if (!in.read(reinterpret_cast<char*>(&stored), sizeof stored)) throw std::runtime_error("corrupt " + where + ": truncated");
+  if (in.read(&stored, sizeof stored) != sizeof stored) throw std::runtime_error("corrupt " + where + ": truncated");
   if (stored != computed) throw std::runtime_error("corrupt " + where + ": CRC mismatch");
-  if (in.peek() != std::char_traits<char>::eof()) throw std::runtime_error("corrupt " + where + ": trailing bytes");
+  char extra = 0;
+  if (in.read(&extra, 1) != 0) throw std::runtime_error("corrupt " + where + ": trailing bytes");
   trainer.set_rng_states(states);
   return {h.episodes, h.csv_bytes};
 }
@@ -524,17 +557,41 @@ class Progress {
   std::vector<EpisodeRecord> window_;
 };
 
-const char* const kRunFiles[] = {"episodes.csv", "config.json", "checkpoint", "summary.json", "checkpoint.tmp",
-                                 "summary.json.tmp", "config.json.tmp"};
+const char* const kRunFiles[] = {"episodes.csv", "config.json", "checkpoint", "summary.json"};
+// What AtomicFile leaves of them when the process is killed between creating and renaming one.
+const char* const kTemporaryFiles[] = {"checkpoint.tmp", "summary.json.tmp", "config.json.tmp"};
+
+// Empty, or holding nothing but lander's own temporary files (a run killed in its first
+// milliseconds leaves config.json.tmp): a fresh run may start there.
+bool holds_no_run(const fs::path& dir) {
+  for (const fs::directory_entry& e : fs::directory_iterator(dir)) {
+    const std::string name = e.path().filename().string();
+    const bool temporary = std::any_of(std::begin(kTemporaryFiles), std::end(kTemporaryFiles),
+                                       [&name](const char* t) { return name == t; });
+    if (!temporary || !e.is_regular_file() || e.is_symlink()) return false;
+  }
+  return true;
+}
 
 }  // namespace
 
 TrainOptions load_run_options(const fs::path& dir) {
-  return options_from_config_json(read_text_file(dir / "config.json"));
+  // No config.json is no run, not a read error: a run killed in its first milliseconds leaves at
+  // most config.json.tmp.
+  std::error_code ec;
+  if (!fs::exists(fs::symlink_status(dir / "config.json", ec))) {
+    throw std::runtime_error("'" + dir.string() + "' holds no run (no config.json)");
+  }
+  return options_from_config_json(read_text_file(dir / "config.json", kConfigInput));
 }
 
 RunResult train_to_directory(const TrainOptions& options, const fs::path& dir, RunMode mode, bool quiet) {
   validate(options);
+  // SIGINT/SIGTERM from here on: finish the episodes in flight, checkpoint, exit. The scope begins
+  // before the run directory is read or written; before it a signal ends the process, or waits for
+  // the scope (StopSignals::install_early). A file-size limit must give EFBIG from write(), not
+  // kill the process.
+  const StopSignals signals(/*ignore_file_size_signal=*/true);
   const auto t0 = std::chrono::steady_clock::now();
   const bool exists = fs::exists(dir);
   if (exists && !fs::is_directory(dir)) throw std::runtime_error("'" + dir.string() + "' exists and is not a directory");
@@ -544,12 +601,15 @@ RunResult train_to_directory(const TrainOptions& options, const fs::path& dir, R
   }
   const std::string not_empty = "run directory '" + dir.string() +
                                 "' is not empty: use --resume to continue it or --force to overwrite it";
-  if (mode == RunMode::fresh && exists && !fs::is_empty(dir)) throw std::runtime_error(not_empty);
+  if (mode == RunMode::fresh && exists && !holds_no_run(dir)) throw std::runtime_error(not_empty);
   fs::create_directories(dir);
   // Two trainers in one directory would interleave their rows and checkpoints. The directory itself
   // is locked (no lock file), and everything below is decided under the lock.
   const ExclusiveLock lock(dir, "run directory '" + dir.string() + "' is in use by another `lander train`");
-  if (mode == RunMode::fresh && !fs::is_empty(dir)) throw std::runtime_error(not_empty);
+  if (mode == RunMode::fresh && !holds_no_run(dir)) throw std::runtime_error(not_empty);
+  if (mode != RunMode::resume) {
+    for (const char* f : kTemporaryFiles) fs::remove(dir / f);
+  }
   if (mode == RunMode::force) {
     for (const char* f : kRunFiles) fs::remove(dir / f);
   }
@@ -571,20 +631,25 @@ RunResult train_to_directory(const TrainOptions& options, const fs::path& dir, R
   if (resume) {
     const CheckpointInfo info = read_checkpoint(checkpoint, trainer);
     csv_bytes = info.csv_bytes;
+    // Only the rows the checkpoint covers are read: those written after it are dropped, and the
+    // resumed run writes them again.
     const fs::path csv_path = dir / "episodes.csv";
-    const std::string csv = read_text_file(csv_path);
-    if (csv.size() < csv_bytes) throw std::runtime_error(csv_path.string() + " is shorter than its checkpoint says");
-    // Rows written after the checkpoint are dropped: the resumed run writes them again.
-    trainer.restore_records(parse_episodes_csv(csv.substr(0, csv_bytes), info.episodes));
+    InputFile log_in(csv_path, kEpisodeLogInput);
+    const auto shorter = [&](std::uint64_t size) {
+      return std::runtime_error(csv_path.string() + ": " + std::to_string(size) + " bytes, fewer than the " +
+                                std::to_string(csv_bytes) + " its checkpoint covers");
+    };
+    if (log_in.size() < csv_bytes) throw shorter(log_in.size());
+    std::string csv(csv_bytes, '\0');
+    const std::size_t got = log_in.read(csv.data(), csv.size());
+    if (got < csv.size()) throw shorter(got);
+    trainer.restore_records(parse_episodes_csv(csv, info.episodes, csv_path.string()));
   }
   if (mode == RunMode::resume) fs::remove(dir / "summary.json");  // no longer finished
   write_file_atomically(dir / "config.json", config_json(options));
   EpisodeLog log(dir / "episodes.csv", csv_bytes, !resume);
   const std::uint64_t decisions_before = trainer.decisions();
   Progress progress(options.episodes, trainer.episodes_done(), quiet);
-  // SIGINT/SIGTERM: finish the episodes in flight, checkpoint, exit. A file-size limit must give
-  // EFBIG from write(), not kill the process.
-  const StopSignals signals(/*ignore_file_size_signal=*/true);
   RunResult result;
   while (trainer.episodes_done() < options.episodes) {
     const std::uint64_t every = options.checkpoint_every;

@@ -9,9 +9,11 @@
 #include <functional>
 #include <memory>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "lander/learn/actor_critic.hpp"
+#include "lander/learn/files.hpp"
 
 namespace lander::learn {
 
@@ -30,6 +32,12 @@ inline constexpr int kMaxWorkers = 64;
 inline constexpr std::uint64_t kMaxEpisodes = 1'000'000'000;
 inline constexpr int kMaxTrainHashBits = 26;  // 2^26 rows is 2.5 GiB
 inline constexpr std::uint64_t kSummaryWindow = 2000;
+
+// A run directory's files as inputs: lander wrote them, so they are regular files (a FIFO there
+// would hang a resume); config.json is well under a KiB, the others are bounded by what they hold.
+inline constexpr InputKind kConfigInput{"a run's config.json", 1 << 20, true};
+inline constexpr InputKind kCheckpointInput{"a run's checkpoint", ~std::uint64_t{0}, true};
+inline constexpr InputKind kEpisodeLogInput{"a run's episodes.csv", ~std::uint64_t{0}, true};
 
 // Throws std::invalid_argument naming the offending option.
 void validate(const TrainOptions& options);
@@ -88,7 +96,13 @@ class Trainer {
 // exact returns).
 inline constexpr const char* kEpisodesHeader = "episode,return,outcome,decisions,final_x,peak_impact,fuel\n";
 std::string episode_row(std::uint64_t number, const EpisodeRecord& r);
-std::vector<EpisodeRecord> parse_episodes_csv(const std::string& text, std::uint64_t expected);  // throws
+// One row as episode_row() writes it: seven fields, finite numbers, a known outcome. Returns nullptr,
+// or what is wrong ("bad return").
+const char* parse_episode_row(std::string_view line, std::uint64_t& number, EpisodeRecord& r);
+// The rows of a log that must hold `expected` episodes. Throws std::runtime_error naming `name` and
+// what is wrong: "NAME: row N (line N+1): bad return".
+std::vector<EpisodeRecord> parse_episodes_csv(const std::string& text, std::uint64_t expected,
+                                              const std::string& name = "episodes.csv");
 
 // Checkpoint: the parameter table, every worker's random state, the episode count and how much of
 // episodes.csv belongs to it, behind a CRC-32. Written atomically; read back streaming (the table is
