@@ -256,13 +256,7 @@ int main(int argc, char** argv) {
   };
   try {
     app.parse(argc, argv);
-  } catch (const CLI::CallForHelp& e) {
-    const int status = app.exit(e);
-    return status != 0 ? status : output_written();
-  } catch (const CLI::CallForAllHelp& e) {
-    const int status = app.exit(e);
-    return status != 0 ? status : output_written();
-  } catch (const CLI::CallForVersion& e) {
+  } catch (const CLI::Success& e) {  // --help or --version: app.exit prints the one it is
     const int status = app.exit(e);
     return status != 0 ? status : output_written();
   } catch (const CLI::ParseError& e) {
