@@ -1,12 +1,15 @@
 // Test support for the tests that run the `lander` executable: a scratch directory removed at the
-// end, and a shell command line run with its stdout, stderr and exit status captured.
+// end, a small tmpfs (a full disk), and a shell command line run with its stdout, stderr and exit
+// status captured.
 #pragma once
+#include <sys/mount.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <cstdlib>
 #include <filesystem>
 #include <string>
+#include <utility>
 
 #include "lander/learn/experiment.hpp"
 #include "lander/learn/files.hpp"
@@ -26,6 +29,20 @@ struct TempDir {
   }
   TempDir(const TempDir&) = delete;
   TempDir& operator=(const TempDir&) = delete;
+};
+
+// A tmpfs of `size` (mount's size=, e.g. "600k") on the existing directory `at`, unmounted at the
+// end: a disk that fills up. Mounting needs root; `mounted` says whether it happened.
+struct MountedTmpfs {
+  std::filesystem::path at;
+  bool mounted;
+  MountedTmpfs(std::filesystem::path dir, const std::string& size)
+      : at(std::move(dir)), mounted(::geteuid() == 0 && ::mount("tmpfs", at.c_str(), "tmpfs", 0, ("size=" + size).c_str()) == 0) {}
+  ~MountedTmpfs() {
+    if (mounted) ::umount2(at.c_str(), MNT_DETACH);
+  }
+  MountedTmpfs(const MountedTmpfs&) = delete;
+  MountedTmpfs& operator=(const MountedTmpfs&) = delete;
 };
 
 struct Ran {

@@ -5,7 +5,6 @@
 // previous checkpoint intact and resumable.
 #include <catch2/catch.hpp>
 #include <fcntl.h>
-#include <sys/mount.h>
 #include <sys/resource.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
@@ -24,6 +23,7 @@
 #include <thread>
 #include <vector>
 
+#include "command_runner.hpp"
 #include "lander/fw/rng.hpp"
 #include "lander/learn/files.hpp"
 #include "lander/learn/trainer.hpp"
@@ -357,14 +357,11 @@ TEST_CASE("a full tmpfs: a clear error, the previous checkpoint intact and resum
   fs::create_directories(mnt);
   // 600 KiB: room for one checkpoint of 2^14 rows (320 KiB) and the log, not for the next
   // checkpoint's temporary file beside it.
-  if (::geteuid() != 0 || ::mount("tmpfs", mnt.c_str(), "tmpfs", 0, "size=600k") != 0) {
+  const test::MountedTmpfs tmpfs(mnt, "600k");
+  if (!tmpfs.mounted) {
     WARN("skipped: mounting a tmpfs needs root (the file-size limit tests cover the same path)");
     return;
   }
-  struct Unmount {
-    fs::path p;
-    ~Unmount() { ::umount2(p.c_str(), MNT_DETACH); }
-  } unmount{mnt};
   const fs::path dir = mnt / "run";
   REQUIRE(run(train_args(ref, 1200, 14, 300), scratch.log("ref")).code == 0);
   const Result r = run(train_args(dir, 1200, 14, 300), scratch.log("tmpfs"));

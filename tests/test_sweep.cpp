@@ -1,7 +1,6 @@
 // Experiments, sweeps and reports (SPEC 5): the experiment parser, the statistics, the report on
 // synthetic runs with known means and variances, and one tiny sweep run three ways (locally, through
 // GNU parallel, through a private single-node Slurm) with identical runs and reports.
-#include <sys/mount.h>
 #include <sys/statvfs.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -1103,15 +1102,12 @@ TEST_CASE("a full tmpfs: replay and report keep the old pictures and leave no te
   if (!have_gnuplot(tmp.path)) return;
   const fs::path mnt = tmp.path / "mnt";
   fs::create_directories(mnt);
-  if (::geteuid() != 0 || ::mount("tmpfs", mnt.c_str(), "tmpfs", 0, "size=2m") != 0) {
+  const test::MountedTmpfs tmpfs(mnt, "2m");
+  if (!tmpfs.mounted) {
     std::cout << "lander-test-skip: mounting a tmpfs needs root (the cut-short gnuplot test covers the same path)" << std::endl;
     WARN("skipped: mounting a tmpfs needs root");
     return;
   }
-  struct Unmount {
-    fs::path p;
-    ~Unmount() { ::umount2(p.c_str(), MNT_DETACH); }
-  } unmount{mnt};
   // Everything but 16 KiB taken: room for the report's small tables and scripts, not for a picture.
   const auto fill = [&mnt] {
     struct statvfs st {};
