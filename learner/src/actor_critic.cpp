@@ -8,6 +8,9 @@
 #include <new>
 
 #include <sys/mman.h>
+#if defined(__x86_64__)
+#include <cpuid.h>
+#endif
 
 namespace lander::learn {
 
@@ -29,6 +32,32 @@ Simd detected_simd() {
 #endif
 }
 std::atomic<Simd> chosen_simd{detected_simd()};
+
+bool cpu_has_prefetchw() {
+#if defined(__x86_64__)
+  unsigned a = 0, b = 0, c = 0, d = 0;
+  return __get_cpuid(0x80000001u, &a, &b, &c, &d) != 0 && (c & bit_PRFCHW) != 0;
+#else
+  return false;
+#endif
+}
+
+// A line that is read and then written while another core may hold a copy (Hogwild workers share
+// rows) costs two coherence requests after a read prefetch: the line, then its ownership. x86-64's
+// PREFETCHW asks for ownership at once: two Hogwild workers made 1.14x (median) the decisions per
+// second of read prefetches (docs/training.md). One worker keeps the compiler's write prefetch,
+// which on x86-64 without -mprfchw is a read prefetch.
+void prefetch_rows_for_write(const ParamRow* table, const std::uint32_t* rows, const std::uint32_t* positions,
+                             std::uint32_t n, bool prefetchw) {
+#if defined(__x86_64__)
+  if (prefetchw) {
+    for (std::uint32_t i = 0; i < n; ++i) asm("prefetchw %0" : : "m"(*reinterpret_cast<const char*>(table + rows[positions[i]])));
+    return;
+  }
+#endif
+  (void)prefetchw;
+  for (std::uint32_t i = 0; i < n; ++i) __builtin_prefetch(table + rows[positions[i]], 1);
+}
 }  // namespace
 
 Simd simd() { return chosen_simd.load(std::memory_order_relaxed); }
@@ -216,13 +245,14 @@ template void TraceQueue::apply<PlainAccess>(ParamRow*, double, double, double) 
 template void TraceQueue::apply<SharedAccess>(ParamRow*, double, double, double) const;
 template void TraceQueue::apply_reference<PlainAccess>(ParamRow*, double, double, double) const;
 
-DeferredTrace::DeferredTrace(const TileCoder& coder)
+DeferredTrace::DeferredTrace(const TileCoder& coder, bool shared)
     : layout_(&coder.layout()),
       weights_(&coder.weights()),
       active_(coder.active()),
       capacity_(static_cast<std::uint32_t>(coder.layout().trace_capacity)),
       slots_(capacity_ + 1),
       avx2_(simd() == Simd::avx2),
+      prefetchw_(shared && cpu_has_prefetchw()),
       position_weight_(coder.feature_weights()),
       decay_power_(decay_powers(coder.layout())),
       states_(static_cast<std::size_t>(slots_) * active_),
@@ -325,6 +355,10 @@ std::uint32_t DeferredTrace::changed_positions(const std::uint32_t* x, const std
   return n;
 }
 
+void DeferredTrace::prefetch_changed_for_write(const ParamRow* table, const std::uint32_t* x, std::uint32_t n) const {
+  prefetch_rows_for_write(table, x, changed_.data(), n, prefetchw_);
+}
+
 void DeferredTrace::enter(const ParamRow* table) {
   if (avx2_) {
     enter_rows_avx2(table);
@@ -341,8 +375,8 @@ void DeferredTrace::enter_rows(const ParamRow* table) {
   // Runs start where the row differs from the previous state (everywhere in the first).
   const std::uint32_t n = changed_positions(x, seq == first_ ? nullptr : state(seq - 1));
   // Only those rows are cold: the others were read for the previous state. Their misses overlap
-  // the bookkeeping below.
-  for (std::uint32_t i = 0; i < n; ++i) __builtin_prefetch(table + x[changed_[i]]);
+  // the bookkeeping below, which writes their run counts.
+  prefetch_changed_for_write(table, x, n);
   const bool counts_apart = !counts_in_rows();
   for (std::uint32_t i = 0; i < n; ++i) {
     if (counts_apart && i + kOwnerAhead < n) __builtin_prefetch(&run_count(x[changed_[i + kOwnerAhead]]), 1);
@@ -440,7 +474,7 @@ void DeferredTrace::evict_if_full(ParamRow* table) {
   // The runs that end at the oldest state (its row differs in the next one, if any) are the cold
   // rows and counts: fetch them all first; the write finds the other rows in cache.
   const std::uint32_t n = changed_positions(old, first_ + 1 < entered_ ? state(first_ + 1) : nullptr);
-  for (std::uint32_t i = 0; i < n; ++i) __builtin_prefetch(table + old[changed_[i]], 1);
+  prefetch_changed_for_write(table, old, n);
   if (!counts_in_rows()) {
     for (std::uint32_t i = 0; i < n; ++i) __builtin_prefetch(&run_count(old[changed_[i]]), 1);
   }
@@ -531,7 +565,7 @@ Agent<Access>::Agent(const TileCoder& coder, ParamRow* table, const AgentOptions
       rcs_(rcs_bounds()),
       rng_(seed),
       queue_(coder.layout(), coder.weights()),
-      deferred_(coder),
+      deferred_(coder, std::is_same_v<Access, SharedAccess>),
       scheme_(Scheme::queue),
       worker_(worker),
       current_(coder.active()),

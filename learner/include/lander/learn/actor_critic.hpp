@@ -299,7 +299,8 @@ class TraceQueue {
 // queue, L decisions late. Storage is allocated once; a decision touches no heap.
 class DeferredTrace {
  public:
-  explicit DeferredTrace(const TileCoder& coder);
+  // shared: Hogwild workers share the table (its rows are then fetched for writing with PREFETCHW).
+  DeferredTrace(const TileCoder& coder, bool shared);
   // Worth using when the table dwarfs the window (shared rows stay rare and their list short).
   static bool suitable(const fw::Layout& layout);
   // Where the per-row run counts live: in the table's rows (slot 0 or 1 of kRowRunSlots) or, for
@@ -342,6 +343,8 @@ class DeferredTrace {
   }
   // Lists in changed_ the positions where x's row differs from other's (all of them if null).
   std::uint32_t changed_positions(const std::uint32_t* x, const std::uint32_t* other);
+  // Fetches the rows x[changed_[0..n)], which are about to be written, for writing.
+  void prefetch_changed_for_write(const ParamRow* table, const std::uint32_t* x, std::uint32_t n) const;
   void add_run(std::uint32_t row, std::uint32_t position);
   void remove_run(std::uint32_t row, std::uint32_t position);
   // Writes queued state seq; reset_run_ends: and resets the run counts of the runs ending there.
@@ -359,6 +362,7 @@ class DeferredTrace {
   std::uint32_t capacity_;  // L
   std::uint32_t slots_;     // L + 1: the queue and the incoming state
   bool avx2_;               // simd() when constructed
+  bool prefetchw_;          // shared and the CPU has PREFETCHW (see prefetch_rows_for_write)
   std::vector<double> position_weight_;
   std::vector<double> decay_power_;
   std::vector<std::uint32_t> states_;                         // slots x active
