@@ -10,6 +10,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <csignal>
 #include <cstring>
 #include <filesystem>
@@ -322,6 +323,32 @@ TEST_CASE("bench learner --independent runs one-worker trainers side by side, ea
   CHECK(both["decisions"].get<std::uint64_t>() ==
         first["decisions"].get<std::uint64_t>() + second["decisions"].get<std::uint64_t>());
   CHECK(run("--episodes 11 --seed 3 --independent")["decisions"] == first["decisions"]);
+}
+
+TEST_CASE("bench learner --scaling puts a round of one worker before each round of K, and reports their ratios") {
+  const test::TempDir dir("cli-bench-scaling");
+  const Ran r = run_lander("bench learner --episodes 20 --repeat 3 --seed 3 --workers 2 --scaling", dir);
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  const nlohmann::json j = last_json(r);
+  CHECK(j["scaling"] == true);
+  CHECK(j["workers"] == 2);
+  CHECK(j["one_worker_decisions_per_second"].get<double>() > 0);
+  REQUIRE(j["ratios"].size() == 3);
+  std::vector<double> ratios;
+  for (const auto& x : j["ratios"]) ratios.push_back(x.get<double>());
+  for (double x : ratios) CHECK(x > 0);
+  std::sort(ratios.begin(), ratios.end());
+  CHECK(j["median_ratio"].get<double>() == ratios[1]);
+  // Without it, the line says so and has none of the comparison's keys; one worker has nothing to
+  // compare with.
+  const Ran plain = run_lander("bench learner --episodes 20 --repeat 1 --seed 3 --workers 2", dir);
+  REQUIRE(plain.status == 0);
+  CHECK(last_json(plain)["scaling"] == false);
+  for (const char* key : {"ratios", "median_ratio", "one_worker_decisions_per_second"}) CHECK(!last_json(plain).contains(key));
+  require_one_line_error(run_lander("bench learner --episodes 20 --scaling", dir),
+                         "--scaling: compares --workers K, 2 or more, with one worker");
+  require_one_line_error(run_lander("bench sim --scaling", dir), "--scaling applies to `bench learner`, not to `bench sim`");
 }
 
 TEST_CASE("bench cores times a cache line's round trip between two threads, and needs two CPUs") {

@@ -63,17 +63,67 @@ void bench_sim(int repeat) {
   std::printf("%s\n", j.str().c_str());
 }
 
-// Decisions per second of the learner on a fixed, seeded workload (paper settings by default):
-// `episodes` episodes from a fresh table, or, with pretrain > 0, from the table one worker has
-// learned in `pretrain` episodes (untimed): late training, where a 20,000-episode run spends most
-// of its decisions, differs from the first episodes (short crashes, fast-moving states).
+// One timed round of the learner on a fixed, seeded workload (paper settings): `episodes` episodes
+// from a fresh table, or from `learned`'s table when given. independent: instead of `workers`
+// Hogwild workers on one table, as many one-worker trainers on tables of their own (seeds seed,
+// seed + 1, ...), the episodes split between them, each in its own thread: what the machine gives
+// this code when nothing is shared, the ceiling of the Hogwild ratio. Its decisions per second are
+// the sum of the trainers' own rates.
+struct LearnerRound {
+  double decisions_per_second;
+  double seconds;  // until the last trainer is done
+  std::uint64_t decisions;
+};
+LearnerRound time_learner_round(std::uint64_t episodes, int workers, std::uint64_t seed, bool independent,
+                                const learn::Trainer* learned) {
+  const int trainers = independent ? workers : 1;
+  std::vector<std::unique_ptr<learn::Trainer>> ts;
+  std::vector<std::uint64_t> share;
+  for (int k = 0; k < trainers; ++k) {
+    learn::TrainOptions o;
+    // Equal shares, the first `episodes % trainers` one larger: they add up to `episodes`.
+    share.push_back(episodes / static_cast<std::uint64_t>(trainers) +
+                    (static_cast<std::uint64_t>(k) < episodes % static_cast<std::uint64_t>(trainers) ? 1 : 0));
+    o.episodes = std::max<std::uint64_t>(share.back(), 1);
+    o.workers = independent ? 1 : workers;
+    o.seed = seed + static_cast<std::uint64_t>(k);
+    ts.push_back(std::make_unique<learn::Trainer>(o));  // allocation and initialisation are not timed
+    if (learned != nullptr) {  // rows whole: between episodes their run counts are empty
+      std::memcpy(ts.back()->table().data(), learned->table().data(), sizeof(learn::ParamRow) * ts.back()->table().size());
+    }
+  }
+  // Each trainer's own rate, summed: Hogwild workers take episodes as they come free, so a
+  // trainer on a core the host slows does not hold the others up either.
+  std::vector<double> rate(ts.size());
+  const auto t0 = Clock::now();
+  const auto train = [&](std::size_t k) {
+    const auto start = Clock::now();
+    ts[k]->run_until(share[k]);
+    const double s = seconds_since(start);
+    rate[k] = ts[k]->decisions() == 0 ? 0.0 : static_cast<double>(ts[k]->decisions()) / s;  // no share: no rate
+  };
+  if (ts.size() == 1) {
+    train(0);
+  } else {
+    std::vector<std::thread> threads;
+    for (std::size_t k = 0; k < ts.size(); ++k) threads.emplace_back(train, k);
+    for (auto& t : threads) t.join();
+  }
+  LearnerRound round{std::accumulate(rate.begin(), rate.end(), 0.0), seconds_since(t0), 0};
+  for (const auto& t : ts) round.decisions += t->decisions();
+  return round;
+}
+
+// Decisions per second of the learner: the median of `repeat` rounds (see time_learner_round).
+// pretrain > 0: from the table one worker has learned in `pretrain` episodes (untimed): late
+// training, where a 20,000-episode run spends most of its decisions, differs from the first
+// episodes (short crashes, fast-moving states).
 // simd: "auto" (what the CPU has), "baseline" or "avx2" (the learner's hot loops; the same results).
-// independent: instead of `workers` Hogwild workers on one table, as many one-worker trainers on
-// tables of their own (seeds seed, seed + 1, ...), the episodes split between them, each in its own
-// thread: what the machine gives this code when nothing is shared, the ceiling of the Hogwild ratio.
-// Its decisions per second are the sum of the trainers' own rates.
+// scaling: each round is preceded by a round of one worker on the same workload, and the line adds
+// each round's ratio and their median. The machine's speed drifts by a third from one minute to the
+// next here, so a ratio is only meaningful between runs this close together.
 void bench_learner(int repeat, std::uint64_t episodes, int workers, std::uint64_t seed, std::uint64_t pretrain,
-                   const std::string& simd, bool independent) {
+                   const std::string& simd, bool independent, bool scaling) {
   if (simd != "auto") {
     const learn::Simd wanted = simd == "avx2" ? learn::Simd::avx2 : learn::Simd::baseline;
     learn::set_simd(wanted);
@@ -87,56 +137,27 @@ void bench_learner(int repeat, std::uint64_t episodes, int workers, std::uint64_
     learned = std::make_unique<learn::Trainer>(o);
     learned->run_until(pretrain);
   }
-  std::vector<double> dps, secs;
+  std::vector<double> dps, secs, one_worker, ratios;
   std::uint64_t decisions = 0;
-  const int trainers = independent ? workers : 1;
   for (int r = 0; r < repeat; ++r) {
-    std::vector<std::unique_ptr<learn::Trainer>> ts;
-    std::vector<std::uint64_t> share;
-    for (int k = 0; k < trainers; ++k) {
-      learn::TrainOptions o;
-      // Equal shares, the first `episodes % trainers` one larger: they add up to `episodes`.
-      share.push_back(episodes / static_cast<std::uint64_t>(trainers) +
-                      (static_cast<std::uint64_t>(k) < episodes % static_cast<std::uint64_t>(trainers) ? 1 : 0));
-      o.episodes = std::max<std::uint64_t>(share.back(), 1);
-      o.workers = independent ? 1 : workers;
-      o.seed = seed + static_cast<std::uint64_t>(k);
-      ts.push_back(std::make_unique<learn::Trainer>(o));  // allocation and initialisation are not timed
-      if (learned) {  // rows whole: between episodes their run counts are empty
-        std::memcpy(ts.back()->table().data(), learned->table().data(),
-                    sizeof(learn::ParamRow) * ts.back()->table().size());
-      }
-    }
-    // Each trainer's own rate, summed: Hogwild workers take episodes as they come free, so a
-    // trainer on a core the host slows does not hold the others up either.
-    std::vector<double> rate(ts.size());
-    const auto t0 = Clock::now();
-    const auto train = [&](std::size_t k) {
-      const auto start = Clock::now();
-      ts[k]->run_until(share[k]);
-      const double s = seconds_since(start);
-      rate[k] = ts[k]->decisions() == 0 ? 0.0 : static_cast<double>(ts[k]->decisions()) / s;  // no share: no rate
-    };
-    if (ts.size() == 1) {
-      train(0);
-    } else {
-      std::vector<std::thread> threads;
-      for (std::size_t k = 0; k < ts.size(); ++k) threads.emplace_back(train, k);
-      for (auto& t : threads) t.join();
-    }
-    secs.push_back(seconds_since(t0));  // until the last trainer is done
-    decisions = 0;
-    for (const auto& t : ts) decisions += t->decisions();
-    dps.push_back(std::accumulate(rate.begin(), rate.end(), 0.0));  // one trainer: its decisions / its time
+    if (scaling) one_worker.push_back(time_learner_round(episodes, 1, seed, false, learned.get()).decisions_per_second);
+    const LearnerRound round = time_learner_round(episodes, workers, seed, independent, learned.get());
+    dps.push_back(round.decisions_per_second);  // one trainer: its decisions / its time
+    secs.push_back(round.seconds);
+    decisions = round.decisions;
+    if (scaling) ratios.push_back(round.decisions_per_second / one_worker.back());
   }
   learn::JsonLine j;
   j.add("bench", "learner").add("episodes", episodes).add("pretrain", pretrain).add("workers", workers)
-      .add("independent", independent)
+      .add("independent", independent).add("scaling", scaling)
       .add("simd", learn::simd() == learn::Simd::avx2 ? "avx2" : "baseline")
       .add("seed", seed).add("repeat", repeat).add("decisions", decisions).add("median_seconds", median(secs))
       .add("decisions_per_second", median(dps))
       .add("min_decisions_per_second", *std::min_element(dps.begin(), dps.end()))
       .add("max_decisions_per_second", *std::max_element(dps.begin(), dps.end()));
+  if (scaling) {
+    j.add("one_worker_decisions_per_second", median(one_worker)).add("ratios", ratios).add("median_ratio", median(ratios));
+  }
   std::printf("%s\n", j.str().c_str());
 }
 
@@ -287,7 +308,7 @@ void register_bench(CLI::App& app) {
     std::uint64_t pretrain = 0;
     std::uint64_t steps = 1000000;
     std::string policy, dtype = "f32", simd = "auto";
-    bool independent = false, stochastic = false;
+    bool independent = false, scaling = false, stochastic = false;
   };
   auto a = std::make_shared<Args>();
   CLI::App* cmd = app.add_subcommand("bench", "Time a fixed workload: sim, learner, controller, cores");
@@ -307,6 +328,8 @@ void register_bench(CLI::App& app) {
       ->check(CLI::IsMember({"auto", "baseline", "avx2"}))->capture_default_str();
   cmd->add_flag("--independent", a->independent,
                 "learner: the workers as one-worker trainers on tables of their own, the episodes split (the machine's scaling)");
+  cmd->add_flag("--scaling", a->scaling,
+                "learner: before each round of --workers K (2 or more), a round of one worker: adds each round's ratio and their median");
   cmd->callback([a, cmd] {
     // An option of another kind would be ignored without a word (`bench sim --steps 1000` timed its
     // fixed 2,000,000 steps): refuse it.
@@ -318,7 +341,8 @@ void register_bench(CLI::App& app) {
                             {"--dtype", {"controller"}},           {"--stochastic", {"controller"}},
                             {"--repeat", {"sim", "learner", "cores"}}, {"--episodes", {"learner"}},
                             {"--workers", {"learner"}},       {"--seed", {"learner"}},        {"--pretrain", {"learner"}},
-                            {"--simd", {"learner"}},          {"--independent", {"learner"}}};
+                            {"--simd", {"learner"}},          {"--independent", {"learner"}},
+                            {"--scaling", {"learner"}}};
     for (const Scope& s : scopes) {
       if (cmd->count(s.option) == 0 || std::find(s.kinds.begin(), s.kinds.end(), a->kind) != s.kinds.end()) continue;
       std::string kinds;
@@ -329,7 +353,10 @@ void register_bench(CLI::App& app) {
     // A given policy has its own weight type: --dtype would be ignored.
     if (cmd->count("--dtype") && !a->policy.empty()) throw UsageError("--dtype: chooses the default policy's type; --policy has its own");
     if (a->kind == "sim") bench_sim(a->repeat);
-    if (a->kind == "learner") bench_learner(a->repeat, a->episodes, a->workers, a->seed, a->pretrain, a->simd, a->independent);
+    if (a->scaling && a->workers < 2) throw UsageError("--scaling: compares --workers K, 2 or more, with one worker");
+    if (a->kind == "learner") {
+      bench_learner(a->repeat, a->episodes, a->workers, a->seed, a->pretrain, a->simd, a->independent, a->scaling);
+    }
     if (a->kind == "controller") bench_controller(a->steps, a->policy, a->dtype, a->stochastic);
     if (a->kind == "cores") bench_cores(a->repeat, a->steps);
   });
