@@ -212,28 +212,32 @@ struct SharedAccess {
 #if LANDER_HOGWILD_SSE
 struct SharedAccessVex {
   [[gnu::target("avx2")]] static std::array<double, kParamCount> load_row(const ParamRow& row) {
-    const __m256d four = _mm256_cvtps_pd(load4(row.p));
+    const __m256d four = load4(row.p);
     return {four[0], four[1], four[2], four[3], load1(row.p[4])};
   }
   [[gnu::target("avx2")]] static void add_row(ParamRow& row, const double* step) {
-    const __m256d four = _mm256_add_pd(_mm256_cvtps_pd(load4(row.p)), _mm256_loadu_pd(step));
+    const __m256d four = _mm256_add_pd(load4(row.p), _mm256_loadu_pd(step));
     store4(row.p, _mm256_cvtpd_ps(four));
     store1(row.p[4], static_cast<Weight>(load1(row.p[4]) + step[4]));
   }
 
  private:
   using Four = Weight[4];
-  [[gnu::target("avx2")]] static __m128 load4(const Weight* at) {
-    __m128 v;
-    asm volatile("vmovaps %1, %0" : "=x"(v) : "m"(*reinterpret_cast<const Four*>(at)));
+  // The loads convert as they read (one instruction instead of a move and a conversion): the same
+  // 16- and 4-byte reads, so each weight is still read in one piece.
+  [[gnu::target("avx2")]] static __m256d load4(const Weight* at) {
+    __m256d v;
+    asm volatile("vcvtps2pd %1, %0" : "=x"(v) : "m"(*reinterpret_cast<const Four*>(at)));
     return v;
   }
   [[gnu::target("avx2")]] static void store4(Weight* at, __m128 v) {
     asm volatile("vmovaps %1, %0" : "=m"(*reinterpret_cast<Four*>(at)) : "x"(v));
   }
-  [[gnu::target("avx2")]] static Weight load1(const Weight& x) {
-    Weight v;
-    asm volatile("vmovss %1, %0" : "=x"(v) : "m"(x));
+  [[gnu::target("avx2")]] static double load1(const Weight& x) {
+    // vcvtss2sd merges into the upper half of its second operand: a zero register, which no
+    // earlier instruction writes, so the conversion waits on nothing but the load.
+    double v;
+    asm volatile("vcvtss2sd %1, %2, %0" : "=x"(v) : "m"(x), "x"(_mm_setzero_pd()));
     return v;
   }
   [[gnu::target("avx2")]] static void store1(Weight& x, Weight v) {
