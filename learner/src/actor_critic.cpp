@@ -259,7 +259,7 @@ DeferredTrace::DeferredTrace(const TileCoder& coder, bool shared)
       scales_(slots_),
       coefficient_(slots_),
       overlap_(slots_),
-      changed_(active_) {}
+      changed_(active_ + 8) {}  // list_changes_avx2 stores eight at a time
 
 bool DeferredTrace::suitable(const fw::Layout& layout) {
   const std::uint64_t window = (static_cast<std::uint64_t>(layout.trace_capacity) + 1) * layout.active;
@@ -342,17 +342,61 @@ void DeferredTrace::remove_run(std::uint32_t row, std::uint32_t position) {
   shared_.erase(at);
 }
 
+namespace {
+std::uint32_t list_changes(const std::uint32_t* x, const std::uint32_t* other, std::uint32_t from, std::uint32_t to,
+                           std::uint32_t* out, std::uint32_t n) {
+  for (std::uint32_t j = from; j < to; ++j) {  // branch-free: about 40 % change, unpredictably
+    out[n] = j;
+    n += x[j] != other[j] ? 1u : 0u;
+  }
+  return n;
+}
+#if defined(__x86_64__)
+// For each 8-bit mask, the lanes of its set bits, in order (the left-packing permutation).
+struct PackTable {
+  std::uint8_t lanes[256][8];
+  constexpr PackTable() : lanes{} {
+    for (int m = 0; m < 256; ++m) {
+      int k = 0;
+      for (int b = 0; b < 8; ++b)
+        if (m & (1 << b)) lanes[m][k++] = static_cast<std::uint8_t>(b);
+    }
+  }
+};
+constexpr PackTable kPackTable;
+// list_changes eight positions at a time: compare, take the mask of the differing lanes, and
+// store their positions packed to the left (out has room for 8 more than the positions).
+[[gnu::target("avx2")]] std::uint32_t list_changes_avx2(const std::uint32_t* x, const std::uint32_t* other,
+                                                        std::uint32_t active, std::uint32_t* out) {
+  std::uint32_t n = 0, j = 0;
+  __m256i positions = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+  const __m256i eight = _mm256_set1_epi32(8);
+  for (; j + 8 <= active; j += 8) {
+    const __m256i a = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(x + j));
+    const __m256i b = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(other + j));
+    const unsigned same = static_cast<unsigned>(_mm256_movemask_ps(_mm256_castsi256_ps(_mm256_cmpeq_epi32(a, b))));
+    const unsigned changed = ~same & 0xffu;
+    std::uint64_t lanes;
+    std::memcpy(&lanes, kPackTable.lanes[changed], sizeof lanes);
+    const __m256i pack = _mm256_cvtepu8_epi32(_mm_cvtsi64_si128(static_cast<long long>(lanes)));
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(out + n), _mm256_permutevar8x32_epi32(positions, pack));
+    n += static_cast<std::uint32_t>(__builtin_popcount(changed));
+    positions = _mm256_add_epi32(positions, eight);
+  }
+  return list_changes(x, other, j, active, out, n);
+}
+#endif
+}  // namespace
+
 std::uint32_t DeferredTrace::changed_positions(const std::uint32_t* x, const std::uint32_t* other) {
-  std::uint32_t n = 0;
   if (other == nullptr) {
     for (std::uint32_t j = 0; j < active_; ++j) changed_[j] = j;
     return active_;
   }
-  for (std::uint32_t j = 0; j < active_; ++j) {  // branch-free: about 30 % change, unpredictably
-    changed_[n] = j;
-    n += x[j] != other[j] ? 1u : 0u;
-  }
-  return n;
+#if defined(__x86_64__)
+  if (avx2_) return list_changes_avx2(x, other, active_, changed_.data());
+#endif
+  return list_changes(x, other, 0, active_, changed_.data(), 0);
 }
 
 void DeferredTrace::prefetch_changed_for_write(const ParamRow* table, const std::uint32_t* x, std::uint32_t n) const {
