@@ -41,23 +41,6 @@ bool cpu_has_prefetchw() {
   return false;
 #endif
 }
-
-// A line that is read and then written while another core may hold a copy (Hogwild workers share
-// rows) costs two coherence requests after a read prefetch: the line, then its ownership. x86-64's
-// PREFETCHW asks for ownership at once: two Hogwild workers made 1.14x (median) the decisions per
-// second of read prefetches (docs/training.md). One worker keeps the compiler's write prefetch,
-// which on x86-64 without -mprfchw is a read prefetch.
-void prefetch_rows_for_write(const ParamRow* table, const std::uint32_t* rows, const std::uint32_t* positions,
-                             std::uint32_t n, bool prefetchw) {
-#if defined(__x86_64__)
-  if (prefetchw) {
-    for (std::uint32_t i = 0; i < n; ++i) asm("prefetchw %0" : : "m"(*reinterpret_cast<const char*>(table + rows[positions[i]])));
-    return;
-  }
-#endif
-  (void)prefetchw;
-  for (std::uint32_t i = 0; i < n; ++i) __builtin_prefetch(table + rows[positions[i]], 1);
-}
 }  // namespace
 
 Simd simd() { return chosen_simd.load(std::memory_order_relaxed); }
@@ -399,8 +382,19 @@ std::uint32_t DeferredTrace::changed_positions(const std::uint32_t* x, const std
   return list_changes(x, other, 0, active_, changed_.data(), 0);
 }
 
+// A line that is read and then written while another core may hold a copy (Hogwild workers share
+// rows) costs two coherence requests after a read prefetch: the line, then its ownership. x86-64's
+// PREFETCHW asks for ownership at once: two Hogwild workers made 1.14x (median) the decisions per
+// second of read prefetches (docs/training.md). One worker keeps the compiler's write prefetch,
+// which on x86-64 without -mprfchw is a read prefetch.
 void DeferredTrace::prefetch_changed_for_write(const ParamRow* table, const std::uint32_t* x, std::uint32_t n) const {
-  prefetch_rows_for_write(table, x, changed_.data(), n, prefetchw_);
+#if defined(__x86_64__)
+  if (prefetchw_) {
+    for (std::uint32_t i = 0; i < n; ++i) asm("prefetchw %0" : : "m"(*reinterpret_cast<const char*>(table + x[changed_[i]])));
+    return;
+  }
+#endif
+  for (std::uint32_t i = 0; i < n; ++i) __builtin_prefetch(table + x[changed_[i]], 1);
 }
 
 void DeferredTrace::enter(const ParamRow* table) {

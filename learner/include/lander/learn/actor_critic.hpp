@@ -366,7 +366,7 @@ class DeferredTrace {
   std::uint32_t capacity_;  // L
   std::uint32_t slots_;     // L + 1: the queue and the incoming state
   bool avx2_;               // simd() when constructed
-  bool prefetchw_;          // shared and the CPU has PREFETCHW (see prefetch_rows_for_write)
+  bool prefetchw_;          // shared and the CPU has PREFETCHW (see prefetch_changed_for_write)
   std::vector<double> position_weight_;
   std::vector<double> decay_power_;
   std::vector<std::uint32_t> states_;                         // slots x active
