@@ -1097,6 +1097,28 @@ TEST_CASE("a picture gnuplot cuts short is refused: the old picture kept, no tem
   for (const std::string& name : names_in(report)) CHECK(name.find(".tmp") == std::string::npos);
 }
 
+TEST_CASE("a picture that cannot be renamed into place names that step, and leaves no temporary") {
+  TempDir tmp("rename-fails");
+  // A gnuplot that writes a whole SVG to each output (PATH.tmp) and then puts a non-empty directory
+  // where the picture is to go, so that the rename into place fails.
+  const fs::path fake = tmp.path / "fake";
+  fs::create_directories(fake);
+  write_file_atomically(fake / "gnuplot", "#!/bin/sh\nsed -n 's/^set output \"\\(.*\\)\"$/\\1/p' \"$1\" | "
+                                          "while IFS= read -r f; do printf '<svg>\\n</svg>\\n' > \"$f\"; "
+                                          "mkdir \"${f%.tmp}\" && touch \"${f%.tmp}/x\"; done\n");
+  fs::permissions(fake / "gnuplot", fs::perms::owner_all);
+  const fs::path pictures = tmp.path / "pictures", out = pictures / "a.svg";
+  fs::create_directories(pictures);
+  const Ran r = sh("PATH=" + shell_quote(fake.string()) + ":/usr/bin:/bin " +
+                       lander_cmd("replay " + shell_quote(kPolicy) + " --out " + shell_quote(out.string())),
+                   tmp.path);
+  CHECK(r.status == 1);
+  CHECK(r.out.empty());
+  CHECK(r.err == "lander: error: --out: cannot rename into place '" + out.string() + "': Is a directory\n");
+  CHECK(names_in(pictures) == std::vector<std::string>{"a.svg"});
+  CHECK(fs::is_directory(out));
+}
+
 TEST_CASE("a full tmpfs: replay and report keep the old pictures and leave no temporary (root only)", "[full-disk]") {
   TempDir tmp("full-tmpfs");
   if (!have_gnuplot(tmp.path)) return;

@@ -703,7 +703,7 @@ void draw_pictures(const GnuplotRun& run, const std::vector<fs::path>& pictures,
     if (picture_fd < 0) throw cannot_write(pictures[i], errno);
     std::string failure;
     const int commit_error = targets[i].commit(picture_fd, failure);
-    if (commit_error != 0) throw cannot_write(pictures[i], commit_error);
+    if (commit_error != 0) throw std::runtime_error(prefix + failure + ": " + std::strerror(commit_error));
     temporaries.files[i].clear();
   }
 }

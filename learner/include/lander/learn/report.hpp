@@ -83,8 +83,9 @@ struct GnuplotRun {
 // output going to stderr. gnuplot exits 0 when a full disk cuts a picture short, so each picture
 // must then be whole (a PNG's chunks run to the end of the file and end with IEND; an SVG ends with
 // </svg>); it is synced and renamed over PATH. Throws std::runtime_error: "[OPTION: ]cannot write
-// 'PATH': REASON", "[OPTION: ]gnuplot wrote an incomplete picture for 'PATH' (...)", or the
-// messages of GnuplotRun. On failure no temporary is left, and each picture is either the new one,
+// 'PATH': REASON", "[OPTION: ]gnuplot wrote an incomplete picture for 'PATH' (...)", the step of
+// OutputTarget::commit() that failed ("[OPTION: ]cannot rename into place 'PATH': REASON", ...), or
+// the messages of GnuplotRun. On failure no temporary is left, and each picture is either the new one,
 // whole, or as it was. A PATH that is a device or a FIFO (output_target()) is drawn in place.
 void draw_pictures(const GnuplotRun& run, const std::vector<std::filesystem::path>& pictures,
                    const std::function<std::string(const std::vector<std::string>& outputs)>& script);
