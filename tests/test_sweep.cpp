@@ -1,6 +1,7 @@
 // Experiments, sweeps and reports (SPEC 5): the experiment parser, the statistics, the report on
 // synthetic runs with known means and variances, and one tiny sweep run three ways (locally, through
 // GNU parallel, through a private single-node Slurm) with identical runs and reports.
+#include <sys/stat.h>
 #include <sys/statvfs.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -798,6 +799,88 @@ TEST_CASE("a sweep is resumable: finished runs are skipped, half-written ones re
   for (const ExperimentVariant& v : held.variants) CHECK(v.seeds == std::vector<std::uint64_t>{1, 2, 3});
   const std::string commands = read_text_file(dir / "commands.txt");
   CHECK(std::count(commands.begin(), commands.end(), '\n') - std::count(commands.begin(), commands.end(), '#') == 6);
+}
+
+TEST_CASE("sweep --reuse takes another sweep's finished runs of the same options and seed, whole, as it would make them") {
+  TempDir tmp("reuse");
+  const fs::path ref = tmp.path / "ref";
+  local_sweep(ref, tmp.path);
+  // Another experiment: "plain" is tiny's "truncated" under another name, "lam" is not in tiny.
+  const fs::path other = tmp.path / "other.json";
+  write_file_atomically(other, R"({"name": "other", "title": "other", "episodes": 200, "seeds": "1-3",
+    "options": {"hash_bits": 12, "checkpoint_every": 100},
+    "variants": [{"name": "plain"}, {"name": "lam", "options": {"lambda": 0.5}}]})");
+  // ref's truncated seed 2 as a run that stopped at its checkpoint: not finished, so not taken.
+  const std::vector<SweepRun> tiny_runs = sweep_runs(tiny());
+  fs::remove(ref / tiny_runs[2].relative / "summary.json");
+  REQUIRE(tiny_runs[2].relative == fs::path("runs") / "truncated" / "seed-2");
+  const std::string sweep_other = lander_cmd("sweep " + shell_quote(other.string()) + " --jobs 2 --quiet --out ");
+
+  const fs::path dir = tmp.path / "sweep";
+  Ran r = sh(sweep_other + shell_quote(dir.string()) + " --reuse " + shell_quote(ref.string()), tmp.path);
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  auto j = nlohmann::json::parse(r.out);
+  CHECK(j["reused"] == 1);
+  CHECK(j["started"] == 5);
+  CHECK(j["skipped"] == 0);
+  const fs::path taken = dir / "runs" / "plain" / "seed-1";
+  for (const char* f : {"episodes.csv", "config.json", "checkpoint", "summary.json"}) {
+    INFO(f);
+    CHECK(fs::equivalent(taken / f, ref / "runs" / "truncated" / "seed-1" / f));  // hard-linked
+  }
+  CHECK(file(dir / "logs" / "plain" / "seed-1.log") == "lander sweep: reused " + (ref / "runs" / "truncated" / "seed-1").string() + "\n");
+  for (const auto& entry : fs::directory_iterator(dir / "runs" / "plain")) CHECK(entry.path().filename().string().rfind("seed-", 0) == 0);
+
+  // The same sweep made from scratch: every run the same bytes, the reused one included.
+  const fs::path fresh = tmp.path / "fresh";
+  r = sh(sweep_other + shell_quote(fresh.string()), tmp.path);
+  REQUIRE(r.status == 0);
+  for (const SweepRun& run : sweep_runs(parse_experiment(file(other)))) {
+    INFO(run.relative.string());
+    for (const char* f : {"episodes.csv", "config.json", "checkpoint"}) CHECK(file(dir / run.relative / f) == file(fresh / run.relative / f));
+    CHECK(summary_without_timings(dir / run.relative) == summary_without_timings(fresh / run.relative));
+  }
+
+  // Emitted for an engine: what can be reused is taken first, and the engine's jobs then skip it.
+  const fs::path emitted = tmp.path / "emitted";
+  r = sh(sweep_other + shell_quote(emitted.string()) + " --emit parallel --reuse " + shell_quote(ref.string()) +
+             " --reuse " + shell_quote(fresh.string()),
+         tmp.path);
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  j = nlohmann::json::parse(r.out);
+  CHECK(j["reused"] == 6);
+  CHECK(fs::equivalent(emitted / "runs" / "plain" / "seed-1" / "checkpoint", ref / "runs" / "truncated" / "seed-1" / "checkpoint"));
+  CHECK(fs::equivalent(emitted / "runs" / "plain" / "seed-2" / "checkpoint", fresh / "runs" / "plain" / "seed-2" / "checkpoint"));
+
+  // Across file systems the files are copied instead.
+  struct stat a {}, b {};
+  if (::stat("/dev/shm", &b) == 0 && ::stat(tmp.path.c_str(), &a) == 0 && a.st_dev != b.st_dev) {
+    const fs::path shm = fs::path("/dev/shm") / ("lander-test-reuse-" + std::to_string(::getpid()));
+    fs::remove_all(shm);
+    fs::copy(dir, shm, fs::copy_options::recursive);
+    const fs::path copied = tmp.path / "copied";
+    r = sh(sweep_other + shell_quote(copied.string()) + " --reuse " + shell_quote(shm.string()), tmp.path);
+    INFO(r.err);
+    CHECK(r.status == 0);
+    CHECK(nlohmann::json::parse(r.out)["reused"] == 6);
+    CHECK(file(copied / "runs" / "lam" / "seed-3" / "checkpoint") == file(dir / "runs" / "lam" / "seed-3" / "checkpoint"));
+    fs::remove_all(shm);
+  } else {
+    WARN("/dev/shm is not another file system here: the copy across file systems is not tested");
+  }
+
+  // Refusals, in one line, before the sweep directory is created.
+  for (const auto& [reuse, why] : std::vector<std::pair<std::string, std::string>>{
+           {(tmp.path / "nothing").string(), "' is not a sweep directory (no runs/)"},
+           {(tmp.path / "refused").string(), "' is the sweep directory itself"}}) {
+    INFO(reuse);
+    r = sh(sweep_other + shell_quote((tmp.path / "refused").string()) + " --reuse " + shell_quote(reuse), tmp.path);
+    CHECK(r.status == 2);
+    CHECK(r.err == "lander: error: --reuse: '" + reuse + why + "\n");
+    CHECK_FALSE(fs::exists(tmp.path / "refused"));
+  }
 }
 
 TEST_CASE("a sweep directory holding another experiment is refused, even with other variant names") {

@@ -22,6 +22,7 @@ namespace {
 
 struct SweepArgs {
   std::string experiment, out, emit, seeds, lander;
+  std::vector<std::string> reuse;
   std::uint64_t episodes = 0;
   int jobs = 1;
   bool quiet = false;
@@ -84,6 +85,11 @@ void register_sweep(CLI::App& app) {
   cmd->add_option("--emit", a->emit, "Write the sweep for another engine instead of running it")
       ->check(CLI::IsMember({"slurm", "parallel"}));
   cmd->add_option("--lander", a->lander, "Executable the runs use (default: this one)")->check(given_value());
+  cmd->add_option("--reuse", a->reuse,
+                  "Another sweep directory whose finished runs of the same options and seed stand in for runs not yet made "
+                  "(hard-linked); repeatable")
+      ->allow_extra_args(false)  // one directory per --reuse: `--reuse A EXPERIMENT` leaves EXPERIMENT
+      ->check(given_value());
   cmd->add_flag("--quiet", a->quiet, "No progress lines");
   cmd->callback([a, cmd] {
     const learn::Experiment ex = load_experiment(*a, *cmd);
@@ -100,14 +106,28 @@ void register_sweep(CLI::App& app) {
     } catch (const std::invalid_argument& e) {
       throw UsageError(e.what());
     }
+    const std::vector<fs::path> reuse(a->reuse.begin(), a->reuse.end());
+    try {
+      learn::check_reuse_sources(dir, reuse);
+    } catch (const std::invalid_argument& e) {
+      throw UsageError(e.what());
+    }
     learn::prepare_sweep(ex, dir, lander);
     const std::size_t runs = learn::sweep_runs(ex).size();
+    std::size_t reused = 0;
+    if (!a->emit.empty() && !reuse.empty()) {  // a local sweep reuses under its own lock (run_sweep)
+      for (const learn::ReusedRun& u : learn::reuse_finished_runs(ex, dir, reuse)) {
+        if (!a->quiet) std::fprintf(stderr, "lander sweep: %s: reused %s\n", u.relative.c_str(), u.from.c_str());
+        ++reused;
+      }
+    }
     if (a->emit == "slurm") {
       const fs::path script = dir / "sweep.sbatch";
       learn::write_file_atomically(script, emitted);
       ::chmod(script.c_str(), 0755);
       learn::JsonLine j;
       j.add("emitted", "slurm").add("file", script.string()).add("runs", static_cast<std::uint64_t>(runs));
+      j.add("reused", static_cast<std::uint64_t>(reused));
       j.add("submit", "sbatch " + learn::shell_quote(script.string()));
       std::printf("%s\n", j.str().c_str());
       return;
@@ -117,6 +137,7 @@ void register_sweep(CLI::App& app) {
       learn::write_file_atomically(jobs, emitted);
       learn::JsonLine j;
       j.add("emitted", "parallel").add("file", jobs.string()).add("runs", static_cast<std::uint64_t>(runs));
+      j.add("reused", static_cast<std::uint64_t>(reused));
       j.add("run", "parallel --will-cite -j " + std::to_string(a->jobs) + " < " + learn::shell_quote(jobs.string()));
       std::printf("%s\n", j.str().c_str());
       return;
@@ -125,6 +146,7 @@ void register_sweep(CLI::App& app) {
     o.lander = lander;
     o.jobs = a->jobs;
     o.quiet = a->quiet;
+    o.reuse = reuse;
     const learn::SweepResult r = learn::run_sweep(ex, dir, o);
     std::printf("%s\n", r.json().c_str());
     std::fflush(stdout);

@@ -125,6 +125,12 @@ void write_file_atomically(const std::filesystem::path& path, std::string_view c
   f.commit();
 }
 
+void sync_path(const std::filesystem::path& path) {
+  std::string failure;
+  const int error = sync_named(path, failure);
+  if (error != 0) throw std::runtime_error(failure + ": " + std::strerror(error));
+}
+
 std::string read_text_file(const std::filesystem::path& path, const InputKind& kind) {
   const std::vector<std::uint8_t> bytes = read_binary_file(path, kind);  // one reader, one message shape
   return std::string(bytes.begin(), bytes.end());

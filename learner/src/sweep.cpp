@@ -13,6 +13,7 @@
 #include <cstdio>
 #include <cstring>
 #include <deque>
+#include <fstream>
 #include <map>
 #include <optional>
 #include <stdexcept>
@@ -101,7 +102,87 @@ void check_slurm_path(const fs::path& p) {
   }
 }
 
+// A file of a reused run: a hard link, or a synced copy where the file system cannot link it.
+void link_or_copy(const fs::path& from, const fs::path& to) {
+  std::error_code ec;
+  fs::create_hard_link(from, to, ec);
+  if (!ec) return;
+  fs::copy_file(from, to, ec);
+  if (ec) throw std::runtime_error("--reuse: cannot copy '" + from.string() + "' to '" + to.string() + "': " + ec.message());
+  sync_path(to);
+}
+
+// Makes run_dir (absent or empty) a copy of the finished run `from`: built beside it under a
+// hidden temporary name, which the report's and the sweep's seed-* names never match, then
+// renamed into place.
+void take_run(const fs::path& from, const fs::path& run_dir) {
+  const fs::path tmp = run_dir.parent_path() / ("." + run_dir.filename().string() + ".reuse");
+  fs::remove_all(tmp);  // left by an interrupted reuse
+  try {
+    fs::create_directories(tmp);
+    for (const auto& entry : fs::directory_iterator(from))
+      if (entry.is_regular_file()) link_or_copy(entry.path(), tmp / entry.path().filename());
+    sync_path(tmp);
+    if (fs::exists(run_dir)) fs::remove(run_dir);  // empty
+    fs::rename(tmp, run_dir);
+  } catch (...) {
+    std::error_code ec;
+    fs::remove_all(tmp, ec);
+    throw;
+  }
+  sync_path(run_dir.parent_path());
+}
+
+// reuse_finished_runs() for a caller that holds DIR's sweep.lock.
+std::vector<ReusedRun> reuse_locked(const Experiment& ex, const fs::path& dir, const std::vector<fs::path>& sources_in) {
+  try {
+    check_reuse_sources(dir, sources_in);
+  } catch (const std::invalid_argument& e) {
+    throw std::runtime_error(e.what());
+  }
+  std::vector<fs::path> sources;
+  for (const fs::path& s : sources_in) sources.push_back(absolute_dir(s));
+  std::vector<ReusedRun> reused;
+  for (const SweepRun& r : sweep_runs(ex)) {
+    const fs::path run_dir = dir / r.relative;
+    if (fs::exists(run_dir) && !(fs::is_directory(run_dir) && fs::is_empty(run_dir))) continue;
+    const std::string seed_dir = "seed-" + std::to_string(r.seed);
+    for (const fs::path& source : sources) {
+      std::vector<fs::path> variants;
+      for (const auto& entry : fs::directory_iterator(source / "runs"))
+        if (entry.is_directory()) variants.push_back(entry.path());
+      std::sort(variants.begin(), variants.end());
+      const auto same = std::find_if(variants.begin(), variants.end(), [&](const fs::path& v) {
+        return run_state(v / seed_dir) == RunState::finished && mismatch(v / seed_dir, r).empty();
+      });
+      if (same == variants.end()) continue;
+      take_run(*same / seed_dir, run_dir);
+      reused.push_back({r.relative, *same / seed_dir});
+      std::ofstream(log_path(dir, ex, r), std::ios::app) << "lander sweep: reused " << (*same / seed_dir).string() << "\n";
+      break;
+    }
+  }
+  return reused;
+}
+
 }  // namespace
+
+void check_reuse_sources(const fs::path& dir_in, const std::vector<fs::path>& sources) {
+  const fs::path dir = absolute_dir(dir_in);
+  for (const fs::path& s : sources) {
+    const fs::path source = absolute_dir(s);
+    if (source == dir) throw std::invalid_argument("--reuse: '" + source.string() + "' is the sweep directory itself");
+    if (!fs::is_directory(source / "runs")) {
+      throw std::invalid_argument("--reuse: '" + source.string() + "' is not a sweep directory (no runs/)");
+    }
+  }
+}
+
+std::vector<ReusedRun> reuse_finished_runs(const Experiment& ex, const fs::path& dir_in, const std::vector<fs::path>& sources) {
+  const fs::path dir = absolute_dir(dir_in);
+  const ExclusiveLock lock(dir / "sweep.lock", busy_message(dir));
+  return reuse_locked(ex, dir, sources);
+}
 
 RunState run_state(const fs::path& run_dir) {
   if (fs::exists(run_dir / "summary.json")) return RunState::finished;
@@ -154,6 +235,7 @@ std::string SweepResult::json() const {
   JsonLine j;
   j.add("runs", static_cast<std::uint64_t>(runs))
       .add("skipped", static_cast<std::uint64_t>(skipped))
+      .add("reused", static_cast<std::uint64_t>(reused))
       .add("resumed", static_cast<std::uint64_t>(resumed))
       .add("started", static_cast<std::uint64_t>(started))
       .add("failed", static_cast<std::uint64_t>(failed))
@@ -171,6 +253,12 @@ SweepResult run_sweep(const Experiment& ex, const fs::path& dir_in, const SweepO
   const std::vector<SweepRun> runs = sweep_runs(ex);
   SweepResult result;
   result.runs = runs.size();
+  std::vector<fs::path> reused_runs;
+  for (const ReusedRun& u : reuse_locked(ex, dir, opt.reuse)) {
+    reused_runs.push_back(u.relative);
+    if (!opt.quiet) std::fprintf(stderr, "lander sweep: %s: reused %s\n", u.relative.c_str(), u.from.c_str());
+  }
+  result.reused = reused_runs.size();
   struct Pending {
     const SweepRun* run;
     RunState state;
@@ -187,15 +275,16 @@ SweepResult run_sweep(const Experiment& ex, const fs::path& dir_in, const SweepO
       }
     }
     if (s == RunState::finished) {
-      ++result.skipped;
+      if (std::find(reused_runs.begin(), reused_runs.end(), r.relative) == reused_runs.end()) ++result.skipped;
     } else {
       todo.push_back({&r, s});
     }
   }
   const std::size_t to_run = todo.size();
   if (!opt.quiet) {
-    std::fprintf(stderr, "lander sweep: %zu runs in %s: %zu finished, %zu to run, %d at a time\n", runs.size(),
-                 dir.c_str(), result.skipped, to_run, opt.jobs);
+    const std::string reused = result.reused > 0 ? ", " + std::to_string(result.reused) + " reused" : "";
+    std::fprintf(stderr, "lander sweep: %zu runs in %s: %zu finished%s, %zu to run, %d at a time\n", runs.size(),
+                 dir.c_str(), result.skipped, reused.c_str(), to_run, opt.jobs);
   }
 
   struct Running {

@@ -51,6 +51,10 @@ class AtomicFile {
 
 void write_file_atomically(const std::filesystem::path& path, std::string_view content);
 
+// fsync of a file or a directory by name. Throws std::runtime_error "cannot open 'PATH': REASON" or
+// "cannot sync 'PATH': REASON".
+void sync_path(const std::filesystem::path& path);
+
 // What a file input may be, so that no input costs unbounded memory or time or blocks forever:
 // /dev/zero, a sparse file, a FIFO that nothing writes to.
 struct InputKind {

@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <string>
+#include <vector>
 
 #include "lander/learn/experiment.hpp"
 
@@ -24,11 +25,14 @@ struct SweepOptions {
   std::string lander;  // executable of every run (absolute)
   int jobs = 1;        // runs at a time
   bool quiet = false;  // no progress lines on stderr
+  // Sweep directories whose finished runs stand in for runs not yet made (reuse_finished_runs()).
+  std::vector<std::filesystem::path> reuse;
 };
 
 struct SweepResult {
   std::size_t runs = 0;
   std::size_t skipped = 0;  // finished before this sweep started
+  std::size_t reused = 0;   // taken from SweepOptions::reuse instead of being trained
   std::size_t resumed = 0;
   std::size_t started = 0;
   std::size_t failed = 0;
@@ -37,7 +41,29 @@ struct SweepResult {
   std::string json() const;
 };
 
-// Runs every unfinished run locally, options.jobs at a time, after prepare_sweep(). Throws
+// A run of DIR taken from another sweep directory: its directory relative to DIR, and the finished
+// run it is.
+struct ReusedRun {
+  std::filesystem::path relative;
+  std::filesystem::path from;
+};
+// `lander sweep --reuse`: each run of `experiment` that DIR does not hold yet (no directory, or an
+// empty one) and that a finished run of one of the sweep directories `sources` already is, is made
+// from it. "Is" means what a sweep checks before it skips a finished run: the same options, seed
+// and episode count; the variant's name and the build may differ. The run's files are hard-linked
+// into DIR (copied and synced where the file system cannot link them) under a temporary name that
+// is then renamed into place, so that a run is there whole or not at all. Sources are searched in
+// the order given, their variants by name. Holds DIR's sweep.lock meanwhile. Throws
+// std::runtime_error, before anything is linked, for a source that is DIR or not a sweep directory
+// (no runs/), and for a file that can be neither linked nor copied.
+std::vector<ReusedRun> reuse_finished_runs(const Experiment& experiment, const std::filesystem::path& dir,
+                                           const std::vector<std::filesystem::path>& sources);
+// The refusals of reuse_finished_runs() about its sources, as std::invalid_argument, for checking
+// a command line before anything is created.
+void check_reuse_sources(const std::filesystem::path& dir, const std::vector<std::filesystem::path>& sources);
+
+// Runs every unfinished run locally, options.jobs at a time, after prepare_sweep() (and first takes
+// what it can from options.reuse, as reuse_finished_runs() does). Throws
 // std::runtime_error if DIR is locked by another sweep or if a finished run is not the run asked for.
 SweepResult run_sweep(const Experiment& experiment, const std::filesystem::path& dir, const SweepOptions& options);
 
