@@ -856,7 +856,8 @@ TEST_CASE("sweep --reuse takes another sweep's finished runs of the same options
 
   // Across file systems the files are copied instead.
   struct stat a {}, b {};
-  if (::stat("/dev/shm", &b) == 0 && ::stat(tmp.path.c_str(), &a) == 0 && a.st_dev != b.st_dev) {
+  if (::stat("/dev/shm", &b) == 0 && ::access("/dev/shm", W_OK) == 0 && ::stat(tmp.path.c_str(), &a) == 0 &&
+      a.st_dev != b.st_dev) {
     const fs::path shm = fs::path("/dev/shm") / ("lander-test-reuse-" + std::to_string(::getpid()));
     fs::remove_all(shm);
     fs::copy(dir, shm, fs::copy_options::recursive);
@@ -868,7 +869,7 @@ TEST_CASE("sweep --reuse takes another sweep's finished runs of the same options
     CHECK(file(copied / "runs" / "lam" / "seed-3" / "checkpoint") == file(dir / "runs" / "lam" / "seed-3" / "checkpoint"));
     fs::remove_all(shm);
   } else {
-    WARN("/dev/shm is not another file system here: the copy across file systems is not tested");
+    WARN("/dev/shm is not another, writable file system here: the copy across file systems is not tested");
   }
 
   // Refusals, in one line, before the sweep directory is created.
