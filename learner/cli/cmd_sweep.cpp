@@ -116,10 +116,7 @@ void register_sweep(CLI::App& app) {
     const std::size_t runs = learn::sweep_runs(ex).size();
     std::size_t reused = 0;
     if (!a->emit.empty() && !reuse.empty()) {  // a local sweep reuses under its own lock (run_sweep)
-      for (const learn::ReusedRun& u : learn::reuse_finished_runs(ex, dir, reuse)) {
-        if (!a->quiet) std::fprintf(stderr, "lander sweep: %s: reused %s\n", u.relative.c_str(), u.from.c_str());
-        ++reused;
-      }
+      reused = learn::reuse_finished_runs(ex, dir, reuse, a->quiet).size();
     }
     if (a->emit == "slurm") {
       const fs::path script = dir / "sweep.sbatch";

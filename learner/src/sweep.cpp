@@ -134,33 +134,36 @@ void take_run(const fs::path& from, const fs::path& run_dir) {
 }
 
 // reuse_finished_runs() for a caller that holds DIR's sweep.lock.
-std::vector<ReusedRun> reuse_locked(const Experiment& ex, const fs::path& dir, const std::vector<fs::path>& sources_in) {
+std::vector<ReusedRun> reuse_locked(const Experiment& ex, const fs::path& dir, const std::vector<fs::path>& sources,
+                                    bool quiet) {
   try {
-    check_reuse_sources(dir, sources_in);
+    check_reuse_sources(dir, sources);
   } catch (const std::invalid_argument& e) {
     throw std::runtime_error(e.what());
   }
-  std::vector<fs::path> sources;
-  for (const fs::path& s : sources_in) sources.push_back(absolute_dir(s));
+  // Every source's variant directories, sources in the order given, each one's variants by name.
+  std::vector<fs::path> variants;
+  for (const fs::path& source : sources) {
+    std::vector<fs::path> own;
+    for (const auto& entry : fs::directory_iterator(absolute_dir(source) / "runs"))
+      if (entry.is_directory()) own.push_back(entry.path());
+    std::sort(own.begin(), own.end());
+    variants.insert(variants.end(), own.begin(), own.end());
+  }
   std::vector<ReusedRun> reused;
   for (const SweepRun& r : sweep_runs(ex)) {
     const fs::path run_dir = dir / r.relative;
     if (fs::exists(run_dir) && !(fs::is_directory(run_dir) && fs::is_empty(run_dir))) continue;
     const std::string seed_dir = "seed-" + std::to_string(r.seed);
-    for (const fs::path& source : sources) {
-      std::vector<fs::path> variants;
-      for (const auto& entry : fs::directory_iterator(source / "runs"))
-        if (entry.is_directory()) variants.push_back(entry.path());
-      std::sort(variants.begin(), variants.end());
-      const auto same = std::find_if(variants.begin(), variants.end(), [&](const fs::path& v) {
-        return run_state(v / seed_dir) == RunState::finished && mismatch(v / seed_dir, r).empty();
-      });
-      if (same == variants.end()) continue;
-      take_run(*same / seed_dir, run_dir);
-      reused.push_back({r.relative, *same / seed_dir});
-      std::ofstream(log_path(dir, ex, r), std::ios::app) << "lander sweep: reused " << (*same / seed_dir).string() << "\n";
-      break;
-    }
+    const auto same = std::find_if(variants.begin(), variants.end(), [&](const fs::path& v) {
+      return run_state(v / seed_dir) == RunState::finished && mismatch(v / seed_dir, r).empty();
+    });
+    if (same == variants.end()) continue;
+    const fs::path from = *same / seed_dir;
+    take_run(from, run_dir);
+    reused.push_back({r.relative, from});
+    std::ofstream(log_path(dir, ex, r), std::ios::app) << "lander sweep: reused " << from.string() << "\n";
+    if (!quiet) std::fprintf(stderr, "lander sweep: %s: reused %s\n", r.relative.c_str(), from.c_str());
   }
   return reused;
 }
@@ -178,10 +181,11 @@ void check_reuse_sources(const fs::path& dir_in, const std::vector<fs::path>& so
   }
 }
 
-std::vector<ReusedRun> reuse_finished_runs(const Experiment& ex, const fs::path& dir_in, const std::vector<fs::path>& sources) {
+std::vector<ReusedRun> reuse_finished_runs(const Experiment& ex, const fs::path& dir_in, const std::vector<fs::path>& sources,
+                                           bool quiet) {
   const fs::path dir = absolute_dir(dir_in);
   const ExclusiveLock lock(dir / "sweep.lock", busy_message(dir));
-  return reuse_locked(ex, dir, sources);
+  return reuse_locked(ex, dir, sources, quiet);
 }
 
 RunState run_state(const fs::path& run_dir) {
@@ -254,10 +258,7 @@ SweepResult run_sweep(const Experiment& ex, const fs::path& dir_in, const SweepO
   SweepResult result;
   result.runs = runs.size();
   std::vector<fs::path> reused_runs;
-  for (const ReusedRun& u : reuse_locked(ex, dir, opt.reuse)) {
-    reused_runs.push_back(u.relative);
-    if (!opt.quiet) std::fprintf(stderr, "lander sweep: %s: reused %s\n", u.relative.c_str(), u.from.c_str());
-  }
+  for (const ReusedRun& u : reuse_locked(ex, dir, opt.reuse, opt.quiet)) reused_runs.push_back(u.relative);
   result.reused = reused_runs.size();
   struct Pending {
     const SweepRun* run;

@@ -53,11 +53,12 @@ struct ReusedRun {
 // and episode count; the variant's name and the build may differ. The run's files are hard-linked
 // into DIR (copied and synced where the file system cannot link them) under a temporary name that
 // is then renamed into place, so that a run is there whole or not at all. Sources are searched in
-// the order given, their variants by name. Holds DIR's sweep.lock meanwhile. Throws
-// std::runtime_error, before anything is linked, for a source that is DIR or not a sweep directory
-// (no runs/), and for a file that can be neither linked nor copied.
+// the order given, their variants by name. Each run taken is said on stderr ("lander sweep:
+// runs/V/seed-S: reused FROM") unless `quiet`, and in the run's log. Holds DIR's sweep.lock
+// meanwhile. Throws std::runtime_error, before anything is linked, for a source that is DIR or not
+// a sweep directory (no runs/), and for a file that can be neither linked nor copied.
 std::vector<ReusedRun> reuse_finished_runs(const Experiment& experiment, const std::filesystem::path& dir,
-                                           const std::vector<std::filesystem::path>& sources);
+                                           const std::vector<std::filesystem::path>& sources, bool quiet);
 // The refusals of reuse_finished_runs() about its sources, as std::invalid_argument, for checking
 // a command line before anything is created.
 void check_reuse_sources(const std::filesystem::path& dir, const std::vector<std::filesystem::path>& sources);
