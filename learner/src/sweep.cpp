@@ -257,9 +257,7 @@ SweepResult run_sweep(const Experiment& ex, const fs::path& dir_in, const SweepO
   const std::vector<SweepRun> runs = sweep_runs(ex);
   SweepResult result;
   result.runs = runs.size();
-  std::vector<fs::path> reused_runs;
-  for (const ReusedRun& u : reuse_locked(ex, dir, opt.reuse, opt.quiet)) reused_runs.push_back(u.relative);
-  result.reused = reused_runs.size();
+  result.reused = reuse_locked(ex, dir, opt.reuse, opt.quiet).size();
   struct Pending {
     const SweepRun* run;
     RunState state;
@@ -276,11 +274,12 @@ SweepResult run_sweep(const Experiment& ex, const fs::path& dir_in, const SweepO
       }
     }
     if (s == RunState::finished) {
-      if (std::find(reused_runs.begin(), reused_runs.end(), r.relative) == reused_runs.end()) ++result.skipped;
+      ++result.skipped;
     } else {
       todo.push_back({&r, s});
     }
   }
+  result.skipped -= result.reused;  // every reused run is finished now; skipped counts the others
   const std::size_t to_run = todo.size();
   if (!opt.quiet) {
     const std::string reused = result.reused > 0 ? ", " + std::to_string(result.reused) + " reused" : "";
