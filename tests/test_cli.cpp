@@ -4,6 +4,7 @@
 // a one-line error and a non-zero exit, nothing written.
 #include <catch2/catch.hpp>
 #include <fcntl.h>
+#include <sched.h>
 #include <sys/resource.h>
 #include <sys/stat.h>
 #include <sys/sysmacros.h>
@@ -334,18 +335,30 @@ TEST_CASE("bench learner --scaling puts a round of one worker before each round 
   CHECK(j["scaling"] == true);
   CHECK(j["workers"] == 2);
   CHECK(j["one_worker_decisions_per_second"].get<double>() > 0);
-  REQUIRE(j["ratios"].size() == 3);
-  std::vector<double> ratios;
-  for (const auto& x : j["ratios"]) ratios.push_back(x.get<double>());
-  for (double x : ratios) CHECK(x > 0);
-  std::sort(ratios.begin(), ratios.end());
-  CHECK(j["median_ratio"].get<double>() == ratios[1]);
+  // Three positive values, and the median key is the middle one.
+  const auto check_three_and_median = [&j](const char* list, const char* median_key) {
+    REQUIRE(j[list].size() == 3);
+    std::vector<double> v;
+    for (const auto& x : j[list]) v.push_back(x.get<double>());
+    for (double x : v) CHECK(x > 0);
+    std::sort(v.begin(), v.end());
+    CHECK(j[median_key].get<double>() == v[1]);
+  };
+  check_three_and_median("ratios", "median_ratio");
+  // The cache line's round trip before each pair of rounds, where there are two CPUs to measure it.
+  cpu_set_t allowed;
+  REQUIRE(sched_getaffinity(0, sizeof allowed, &allowed) == 0);
+  if (CPU_COUNT(&allowed) >= 2) {
+    check_three_and_median("round_trips_ns", "median_round_trip_ns");
+  } else {
+    CHECK(!j.contains("round_trips_ns"));
+  }
   // Without it, the line says so and has none of the comparison's keys; one worker has nothing to
   // compare with.
   const Ran plain = run_lander("bench learner --episodes 20 --repeat 1 --seed 3 --workers 2", dir);
   REQUIRE(plain.status == 0);
   CHECK(last_json(plain)["scaling"] == false);
-  for (const char* key : {"ratios", "median_ratio", "one_worker_decisions_per_second"}) CHECK(!last_json(plain).contains(key));
+  for (const char* key : {"ratios", "median_ratio", "one_worker_decisions_per_second", "round_trips_ns"}) CHECK(!last_json(plain).contains(key));
   require_one_line_error(run_lander("bench learner --episodes 20 --scaling", dir),
                          "--scaling: compares --workers K, 2 or more, with one worker");
   require_one_line_error(run_lander("bench sim --scaling", dir), "--scaling applies to `bench learner`, not to `bench sim`");

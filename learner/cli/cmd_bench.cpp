@@ -114,6 +114,52 @@ LearnerRound time_learner_round(std::uint64_t episodes, int workers, std::uint64
   return round;
 }
 
+// The CPUs this process may run on.
+int usable_cpus() {
+  int cpus = static_cast<int>(std::thread::hardware_concurrency());
+#if defined(__linux__)
+  cpu_set_t allowed;
+  if (sched_getaffinity(0, sizeof allowed, &allowed) == 0) cpus = CPU_COUNT(&allowed);
+#endif
+  return cpus;
+}
+
+// Nanoseconds per round trip of one cache line between two threads, each writing it in turn: what
+// a row costs when two Hogwild workers both write it (docs/training.md, "Speed"). Unpinned, like
+// the workers. A thread that has spun for a while yields, so that a busy machine makes the figure
+// slow, not the command hang.
+double line_round_trip_ns(std::uint64_t round_trips) {
+  struct alignas(64) Line {
+    std::atomic<std::uint64_t> turn{0};
+  };
+  auto wait_for = [](const Line& line, std::uint64_t value) {
+    for (std::uint32_t spins = 1; line.turn.load(std::memory_order_acquire) != value; ++spins) {
+#if defined(__x86_64__)
+      _mm_pause();
+#endif
+      if (spins % 4096 == 0) std::this_thread::yield();  // far beyond a round trip
+    }
+  };
+  constexpr std::uint64_t kWarmUp = 1000;  // the other thread has started and both lines are hot
+  Line line;
+  const std::uint64_t total = kWarmUp + round_trips;
+  std::thread other([&line, &wait_for, total] {
+    for (std::uint64_t i = 0; i < total; ++i) {
+      wait_for(line, 2 * i + 1);
+      line.turn.store(2 * i + 2, std::memory_order_release);
+    }
+  });
+  Clock::time_point t0;
+  for (std::uint64_t i = 0; i < total; ++i) {
+    if (i == kWarmUp) t0 = Clock::now();
+    line.turn.store(2 * i + 1, std::memory_order_release);
+    wait_for(line, 2 * i + 2);
+  }
+  const double ns = seconds_since(t0) * 1e9 / static_cast<double>(round_trips);
+  other.join();
+  return ns;
+}
+
 // Decisions per second of the learner: the median of `repeat` rounds (see time_learner_round).
 // pretrain > 0: from the table one worker has learned in `pretrain` episodes (untimed): late
 // training, where a 20,000-episode run spends most of its decisions, differs from the first
@@ -121,7 +167,11 @@ LearnerRound time_learner_round(std::uint64_t episodes, int workers, std::uint64
 // simd: "auto" (what the CPU has), "baseline" or "avx2" (the learner's hot loops; the same results).
 // scaling: each round is preceded by a round of one worker on the same workload, and the line adds
 // each round's ratio and their median. The machine's speed drifts by a third from one minute to the
-// next here, so a ratio is only meaningful between runs this close together.
+// next here, so a ratio is only meaningful between runs this close together. With two CPUs or more,
+// a cache line's round trip between two threads is measured before each pair of rounds: the ratio
+// follows it (docs/training.md, "Speed").
+constexpr std::uint64_t kScalingRoundTrips = 100000;  // 6-80 ms here
+
 void bench_learner(int repeat, std::uint64_t episodes, int workers, std::uint64_t seed, std::uint64_t pretrain,
                    const std::string& simd, bool independent, bool scaling) {
   if (simd != "auto") {
@@ -137,9 +187,11 @@ void bench_learner(int repeat, std::uint64_t episodes, int workers, std::uint64_
     learned = std::make_unique<learn::Trainer>(o);
     learned->run_until(pretrain);
   }
-  std::vector<double> dps, secs, one_worker, ratios;
+  std::vector<double> dps, secs, one_worker, ratios, round_trips;
+  const bool measure_round_trips = scaling && usable_cpus() >= 2;
   std::uint64_t decisions = 0;
   for (int r = 0; r < repeat; ++r) {
+    if (measure_round_trips) round_trips.push_back(line_round_trip_ns(kScalingRoundTrips));
     if (scaling) one_worker.push_back(time_learner_round(episodes, 1, seed, false, learned.get()).decisions_per_second);
     const LearnerRound round = time_learner_round(episodes, workers, seed, independent, learned.get());
     dps.push_back(round.decisions_per_second);  // one trainer: its decisions / its time
@@ -157,6 +209,7 @@ void bench_learner(int repeat, std::uint64_t episodes, int workers, std::uint64_
       .add("max_decisions_per_second", *std::max_element(dps.begin(), dps.end()));
   if (scaling) {
     j.add("one_worker_decisions_per_second", median(one_worker)).add("ratios", ratios).add("median_ratio", median(ratios));
+    if (measure_round_trips) j.add("round_trips_ns", round_trips).add("median_round_trip_ns", median(round_trips));
   }
   std::printf("%s\n", j.str().c_str());
 }
@@ -245,50 +298,13 @@ void bench_controller(std::uint64_t steps, const std::string& policy_path, const
   std::printf("%s\n", j.str().c_str());
 }
 
-// Round trips of one cache line between two threads, each writing it in turn: what a row costs
-// when two Hogwild workers both write it (docs/training.md, "Speed"). Unpinned, like the workers.
-// A thread that has spun for a while yields, so that a busy machine makes the figure slow, not
-// the command hang.
 void bench_cores(int repeat, std::uint64_t round_trips) {
-  int cpus = static_cast<int>(std::thread::hardware_concurrency());
-#if defined(__linux__)
-  cpu_set_t allowed;
-  if (sched_getaffinity(0, sizeof allowed, &allowed) == 0) cpus = CPU_COUNT(&allowed);
-#endif
+  const int cpus = usable_cpus();
   if (cpus < 2) {
     throw std::runtime_error("bench cores: needs two CPUs, this process may run on " + std::to_string(cpus));
   }
-  struct alignas(64) Line {
-    std::atomic<std::uint64_t> turn{0};
-  };
-  auto wait_for = [](const Line& line, std::uint64_t value) {
-    for (std::uint32_t spins = 1; line.turn.load(std::memory_order_acquire) != value; ++spins) {
-#if defined(__x86_64__)
-      _mm_pause();
-#endif
-      if (spins % 4096 == 0) std::this_thread::yield();  // far beyond a round trip
-    }
-  };
-  constexpr std::uint64_t kWarmUp = 1000;  // the other thread has started and both lines are hot
   std::vector<double> ns;
-  for (int r = 0; r < repeat; ++r) {
-    Line line;
-    const std::uint64_t total = kWarmUp + round_trips;
-    std::thread other([&line, &wait_for, total] {
-      for (std::uint64_t i = 0; i < total; ++i) {
-        wait_for(line, 2 * i + 1);
-        line.turn.store(2 * i + 2, std::memory_order_release);
-      }
-    });
-    Clock::time_point t0;
-    for (std::uint64_t i = 0; i < total; ++i) {
-      if (i == kWarmUp) t0 = Clock::now();
-      line.turn.store(2 * i + 1, std::memory_order_release);
-      wait_for(line, 2 * i + 2);
-    }
-    ns.push_back(seconds_since(t0) * 1e9 / static_cast<double>(round_trips));
-    other.join();
-  }
+  for (int r = 0; r < repeat; ++r) ns.push_back(line_round_trip_ns(round_trips));
   learn::JsonLine j;
   j.add("bench", "cores").add("cpus", cpus).add("round_trips", round_trips).add("repeat", repeat)
       .add("median_round_trip_ns", median(ns)).add("min_round_trip_ns", *std::min_element(ns.begin(), ns.end()))
