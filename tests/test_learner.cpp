@@ -676,6 +676,54 @@ TEST_CASE("deferred writes learn what the plain queue update learns, episode by 
   CHECK(b.max_overlap_error() < 1e-9);
 }
 
+TEST_CASE("write epochs tell a reader whether another worker has written since its snapshot") {
+  WriteEpochs epochs(3);
+  std::uint64_t seen[3] = {};
+  REQUIRE(epochs.snapshot(0, seen));
+  CHECK(epochs.unchanged(0, seen));
+  epochs.begin_write(0);  // a worker's own writes are not the others'
+  epochs.end_write(0);
+  CHECK(epochs.unchanged(0, seen));
+  epochs.begin_write(2);
+  CHECK_FALSE(epochs.unchanged(0, seen));  // another worker began to write
+  CHECK_FALSE(epochs.snapshot(0, seen));   // and is still writing: what is read now may be torn
+  epochs.end_write(2);
+  REQUIRE(epochs.snapshot(0, seen));
+  CHECK(epochs.unchanged(0, seen));
+  epochs.begin_write(1);
+  epochs.end_write(1);
+  CHECK_FALSE(epochs.unchanged(0, seen));  // a whole write in between
+  CHECK(epochs.snapshot(1, seen));         // worker 1's own write, as seen by itself
+}
+
+TEST_CASE("a Hogwild agent alone with write epochs skips every re-read and learns bit for bit what one worker learns") {
+  // No other worker writes: each decision uses the values its draw read, as one worker does, so the
+  // two agents compute the same numbers in the same order.
+  PaperTables tables;
+  auto& [coder, opt, ta, tb] = tables;
+  WriteEpochs epochs(2);
+  Agent<PlainAccess> a(coder, ta.data(), opt, 12);
+  Agent<SharedAccess> b(coder, tb.data(), opt, 12, 0, &epochs);
+  REQUIRE(b.scheme() == Agent<SharedAccess>::Scheme::deferred);
+  sim::Episode ea, eb;
+  for (int i = 0; i < 200; ++i) {
+    const EpisodeRecord ra = a.run_episode(ea);
+    const EpisodeRecord rb = b.run_episode(eb);
+    REQUIRE(ra.ret == rb.ret);
+    REQUIRE(ra.decisions == rb.decisions);
+  }
+  CHECK(b.decisions() > 1000);
+  CHECK(b.reread_skipped() == b.decisions());
+  CHECK(std::memcmp(ta.data(), tb.data(), sizeof(ParamRow) * ta.size()) == 0);
+  // While another worker writes, every decision reads s again.
+  const std::uint64_t skipped = b.reread_skipped(), decisions = b.decisions();
+  epochs.begin_write(1);
+  for (int i = 0; i < 5; ++i) b.run_episode(eb);
+  epochs.end_write(1);
+  CHECK(b.decisions() > decisions);
+  CHECK(b.reread_skipped() == skipped);
+}
+
 TEST_CASE("a Hogwild agent alone learns what a one-worker agent learns") {
   // A Hogwild agent reads V(s) and the actors at s again after the step (other workers may have
   // written). Alone on its table, its re-reads and its atomic accesses must give back what a

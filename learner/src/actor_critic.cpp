@@ -593,9 +593,29 @@ template void DeferredTrace::evict_if_full<SharedAccess>(ParamRow*);
 template void DeferredTrace::flush<PlainAccess>(ParamRow*);
 template void DeferredTrace::flush<SharedAccess>(ParamRow*);
 
+WriteEpochs::WriteEpochs(int workers) : workers_(workers), epochs_(std::make_unique<Epoch[]>(static_cast<std::size_t>(workers))) {}
+
+bool WriteEpochs::snapshot(int self, std::uint64_t* seen) const {
+  bool quiet = true;
+  for (int w = 0; w < workers_; ++w) {
+    if (w == self) continue;
+    seen[w] = epochs_[static_cast<std::size_t>(w)].value.load(std::memory_order_acquire);
+    quiet = quiet && (seen[w] & 1u) == 0;
+  }
+  return quiet;
+}
+
+bool WriteEpochs::unchanged(int self, const std::uint64_t* seen) const {
+  std::atomic_thread_fence(std::memory_order_acquire);  // the reads of the rows come before these
+  for (int w = 0; w < workers_; ++w) {
+    if (w != self && epochs_[static_cast<std::size_t>(w)].value.load(std::memory_order_relaxed) != seen[w]) return false;
+  }
+  return true;
+}
+
 template <class Access>
 Agent<Access>::Agent(const TileCoder& coder, ParamRow* table, const AgentOptions& options, std::uint64_t seed,
-                     int worker)
+                     int worker, WriteEpochs* epochs)
     : coder_(coder),
       table_(table),
       options_(options),
@@ -607,7 +627,9 @@ Agent<Access>::Agent(const TileCoder& coder, ParamRow* table, const AgentOptions
       scheme_(Scheme::queue),
       worker_(worker),
       current_(coder.active()),
-      next_(coder.active()) {
+      next_(coder.active()),
+      epochs_(epochs),
+      seen_epochs_(epochs != nullptr ? static_cast<std::size_t>(epochs->workers()) : 0) {
   set_scheme(DeferredTrace::suitable(coder.layout()) ? Scheme::deferred : Scheme::queue);
 }
 
@@ -685,20 +707,28 @@ EpisodeRecord Agent<Access>::run_deferred(sim::Episode& env) {
   deferred_.clear();
   coder_.encode(env.reset(rng_.next()), deferred_.incoming());
   deferred_.enter(table_);
+  note_epochs();
   Draw act = draw(deferred_.newest());  // nothing is pending: the table holds the weights
   const double gamma = coder_.layout().config.gamma;
   while (true) {
     const sim::StepResult r = env.step(sim::Action{act.a_thrust, act.a_rcs});
     record_step(rec, r);
     const bool terminal = r.done();  // the timeout included: V(next) is not needed
-    deferred_.template evict_if_full<Access>(table_);
-
     auto here = act.values;  // one worker: nothing changed the weights since the draw
     if constexpr (!std::is_same_v<Access, PlainAccess>) {
-      // Other workers wrote during the step: V(s) is read again so that delta compares V(s) and
-      // V(s') of the same table (with the drawn values two-worker learning was measurably worse).
-      here = values(deferred_.newest());
-      add_to(here, deferred_.pending());
+      // Other workers may have written since the draw read s: V(s) is read again so that delta
+      // compares V(s) and V(s') of the same table (with the drawn values two-worker learning was
+      // measurably worse), unless their write epochs say that none of them did. Before this
+      // worker's own eviction, which would leave the others more time to write.
+      if (others_wrote()) {
+        here = values(deferred_.newest());
+        add_to(here, deferred_.pending());
+      }
+    }
+    if (deferred_.full()) {
+      begin_write();
+      deferred_.template evict_if_full<Access>(table_);
+      end_write();
     }
     std::uint32_t* next = nullptr;
     if (!terminal) {
@@ -715,6 +745,7 @@ EpisodeRecord Agent<Access>::run_deferred(sim::Episode& env) {
     std::array<double, kParamCount> next_values{};
     double v_next = 0.0;
     if (!terminal) {
+      note_epochs();  // next_values are the draw's at s'
       next_values = values(next);
       v_next = next_values[kCritic] + deferred_.pending()[kCritic];
     }
@@ -723,7 +754,9 @@ EpisodeRecord Agent<Access>::run_deferred(sim::Episode& env) {
     deferred_.update(g[0], g[1], g[2]);
     ++decisions_;
     if (terminal) {
+      begin_write();
       deferred_.template flush<Access>(table_);
+      end_write();
       // run_queue() draws at the terminal state and discards the action: the same two uniforms.
       rng_.uniform_open();
       rng_.uniform_open();
@@ -742,6 +775,7 @@ EpisodeRecord Agent<Access>::run_queue(sim::Episode& env) {
   EpisodeRecord rec;
   queue_.clear();
   coder_.encode(env.reset(rng_.next()), current_.data());
+  note_epochs();
   Draw act = draw(current_.data());  // the first decision only stores features and samples
   const double gamma = coder_.layout().config.gamma;
   while (true) {
@@ -758,7 +792,7 @@ EpisodeRecord Agent<Access>::run_queue(sim::Episode& env) {
 
     // One worker wrote nothing since the draw read the current state, so its values are exact;
     // shared workers may have, so they re-read (SPEC 4: the actors use the current weights).
-    const auto here = std::is_same_v<Access, PlainAccess> ? act.values : values(current_.data());
+    const auto here = std::is_same_v<Access, PlainAccess> || !others_wrote() ? act.values : values(current_.data());
 
     const ActorSteps steps = actor_steps(here, act);
     queue_.push(current_.data(), steps.scales());
@@ -767,10 +801,13 @@ EpisodeRecord Agent<Access>::run_queue(sim::Episode& env) {
     const double v_next = terminal ? 0.0 : values(next_.data())[kCritic];
     const double delta = r.reward + gamma * v_next - here[kCritic];
     const auto g = steps.sizes(delta, options_);
+    begin_write();
     queue_.template apply<Access>(table_, g[0], g[1], g[2]);
+    end_write();
     ++decisions_;
 
     std::swap(current_, next_);
+    note_epochs();
     act = draw(current_.data());  // at a terminal state the action is drawn and discarded
     if (terminal) break;
   }

@@ -200,14 +200,15 @@ struct Trainer::Worker {
 Trainer::Trainer(const TrainOptions& options)
     : options_((validate(options), options)),
       coder_(make_config(options.coder)),
-      table_(coder_.layout().table_size, coder_.weights().sum, options.agent) {
+      table_(coder_.layout().table_size, coder_.weights().sum, options.agent),
+      epochs_(options_.workers) {
   for (int w = 0; w < options_.workers; ++w) {
     auto worker = std::make_unique<Worker>(options_.variant);
     const std::uint64_t seed = fw::derive_seed(options_.seed, static_cast<std::uint64_t>(w));
     if (options_.workers == 1) {
       worker->plain = std::make_unique<Agent<PlainAccess>>(coder_, table_.data(), options_.agent, seed);
     } else {
-      worker->shared = std::make_unique<Agent<SharedAccess>>(coder_, table_.data(), options_.agent, seed, w);
+      worker->shared = std::make_unique<Agent<SharedAccess>>(coder_, table_.data(), options_.agent, seed, w, &epochs_);
     }
     workers_.push_back(std::move(worker));
   }

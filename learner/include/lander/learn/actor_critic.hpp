@@ -322,6 +322,7 @@ class DeferredTrace {
   // final since the last update, and is written to the table.
   template <class Access>
   void evict_if_full(ParamRow* table);
+  bool full() const { return queued_ >= capacity_; }
   // The newest entered state joins the queue (coefficients zero) with its four actor scales.
   void push(const std::array<double, 4>& actor_scales);
   // sum over queued k of c_k (phi_k . phi_newest), phi_newest the last entered state.
@@ -411,11 +412,44 @@ struct EpisodeRecord {
   double fuel = 0.0;
 };
 
+// The write epochs of Hogwild workers sharing one table, one cache line each: a worker's epoch is
+// odd while it writes rows. A worker that saw every other epoch even before a read, and the same
+// epochs later, knows that no other worker has written since (as a seqlock's reader does); it can
+// then use the values it read instead of reading the table again.
+class WriteEpochs {
+ public:
+  explicit WriteEpochs(int workers);
+  int workers() const { return workers_; }
+  void begin_write(int worker) {
+    std::atomic<std::uint64_t>& e = epochs_[static_cast<std::size_t>(worker)].value;
+    e.store(e.load(std::memory_order_relaxed) + 1, std::memory_order_relaxed);
+    std::atomic_thread_fence(std::memory_order_release);  // the odd epoch is seen before the rows
+  }
+  void end_write(int worker) {
+    std::atomic<std::uint64_t>& e = epochs_[static_cast<std::size_t>(worker)].value;
+    e.store(e.load(std::memory_order_relaxed) + 1, std::memory_order_release);
+  }
+  // The other workers' epochs into seen (workers() entries); false if one of them is writing.
+  bool snapshot(int self, std::uint64_t* seen) const;
+  // Whether the other workers' epochs are still those of snapshot().
+  bool unchanged(int self, const std::uint64_t* seen) const;
+
+ private:
+  struct alignas(64) Epoch {
+    std::atomic<std::uint64_t> value{0};
+  };
+  int workers_;
+  std::unique_ptr<Epoch[]> epochs_;
+};
+
 template <class Access>
 class Agent {
  public:
   // worker: this agent's number among those sharing the table (where its run counts go).
-  Agent(const TileCoder& coder, ParamRow* table, const AgentOptions& options, std::uint64_t seed, int worker = 0);
+  // epochs: the sharing workers' write epochs (Hogwild agents): with them, a decision skips SPEC 4's
+  // re-read of s when no other worker has written since s was read.
+  Agent(const TileCoder& coder, ParamRow* table, const AgentOptions& options, std::uint64_t seed, int worker = 0,
+        WriteEpochs* epochs = nullptr);
   // Runs one episode in env (agent frame), learning on every decision.
   EpisodeRecord run_episode(sim::Episode& env);
   fw::Rng& rng() { return rng_; }
@@ -454,6 +488,22 @@ class Agent {
   void prefetch(const std::uint32_t* indices) const;
   EpisodeRecord run_queue(sim::Episode& env);
   EpisodeRecord run_deferred(sim::Episode& env);
+  // Before a read of s that a draw will use: the other workers' write epochs.
+  void note_epochs() {
+    if (epochs_ != nullptr) seen_quiet_ = epochs_->snapshot(worker_, seen_epochs_.data());
+  }
+  // Whether another worker may have written since note_epochs() (always, without epochs).
+  bool others_wrote() {
+    if (epochs_ == nullptr || !seen_quiet_ || !epochs_->unchanged(worker_, seen_epochs_.data())) return true;
+    ++reread_skipped_;
+    return false;
+  }
+  void begin_write() {
+    if (epochs_ != nullptr) epochs_->begin_write(worker_);
+  }
+  void end_write() {
+    if (epochs_ != nullptr) epochs_->end_write(worker_);
+  }
 
   const TileCoder& coder_;
   ParamRow* table_;
@@ -468,6 +518,14 @@ class Agent {
   double max_overlap_error_ = 0.0;
   std::vector<std::uint32_t> current_, next_;
   std::uint64_t decisions_ = 0;
+  WriteEpochs* epochs_;
+  std::vector<std::uint64_t> seen_epochs_;  // the other workers' epochs before the last read of s
+  bool seen_quiet_ = false;                 // and none of them was writing then
+  std::uint64_t reread_skipped_ = 0;
+
+ public:
+  // Decisions whose re-read of s was skipped (no other worker wrote since s was read).
+  std::uint64_t reread_skipped() const { return reread_skipped_; }
 };
 
 extern template class Agent<PlainAccess>;

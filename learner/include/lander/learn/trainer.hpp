@@ -88,6 +88,7 @@ class Trainer {
   TrainOptions options_;
   TileCoder coder_;
   ParameterTable table_;
+  WriteEpochs epochs_;  // the workers' (used by Hogwild workers only)
   std::vector<std::unique_ptr<Worker>> workers_;
   std::vector<EpisodeRecord> records_;
 };
