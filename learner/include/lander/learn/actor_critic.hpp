@@ -454,6 +454,8 @@ class Agent {
   EpisodeRecord run_episode(sim::Episode& env);
   fw::Rng& rng() { return rng_; }
   std::uint64_t decisions() const { return decisions_; }
+  // Decisions whose re-read of s was skipped (no other worker had written since s was read).
+  std::uint64_t reread_skipped() const { return reread_skipped_; }
 
   // All five linear outputs at one encoded state, as the table holds them.
   std::array<double, kParamCount> values(const std::uint32_t* indices) const;
@@ -522,10 +524,6 @@ class Agent {
   std::vector<std::uint64_t> seen_epochs_;  // the other workers' epochs before the last read of s
   bool seen_quiet_ = false;                 // and none of them was writing then
   std::uint64_t reread_skipped_ = 0;
-
- public:
-  // Decisions whose re-read of s was skipped (no other worker wrote since s was read).
-  std::uint64_t reread_skipped() const { return reread_skipped_; }
 };
 
 extern template class Agent<PlainAccess>;
