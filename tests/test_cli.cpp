@@ -324,6 +324,13 @@ TEST_CASE("bench learner --independent runs one-worker trainers side by side, ea
   CHECK(both["decisions"].get<std::uint64_t>() ==
         first["decisions"].get<std::uint64_t>() + second["decisions"].get<std::uint64_t>());
   CHECK(run("--episodes 11 --seed 3 --independent")["decisions"] == first["decisions"]);
+  // Only Hogwild workers re-read s, so only they report the share of re-reads they skipped.
+  CHECK(!both.contains("reread_skipped_share"));
+  CHECK(!first.contains("reread_skipped_share"));
+  const nlohmann::json hogwild = run("--episodes 40 --seed 3 --workers 2");
+  REQUIRE(hogwild.contains("reread_skipped_share"));
+  CHECK(hogwild["reread_skipped_share"].get<double>() >= 0.0);
+  CHECK(hogwild["reread_skipped_share"].get<double>() <= 1.0);
 }
 
 TEST_CASE("bench learner --scaling puts a round of one worker before each round of K, and reports their ratios") {

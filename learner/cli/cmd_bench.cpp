@@ -73,6 +73,7 @@ struct LearnerRound {
   double decisions_per_second;
   double seconds;  // until the last trainer is done
   std::uint64_t decisions;
+  std::uint64_t rereads_skipped;  // Hogwild workers' (Trainer::rereads_skipped)
 };
 LearnerRound time_learner_round(std::uint64_t episodes, int workers, std::uint64_t seed, bool independent,
                                 const learn::Trainer* learned) {
@@ -109,8 +110,11 @@ LearnerRound time_learner_round(std::uint64_t episodes, int workers, std::uint64
     for (std::size_t k = 0; k < ts.size(); ++k) threads.emplace_back(train, k);
     for (auto& t : threads) t.join();
   }
-  LearnerRound round{std::accumulate(rate.begin(), rate.end(), 0.0), seconds_since(t0), 0};
-  for (const auto& t : ts) round.decisions += t->decisions();
+  LearnerRound round{std::accumulate(rate.begin(), rate.end(), 0.0), seconds_since(t0), 0, 0};
+  for (const auto& t : ts) {
+    round.decisions += t->decisions();
+    round.rereads_skipped += t->rereads_skipped();
+  }
   return round;
 }
 
@@ -169,7 +173,8 @@ double line_round_trip_ns(std::uint64_t round_trips) {
 // each round's ratio and their median. The machine's speed drifts by a third from one minute to the
 // next here, so a ratio is only meaningful between runs this close together. With two CPUs or more,
 // a cache line's round trip between two threads is measured before each pair of rounds: the ratio
-// follows it (docs/training.md, "Speed").
+// follows it (docs/training.md, "Speed"). K Hogwild workers: the line adds the share of their
+// decisions that skipped the re-read of s (median over the rounds).
 constexpr std::uint64_t kScalingRoundTrips = 100000;  // 6-80 ms here
 
 void bench_learner(int repeat, std::uint64_t episodes, int workers, std::uint64_t seed, std::uint64_t pretrain,
@@ -187,7 +192,7 @@ void bench_learner(int repeat, std::uint64_t episodes, int workers, std::uint64_
     learned = std::make_unique<learn::Trainer>(o);
     learned->run_until(pretrain);
   }
-  std::vector<double> dps, secs, one_worker, ratios, round_trips;
+  std::vector<double> dps, secs, one_worker, ratios, round_trips, skipped_share;
   const bool measure_round_trips = scaling && usable_cpus() >= 2;
   std::uint64_t decisions = 0;
   for (int r = 0; r < repeat; ++r) {
@@ -197,6 +202,7 @@ void bench_learner(int repeat, std::uint64_t episodes, int workers, std::uint64_
     dps.push_back(round.decisions_per_second);  // one trainer: its decisions / its time
     secs.push_back(round.seconds);
     decisions = round.decisions;
+    if (round.decisions > 0) skipped_share.push_back(static_cast<double>(round.rereads_skipped) / static_cast<double>(round.decisions));
     if (scaling) ratios.push_back(round.decisions_per_second / one_worker.back());
   }
   learn::JsonLine j;
@@ -207,6 +213,7 @@ void bench_learner(int repeat, std::uint64_t episodes, int workers, std::uint64_
       .add("decisions_per_second", median(dps))
       .add("min_decisions_per_second", *std::min_element(dps.begin(), dps.end()))
       .add("max_decisions_per_second", *std::max_element(dps.begin(), dps.end()));
+  if (workers > 1 && !independent && !skipped_share.empty()) j.add("reread_skipped_share", median(skipped_share));
   if (scaling) {
     j.add("one_worker_decisions_per_second", median(one_worker)).add("ratios", ratios).add("median_ratio", median(ratios));
     if (measure_round_trips) j.add("round_trips_ns", round_trips).add("median_round_trip_ns", median(round_trips));

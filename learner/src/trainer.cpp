@@ -260,6 +260,12 @@ std::uint64_t Trainer::decisions() const {
   return n;
 }
 
+std::uint64_t Trainer::rereads_skipped() const {
+  std::uint64_t n = 0;
+  for (const auto& w : workers_) n += w->shared ? w->shared->reread_skipped() : 0;
+  return n;
+}
+
 std::vector<fw::Rng::State> Trainer::rng_states() const {
   std::vector<fw::Rng::State> out;
   for (const auto& w : workers_) out.push_back(w->rng().state());

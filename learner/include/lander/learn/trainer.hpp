@@ -82,6 +82,9 @@ class Trainer {
   std::vector<fw::Rng::State> rng_states() const;
   void set_rng_states(const std::vector<fw::Rng::State>& states);
   TrainSummary summary(double seconds, std::uint64_t decisions_now) const;
+  // Hogwild workers: the decisions whose re-read of s was skipped, no other worker having written
+  // since s was read (0 for one worker, which never re-reads).
+  std::uint64_t rereads_skipped() const;
 
  private:
   struct Worker;
