@@ -506,8 +506,7 @@ LANDER_AVX2 void DeferredTrace::write_avx2(ParamRow* table, std::uint32_t seq, b
 }
 
 template <class Access>
-void DeferredTrace::evict_if_full(ParamRow* table) {
-  if (queued_ < capacity_) return;
+void DeferredTrace::evict_oldest(ParamRow* table) {
   const std::uint32_t* old = state(first_);
   // The runs that end at the oldest state (its row differs in the next one, if any) are the cold
   // rows and counts: fetch them all first; the write finds the other rows in cache.
@@ -588,8 +587,8 @@ double DeferredTrace::overlap_error() const {
   return worst;
 }
 
-template void DeferredTrace::evict_if_full<PlainAccess>(ParamRow*);
-template void DeferredTrace::evict_if_full<SharedAccess>(ParamRow*);
+template void DeferredTrace::evict_oldest<PlainAccess>(ParamRow*);
+template void DeferredTrace::evict_oldest<SharedAccess>(ParamRow*);
 template void DeferredTrace::flush<PlainAccess>(ParamRow*);
 template void DeferredTrace::flush<SharedAccess>(ParamRow*);
 
@@ -720,14 +719,14 @@ EpisodeRecord Agent<Access>::run_deferred(sim::Episode& env) {
       // compares V(s) and V(s') of the same table (with the drawn values two-worker learning was
       // measurably worse), unless their write epochs say that none of them did. Before this
       // worker's own eviction, which would leave the others more time to write.
-      if (others_wrote()) {
+      if (must_reread()) {
         here = values(deferred_.newest());
         add_to(here, deferred_.pending());
       }
     }
     if (deferred_.full()) {
       begin_write();
-      deferred_.template evict_if_full<Access>(table_);
+      deferred_.template evict_oldest<Access>(table_);
       end_write();
     }
     std::uint32_t* next = nullptr;
@@ -792,7 +791,7 @@ EpisodeRecord Agent<Access>::run_queue(sim::Episode& env) {
 
     // One worker wrote nothing since the draw read the current state, so its values are exact;
     // shared workers may have, so they re-read (SPEC 4: the actors use the current weights).
-    const auto here = std::is_same_v<Access, PlainAccess> || !others_wrote() ? act.values : values(current_.data());
+    const auto here = std::is_same_v<Access, PlainAccess> || !must_reread() ? act.values : values(current_.data());
 
     const ActorSteps steps = actor_steps(here, act);
     queue_.push(current_.data(), steps.scales());

@@ -318,11 +318,11 @@ class DeferredTrace {
   std::uint32_t* incoming() { return state(entered_); }
   void enter(const ParamRow* table);
   const std::uint32_t* newest() const { return state(entered_ - 1); }
-  // Before encoding a new state: the oldest entry leaves when the queue is full, its coefficients
-  // final since the last update, and is written to the table.
-  template <class Access>
-  void evict_if_full(ParamRow* table);
+  // Before encoding a new state, when the queue is full(): the oldest entry leaves, its
+  // coefficients final since the last update, and is written to the table.
   bool full() const { return queued_ >= capacity_; }
+  template <class Access>
+  void evict_oldest(ParamRow* table);
   // The newest entered state joins the queue (coefficients zero) with its four actor scales.
   void push(const std::array<double, 4>& actor_scales);
   // sum over queued k of c_k (phi_k . phi_newest), phi_newest the last entered state.
@@ -494,8 +494,9 @@ class Agent {
   void note_epochs() {
     if (epochs_ != nullptr) seen_quiet_ = epochs_->snapshot(worker_, seen_epochs_.data());
   }
-  // Whether another worker may have written since note_epochs() (always, without epochs).
-  bool others_wrote() {
+  // Whether s must be read again: another worker may have written since note_epochs() (always so
+  // without epochs). A re-read it spares is counted (reread_skipped()).
+  bool must_reread() {
     if (epochs_ == nullptr || !seen_quiet_ || !epochs_->unchanged(worker_, seen_epochs_.data())) return true;
     ++reread_skipped_;
     return false;
