@@ -1,5 +1,17 @@
 # The learner (actor-critic training on the host), the policy blob writer, and the `lander` tool.
+
+# build_commit(): the source tree's commit, looked up at every build (not only at configure time),
+# rewritten only when it changes.
+set(LANDER_BUILD_ID_CPP ${CMAKE_CURRENT_BINARY_DIR}/build_id.cpp)
+add_custom_target(lander_build_id
+  COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DOUT=${LANDER_BUILD_ID_CPP}
+          -P ${PROJECT_SOURCE_DIR}/cmake/build_id.cmake
+  BYPRODUCTS ${LANDER_BUILD_ID_CPP}
+  VERBATIM)
+
 add_library(lander_learn STATIC
+  ${LANDER_BUILD_ID_CPP}
+  src/build_info.cpp
   src/json_line.cpp
   src/coder.cpp
   src/golden.cpp
@@ -15,6 +27,9 @@ add_library(lander_learn STATIC
   src/stop_signals.cpp
 )
 target_include_directories(lander_learn PUBLIC include)
+add_dependencies(lander_learn lander_build_id)
+# Its own object, so that a new commit recompiles only this file.
+set_source_files_properties(${LANDER_BUILD_ID_CPP} PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)
 target_link_libraries(lander_learn PUBLIC lander_flags lander_fw lander_sim PRIVATE nlohmann_json::nlohmann_json Threads::Threads)
 target_compile_definitions(lander_learn PRIVATE LANDER_VERSION="${PROJECT_VERSION}")
 

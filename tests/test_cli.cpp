@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "command_runner.hpp"
+#include "lander/learn/build_info.hpp"
 #include "lander/learn/experiment.hpp"
 #include "lander/learn/files.hpp"
 #include "lander/learn/trainer.hpp"
@@ -769,6 +770,9 @@ TEST_CASE("golden controller fails on a policy it cannot load, and on output it 
   require_one_line_error(full, "lander: error: cannot write the output");
   CHECK(full.status == 1);
   // Nor are the help pages and the version (they exited 0).
+  const Ran version = run_lander("--version", dir);
+  CHECK(version.status == 0);
+  CHECK(version.out == std::string(LANDER_TEST_VERSION) + " (" + learn::build_description() + ")\n");
   for (const std::string args : {"--help", "help train", "train --help", "--version"}) {
     INFO(args);
     const Ran r = run_lander(args + " >/dev/full", dir);

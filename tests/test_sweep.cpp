@@ -22,6 +22,7 @@
 #include <string>
 #include <vector>
 
+#include "lander/learn/build_info.hpp"
 #include "lander/learn/experiment.hpp"
 #include "lander/learn/files.hpp"
 #include "lander/learn/report.hpp"
@@ -736,6 +737,67 @@ TEST_CASE("sweep --emit slurm refuses a directory #SBATCH lines cannot carry bef
   const Ran r = sh(lander_cmd("sweep " + tiny_json + " --out " + shell_quote(empty.string()) + " --emit slurm"), tmp.path);
   CHECK(r.status == 2);
   CHECK(fs::is_empty(empty));
+}
+
+// The run's config.json as another build would have written it: the same options, its "build"
+// replaced (or removed, as a build before builds were recorded wrote it).
+void set_run_build(const fs::path& run, const std::string& commit) {
+  auto j = nlohmann::ordered_json::parse(read_text_file(run / "config.json"));
+  if (commit.empty()) {
+    j.erase("build");
+  } else {
+    j["build"] = {{"commit", commit}, {"compiler", build_compiler()}};
+  }
+  write_file_atomically(run / "config.json", j.dump(2) + "\n");
+}
+
+TEST_CASE("a sweep and its report say when finished runs were trained by another build") {
+  TempDir tmp("builds");
+  const fs::path dir = tmp.path / "sweep";
+  local_sweep(dir, tmp.path);
+  const std::vector<SweepRun> runs = sweep_runs(tiny());
+  const std::string own = build_description();
+  CHECK(own == std::string(build_commit()) + ", " + build_compiler());
+  CHECK(run_build(dir / runs[0].relative) == own);
+  const std::string again = lander_cmd("sweep " + shell_quote((kTests / "sweep" / "tiny.json").string()) + " --out " +
+                                       shell_quote(dir.string()));
+  Ran r = sh(again, tmp.path);
+  REQUIRE(r.status == 0);
+  CHECK(nlohmann::json::parse(r.out)["other_build"] == 0);
+  CHECK(r.err.find("another build") == std::string::npos);
+
+  set_run_build(dir / runs[1].relative, "0123456789ab");
+  set_run_build(dir / runs[2].relative, "");
+  CHECK(run_build(dir / runs[1].relative) == std::string("0123456789ab, ") + build_compiler());
+  CHECK(run_build(dir / runs[2].relative) == "an unrecorded build");
+  r = sh(again, tmp.path);
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  const auto j = nlohmann::json::parse(r.out);
+  CHECK(j["skipped"] == 4);  // still the runs it asks for: the build is not one of their options
+  CHECK(j["other_build"] == 2);
+  CHECK(r.err.find("lander sweep: 2 finished runs were trained by another build than this one (" + own + "):\n  1 by 0123456789ab, " +
+                   build_compiler() + "\n  1 by an unrecorded build\n") != std::string::npos);
+
+  const fs::path out = tmp.path / "report";
+  r = sh(lander_cmd("report " + shell_quote(dir.string()) + " --out " + shell_quote(out.string()) + " --no-figures"),
+         tmp.path);
+  REQUIRE(r.status == 0);
+  const auto rep = nlohmann::json::parse(read_text_file(out / "report.json"));
+  CHECK(rep["builds"] == nlohmann::json{{own, 2}, {std::string("0123456789ab, ") + build_compiler(), 1}, {"an unrecorded build", 1}});
+  const std::string warning = "the runs were trained by 3 different builds, whose curves need not agree: ";
+  REQUIRE(rep["warnings"].size() == 1);
+  CHECK(rep["warnings"][0].get<std::string>().rfind(warning, 0) == 0);
+  CHECK(r.err.find("lander report: warning: " + warning) != std::string::npos);
+
+  // One build, whichever it is, is no warning.
+  for (const SweepRun& run : runs) set_run_build(dir / run.relative, "0123456789ab");
+  r = sh(lander_cmd("report " + shell_quote(dir.string()) + " --out " + shell_quote(out.string()) + " --no-figures"),
+         tmp.path);
+  REQUIRE(r.status == 0);
+  const auto one = nlohmann::json::parse(read_text_file(out / "report.json"));
+  CHECK(one["builds"] == nlohmann::json{{std::string("0123456789ab, ") + build_compiler(), 4}});
+  CHECK(one["warnings"].empty());
 }
 
 TEST_CASE("a sweep is resumable: finished runs are skipped, half-written ones redone") {

@@ -15,6 +15,7 @@
 
 #include "cli.hpp"
 #include "lander/fw/blob.hpp"
+#include "lander/learn/build_info.hpp"
 #include "lander/learn/files.hpp"
 #include "lander/learn/stop_signals.hpp"
 
@@ -203,7 +204,7 @@ int main(int argc, char** argv) {
   lander::learn::StopSignals::install_early();
   CLI::App app{"lander: learn to land the Apollo lunar module, and fly the learned policy as firmware"};
   app.require_subcommand(1, 1);
-  app.set_version_flag("--version", std::string(LANDER_VERSION));
+  app.set_version_flag("--version", std::string(LANDER_VERSION) + " (" + lander::learn::build_description() + ")");
   register_drop(app);
   register_sim(app);
   register_tiles(app);

@@ -234,7 +234,8 @@ void check_options(const ReportOptions& options) {
 }
 
 // One finished (or, for run directories, still running) run's log joins its variant.
-void append_run(ReportVariant& v, std::uint64_t seed, const fs::path& run, std::uint64_t& shortest, std::uint64_t& longest) {
+void append_run(Report& rep, ReportVariant& v, std::uint64_t seed, const fs::path& run, std::uint64_t& shortest,
+                std::uint64_t& longest) {
   RunLog log = read_episodes(run / "episodes.csv");
   if (log.returns.empty()) throw std::runtime_error((run / "episodes.csv").string() + ": no episodes");
   shortest = std::min<std::uint64_t>(shortest, log.returns.size());
@@ -243,6 +244,16 @@ void append_run(ReportVariant& v, std::uint64_t seed, const fs::path& run, std::
   v.logs.push_back(run / "episodes.csv");
   v.returns.push_back(std::move(log.returns));
   v.landed.push_back(std::move(log.landed));
+  ++rep.builds[run_build(run)];
+}
+
+// Runs of different builds need not compute the same thing (a learner change): say so.
+void warn_of_builds(Report& rep) {
+  if (rep.builds.size() < 2) return;
+  std::string list;
+  for (const auto& [build, count] : rep.builds) list += (list.empty() ? "" : "; ") + std::to_string(count) + " by " + build;
+  rep.warnings.push_back("the runs were trained by " + std::to_string(rep.builds.size()) +
+                         " different builds, whose curves need not agree: " + list);
 }
 
 // Runs of different lengths are compared over the episodes they all have.
@@ -306,7 +317,7 @@ Report build_report(const fs::path& dir, const ReportOptions& options) {
         ++rep.unfinished;
         continue;
       }
-      append_run(v, seed, run, shortest, longest);
+      append_run(rep, v, seed, run, shortest, longest);
     }
     if (v.seeds.empty()) {
       rep.warnings.push_back("variant '" + name + "' has no finished run: left out");
@@ -321,6 +332,7 @@ Report build_report(const fs::path& dir, const ReportOptions& options) {
   if (rep.unfinished > 0) {
     rep.warnings.push_back(std::to_string(rep.unfinished) + " unfinished runs (no summary.json) left out");
   }
+  warn_of_builds(rep);
   use_common_length(rep, shortest, longest);
   return rep;
 }
@@ -382,13 +394,14 @@ Report build_run_report(const std::vector<fs::path>& dirs, const ReportOptions& 
     } catch (const std::invalid_argument& e) {
       throw std::runtime_error((dir / "config.json").string() + ": " + e.what());
     }
-    append_run(v, seed, dir, shortest, longest);
+    append_run(rep, v, seed, dir, shortest, longest);
     if (!fs::exists(dir / "summary.json")) {
       rep.warnings.push_back("run '" + dir.string() + "' is unfinished (no summary.json): its " +
                              std::to_string(v.returns.back().size()) + " episodes so far");
     }
     rep.variants.push_back(std::move(v));
   }
+  warn_of_builds(rep);
   use_common_length(rep, shortest, longest);
   return rep;
 }
@@ -451,6 +464,7 @@ std::string report_json(const Report& rep, const ReportOptions& options) {
     }
   }
   j["tests"] = tests;
+  j["builds"] = rep.builds;
   j["warnings"] = rep.warnings;
   return j.dump(2) + "\n";
 }

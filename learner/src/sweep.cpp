@@ -19,6 +19,7 @@
 #include <stdexcept>
 #include <thread>
 
+#include "lander/learn/build_info.hpp"
 #include "lander/learn/files.hpp"
 #include "lander/learn/json_line.hpp"
 #include "lander/learn/stop_signals.hpp"
@@ -168,6 +169,18 @@ std::vector<ReusedRun> reuse_locked(const Experiment& ex, const fs::path& dir, c
   return reused;
 }
 
+// The builds other than this one that last trained the finished runs in run_dirs, with how many
+// runs each trained.
+std::map<std::string, std::size_t> other_builds(const std::vector<fs::path>& run_dirs) {
+  std::map<std::string, std::size_t> builds;
+  const std::string own = build_description();
+  for (const fs::path& d : run_dirs) {
+    const std::string b = run_build(d);
+    if (b != own) ++builds[b];
+  }
+  return builds;
+}
+
 }  // namespace
 
 void check_reuse_sources(const fs::path& dir_in, const std::vector<fs::path>& sources) {
@@ -240,6 +253,7 @@ std::string SweepResult::json() const {
   j.add("runs", static_cast<std::uint64_t>(runs))
       .add("skipped", static_cast<std::uint64_t>(skipped))
       .add("reused", static_cast<std::uint64_t>(reused))
+      .add("other_build", static_cast<std::uint64_t>(other_build))
       .add("resumed", static_cast<std::uint64_t>(resumed))
       .add("started", static_cast<std::uint64_t>(started))
       .add("failed", static_cast<std::uint64_t>(failed))
@@ -263,6 +277,7 @@ SweepResult run_sweep(const Experiment& ex, const fs::path& dir_in, const SweepO
     RunState state;
   };
   std::deque<Pending> todo;
+  std::vector<fs::path> finished;  // skipped or reused
   for (const SweepRun& r : runs) {
     const fs::path run_dir = dir / r.relative;
     const RunState s = run_state(run_dir);
@@ -275,16 +290,25 @@ SweepResult run_sweep(const Experiment& ex, const fs::path& dir_in, const SweepO
     }
     if (s == RunState::finished) {
       ++result.skipped;
+      finished.push_back(run_dir);
     } else {
       todo.push_back({&r, s});
     }
   }
   result.skipped -= result.reused;  // every reused run is finished now; skipped counts the others
+  const std::map<std::string, std::size_t> builds = other_builds(finished);
+  for (const auto& [build, count] : builds) result.other_build += count;
   const std::size_t to_run = todo.size();
   if (!opt.quiet) {
     const std::string reused = result.reused > 0 ? ", " + std::to_string(result.reused) + " reused" : "";
     std::fprintf(stderr, "lander sweep: %zu runs in %s: %zu finished%s, %zu to run, %d at a time\n", runs.size(),
                  dir.c_str(), result.skipped, reused.c_str(), to_run, opt.jobs);
+    if (!builds.empty()) {
+      std::string list;
+      for (const auto& [build, count] : builds) list += "\n  " + std::to_string(count) + " by " + build;
+      std::fprintf(stderr, "lander sweep: %zu finished runs were trained by another build than this one (%s):%s\n",
+                   result.other_build, build_description().c_str(), list.c_str());
+    }
   }
 
   struct Running {

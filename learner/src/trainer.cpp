@@ -18,6 +18,7 @@
 #include <thread>
 
 #include "lander/fw/crc32.hpp"
+#include "lander/learn/build_info.hpp"
 #include "lander/learn/files.hpp"
 #include "lander/learn/golden.hpp"
 #include "lander/learn/json_line.hpp"
@@ -79,6 +80,7 @@ std::string config_json(const TrainOptions& o) {
   const TileCoder coder(make_config(o.coder));
   nlohmann::ordered_json j;
   j["version"] = LANDER_VERSION;
+  j["build"] = {{"commit", build_commit()}, {"compiler", build_compiler()}};
   j["episodes"] = o.episodes;
   j["seed"] = o.seed;
   j["workers"] = o.workers;
@@ -590,6 +592,16 @@ TrainOptions load_run_options(const fs::path& dir) {
     throw std::runtime_error("'" + dir.string() + "' holds no run (no config.json)");
   }
   return options_from_config_json(read_text_file(dir / "config.json", kConfigInput));
+}
+
+std::string run_build(const fs::path& dir) {
+  try {
+    const auto j = nlohmann::json::parse(read_text_file(dir / "config.json", kConfigInput));
+    const auto& b = j.at("build");
+    return b.at("commit").get<std::string>() + ", " + b.at("compiler").get<std::string>();
+  } catch (const std::exception&) {
+    return "an unrecorded build";
+  }
 }
 
 RunResult train_to_directory(const TrainOptions& options, const fs::path& dir, RunMode mode, bool quiet) {

@@ -14,6 +14,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <functional>
+#include <map>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -40,6 +41,8 @@ struct Report {
   std::uint64_t episodes = 0;  // common to every run used
   std::vector<ReportVariant> variants;
   std::size_t unfinished = 0;  // run directories without summary.json, left out
+  // How many of the runs used each build last trained (run_build()): more than one is a warning.
+  std::map<std::string, std::size_t> builds;
   std::vector<std::string> warnings;
 };
 

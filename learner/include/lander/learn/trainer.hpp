@@ -130,5 +130,9 @@ RunResult train_to_directory(const TrainOptions& options, const std::filesystem:
                              bool quiet);
 // The options a run directory was started with (its config.json).
 TrainOptions load_run_options(const std::filesystem::path& dir);
+// The build that last started or resumed the run in DIR, from its config.json's "build", described
+// as build_description() describes this one; "an unrecorded build" when config.json has no "build" (a run
+// trained before lander recorded its builds) or cannot be read.
+std::string run_build(const std::filesystem::path& dir);
 
 }  // namespace lander::learn

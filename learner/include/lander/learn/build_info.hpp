@@ -1,0 +1,19 @@
+// Which build of lander this is, so that a run directory can say which build trained it
+// (config.json's "build") and a sweep or report can say when its runs come from different builds.
+#pragma once
+
+#include <string>
+
+namespace lander::learn {
+
+// The git commit the binary was built from, with "-dirty" when tracked files differed from it, or
+// "unknown" outside a git checkout (generated at every build by cmake/build_id.cmake).
+const char* build_commit();
+
+// The compiler and its version, e.g. "GCC 12.2.0" or "Clang 14.0.6".
+const char* build_compiler();
+
+// Both, as `lander --version`, the sweep and the report print them: "57e7d65abcde, GCC 12.2.0".
+std::string build_description();
+
+}  // namespace lander::learn
