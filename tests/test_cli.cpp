@@ -141,6 +141,7 @@ TEST_CASE("train, export (f32, i16 with sigma, C++), inspect and fly a tiny run"
   const Ran e1 = run_lander("export " + q(run) + " --out " + q(f32), dir);
   REQUIRE(e1.status == 0);
   CHECK(last_json(e1)["dtype"] == "f32");
+  CHECK(last_json(e1)["trained_by"] == learn::build_description());  // the provenance the blob itself does not carry
   const Ran e2 = run_lander("export " + q(run) + " --out " + q(i16) + " --dtype i16 --with-sigma --cpp " + q(cpp), dir);
   REQUIRE(e2.status == 0);
   CHECK(last_json(e2)["with_sigma"] == true);

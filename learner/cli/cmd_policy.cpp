@@ -131,6 +131,7 @@ void register_export(CLI::App& app) {
                                  (a->dtype == "i16" ? "): its weights are too large for i16; try --dtype f32" : ")"));
       }
       j.add("episodes", info.episodes).add("dtype", a->dtype).add("with_sigma", a->with_sigma);
+      j.add("trained_by", learn::run_build(a->run));
     }
     // The C++ first: a bad --namespace is refused before either file is written.
     std::string source;
