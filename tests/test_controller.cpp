@@ -1,6 +1,7 @@
 // The policy blob and the frozen controller (SPEC 6): round trips, every error value, every byte
 // change detected, greedy equivalence with the learner, i16 bounds, faults, the 2 Hz schedule.
 #include <catch2/catch.hpp>
+#include <algorithm>
 #include <bit>
 #include <cmath>
 #include <cstring>
@@ -247,6 +248,47 @@ TEST_CASE("each blob error value") {
   CHECK(small.load(good.data(), good.size(), fw::Controller<SmallConfig>::Mode::stochastic) == BlobError::missing_table);
   CHECK(small.load(good.data(), good.size()) == BlobError::ok);
   for (int e = 0; e <= static_cast<int>(BlobError::not_loaded); ++e) CHECK(std::strlen(fw::to_string(static_cast<BlobError>(e))) > 1);
+}
+
+TEST_CASE("the controller refuses weight tables of mixed element types, which the reader accepts") {
+  using namespace fw::blob_layout;
+  const TileCoder coder(small_config());
+  const ParameterTable table = random_table(coder, 3);
+  for (const bool with_sigma : {false, true}) {
+    INFO("with_sigma " << with_sigma);
+    const auto f32 = make_blob(small_config(), table, true, {Dtype::f32, with_sigma});
+    const auto i16 = make_blob(small_config(), table, true, {Dtype::i16, with_sigma});
+    static fw::Controller<SmallConfig>::Workspace ws;
+    fw::Controller<SmallConfig> ctrl(ws);
+    REQUIRE(ctrl.load(f32.data(), f32.size()) == BlobError::ok);
+    // Table `id` of the f32 blob replaced by the i16 blob's (its directory entry's type, scale and
+    // length, and its bytes in the f32 table's place, the rest of that place zero): a valid blob.
+    const auto with_i16_table = [&](std::uint32_t id) {
+      auto b = f32;
+      const std::size_t e = fw::kBlobHeaderBytes + id * fw::kBlobDirectoryEntryBytes;
+      std::uint32_t at = 0, from = 0, bytes = 0, old_bytes = 0;
+      std::memcpy(&at, &f32[e + kEntryOffset], 4);
+      std::memcpy(&old_bytes, &f32[e + kEntryBytes], 4);
+      std::memcpy(&from, &i16[e + kEntryOffset], 4);
+      std::memcpy(&bytes, &i16[e + kEntryBytes], 4);
+      std::memcpy(&b[e + kEntryType], &i16[e + kEntryType], kEntryOffset - kEntryType);  // type, scale
+      std::memcpy(&b[e + kEntryBytes], &bytes, 4);
+      std::memcpy(&b[at], &i16[from], bytes);
+      std::fill(b.begin() + at + bytes, b.begin() + at + old_bytes, std::uint8_t{0});
+      reseal(b);
+      return b;
+    };
+    const std::uint32_t last = with_sigma ? fw::kRcsS : fw::kRcsMu;
+    // The last table cannot shrink (the payload ends with it), so the first one of each pair is the
+    // i16 one.
+    for (const std::uint32_t id : {std::uint32_t{fw::kThrustMu}, with_sigma ? std::uint32_t{fw::kThrustS} : last}) {
+      if (id == last) continue;
+      INFO("i16 table " << fw::kTableNames[id]);
+      const auto b = with_i16_table(id);
+      REQUIRE(check(b) == BlobError::ok);
+      CHECK(ctrl.load(b.data(), b.size()) == BlobError::bad_table);
+    }
+  }
 }
 
 TEST_CASE("the controller's greedy action equals the learner's, bit for bit") {
