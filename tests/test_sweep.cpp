@@ -776,8 +776,8 @@ TEST_CASE("a sweep and its report say when finished runs were trained by another
   const auto j = nlohmann::json::parse(r.out);
   CHECK(j["skipped"] == 4);  // still the runs it asks for: the build is not one of their options
   CHECK(j["other_build"] == 2);
-  CHECK(r.err.find("lander sweep: 2 finished runs were trained by another build than this one (" + own + "):\n  1 by 0123456789ab, " +
-                   build_compiler() + "\n  1 by an unrecorded build\n") != std::string::npos);
+  CHECK(r.err.find("lander sweep: 2 runs here were trained, in whole or in part, by another build than this one (" + own +
+                   "):\n  1 by 0123456789ab, " + build_compiler() + "\n  1 by an unrecorded build\n") != std::string::npos);
 
   const fs::path out = tmp.path / "report";
   r = sh(lander_cmd("report " + shell_quote(dir.string()) + " --out " + shell_quote(out.string()) + " --no-figures"),
@@ -798,6 +798,65 @@ TEST_CASE("a sweep and its report say when finished runs were trained by another
   const auto one = nlohmann::json::parse(read_text_file(out / "report.json"));
   CHECK(one["builds"] == nlohmann::json{{std::string("0123456789ab, ") + build_compiler(), 4}});
   CHECK(one["warnings"].empty());
+}
+
+TEST_CASE("a run resumed by another build keeps the earlier build in its config.json, and a sweep counts it") {
+  TempDir tmp("resume-build");
+  const Experiment ex = tiny();
+  const std::vector<SweepRun> runs = sweep_runs(ex);
+  const fs::path dir = tmp.path / "sweep", run = dir / runs[0].relative;
+  local_sweep(dir, tmp.path);
+  // Run 0 as build 0123456789ab left it, stopped at 100 of its 200 episodes.
+  fs::remove_all(run);
+  TrainOptions half = runs[0].options;
+  half.episodes = 100;
+  std::vector<std::string> argv = train_command(kLander, half, run);
+  argv.emplace_back("--quiet");
+  REQUIRE(sh(shell_command(argv), tmp.path).status == 0);
+  fs::remove(run / "summary.json");
+  write_file_atomically(run / "config.json", config_json(runs[0].options));
+  set_run_build(run, "0123456789ab");
+  const std::string other = std::string("0123456789ab, ") + build_compiler(), own = build_description();
+  CHECK(run_builds(run) == std::vector<std::string>{other});
+
+  // The sweep continues it with this build, says so, and counts it.
+  const std::string again = lander_cmd("sweep " + shell_quote((kTests / "sweep" / "tiny.json").string()) + " --out " +
+                                       shell_quote(dir.string()));
+  Ran r = sh(again, tmp.path);
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  auto j = nlohmann::json::parse(r.out);
+  CHECK(j["resumed"] == 1);
+  CHECK(j["other_build"] == 1);
+  CHECK(r.err.find("\n  1 by " + other + "\n") != std::string::npos);
+  const fs::path log = dir / "logs" / ex.variants[runs[0].variant].name / ("seed-" + std::to_string(runs[0].seed) + ".log");
+  CHECK(read_text_file(log).find("lander: warning: " + run.string() + " was trained so far by " + other + "; this build (" +
+                                 own + ") continues it\n") != std::string::npos);
+  // Finished now, it is a run of both builds.
+  CHECK(run_builds(run) == std::vector<std::string>{other, own});
+  CHECK(run_build(run) == other + ", then " + own);
+  CHECK(nlohmann::json::parse(read_text_file(run / "config.json"))["earlier_builds"] == nlohmann::json::array({other}));
+  r = sh(again, tmp.path);
+  REQUIRE(r.status == 0);
+  j = nlohmann::json::parse(r.out);
+  CHECK(j["skipped"] == 4);
+  CHECK(j["other_build"] == 1);
+  CHECK(r.err.find("\n  1 by " + other + ", then " + own + "\n") != std::string::npos);
+
+  // Resumed once more by this build: no warning, and the history stays as it was.
+  TrainOptions longer = runs[0].options;
+  longer.episodes = 250;
+  std::vector<std::string> resume = train_command(kLander, longer, run);
+  resume.emplace_back("--resume");
+  r = sh(shell_command(resume), tmp.path);
+  REQUIRE(r.status == 0);
+  CHECK(r.err.find("warning") == std::string::npos);
+  CHECK(run_builds(run) == std::vector<std::string>{other, own});
+  // A fresh start (--force) is this build's alone.
+  std::vector<std::string> force = train_command(kLander, runs[0].options, run);
+  force.emplace_back("--force");
+  REQUIRE(sh(shell_command(force), tmp.path).status == 0);
+  CHECK(run_builds(run) == std::vector<std::string>{own});
 }
 
 TEST_CASE("a sweep is resumable: finished runs are skipped, half-written ones redone") {

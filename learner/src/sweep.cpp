@@ -169,8 +169,8 @@ std::vector<ReusedRun> reuse_locked(const Experiment& ex, const fs::path& dir, c
   return reused;
 }
 
-// The builds other than this one that last trained the finished runs in run_dirs, with how many
-// runs each trained.
+// How many of the runs in run_dirs each build history other than this build alone trained
+// (run_build()).
 std::map<std::string, std::size_t> other_builds(const std::vector<fs::path>& run_dirs) {
   std::map<std::string, std::size_t> builds;
   const std::string own = build_description();
@@ -277,7 +277,7 @@ SweepResult run_sweep(const Experiment& ex, const fs::path& dir_in, const SweepO
     RunState state;
   };
   std::deque<Pending> todo;
-  std::vector<fs::path> finished;  // skipped or reused
+  std::vector<fs::path> trained;  // finished (skipped or reused) or resumable
   for (const SweepRun& r : runs) {
     const fs::path run_dir = dir / r.relative;
     const RunState s = run_state(run_dir);
@@ -288,15 +288,15 @@ SweepResult run_sweep(const Experiment& ex, const fs::path& dir_in, const SweepO
                                  "): remove it or use another --out");
       }
     }
+    if (s != RunState::fresh) trained.push_back(run_dir);
     if (s == RunState::finished) {
       ++result.skipped;
-      finished.push_back(run_dir);
     } else {
       todo.push_back({&r, s});
     }
   }
   result.skipped -= result.reused;  // every reused run is finished now; skipped counts the others
-  const std::map<std::string, std::size_t> builds = other_builds(finished);
+  const std::map<std::string, std::size_t> builds = other_builds(trained);
   for (const auto& [build, count] : builds) result.other_build += count;
   const std::size_t to_run = todo.size();
   if (!opt.quiet) {
@@ -306,8 +306,9 @@ SweepResult run_sweep(const Experiment& ex, const fs::path& dir_in, const SweepO
     if (!builds.empty()) {
       std::string list;
       for (const auto& [build, count] : builds) list += "\n  " + std::to_string(count) + " by " + build;
-      std::fprintf(stderr, "lander sweep: %zu finished runs were trained by another build than this one (%s):%s\n",
-                   result.other_build, build_description().c_str(), list.c_str());
+      const bool one = result.other_build == 1;
+      std::fprintf(stderr, "lander sweep: %zu %s here %s trained, in whole or in part, by another build than this one (%s):%s\n",
+                   result.other_build, one ? "run" : "runs", one ? "was" : "were", build_description().c_str(), list.c_str());
     }
   }
 

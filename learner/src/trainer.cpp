@@ -76,11 +76,12 @@ std::uint64_t fingerprint(const TrainOptions& o) {
   return d.value();
 }
 
-std::string config_json(const TrainOptions& o) {
+std::string config_json(const TrainOptions& o, const std::vector<std::string>& earlier_builds) {
   const TileCoder coder(make_config(o.coder));
   nlohmann::ordered_json j;
   j["version"] = LANDER_VERSION;
   j["build"] = {{"commit", build_commit()}, {"compiler", build_compiler()}};
+  if (!earlier_builds.empty()) j["earlier_builds"] = earlier_builds;
   j["episodes"] = o.episodes;
   j["seed"] = o.seed;
   j["workers"] = o.workers;
@@ -594,14 +595,24 @@ TrainOptions load_run_options(const fs::path& dir) {
   return options_from_config_json(read_text_file(dir / "config.json", kConfigInput));
 }
 
-std::string run_build(const fs::path& dir) {
+std::vector<std::string> run_builds(const fs::path& dir) {
+  if (!fs::exists(dir / "config.json")) return {};
   try {
     const auto j = nlohmann::json::parse(read_text_file(dir / "config.json", kConfigInput));
+    std::vector<std::string> builds;
+    if (j.contains("earlier_builds")) builds = j.at("earlier_builds").get<std::vector<std::string>>();
     const auto& b = j.at("build");
-    return b.at("commit").get<std::string>() + ", " + b.at("compiler").get<std::string>();
+    builds.push_back(b.at("commit").get<std::string>() + ", " + b.at("compiler").get<std::string>());
+    return builds;
   } catch (const std::exception&) {
-    return "an unrecorded build";
+    return {"an unrecorded build"};
   }
+}
+
+std::string run_build(const fs::path& dir) {
+  std::string phrase;
+  for (const std::string& b : run_builds(dir)) phrase += (phrase.empty() ? "" : ", then ") + b;
+  return phrase.empty() ? "an unrecorded build" : phrase;
 }
 
 RunResult train_to_directory(const TrainOptions& options, const fs::path& dir, RunMode mode, bool quiet) {
@@ -664,8 +675,17 @@ RunResult train_to_directory(const TrainOptions& options, const fs::path& dir, R
     if (got < csv.size()) throw shorter(got);
     trainer.restore_records(parse_episodes_csv(csv, info.episodes, csv_path.string()));
   }
+  // A run continued by another build is a run of both: config.json keeps the earlier ones.
+  std::vector<std::string> earlier_builds;
+  if (resume) earlier_builds = run_builds(dir);
+  if (!earlier_builds.empty() && earlier_builds.back() == build_description()) {
+    earlier_builds.pop_back();  // the build written as "build" below
+  } else if (!earlier_builds.empty()) {
+    std::fprintf(stderr, "lander: warning: %s was trained so far by %s; this build (%s) continues it\n", dir.c_str(),
+                 earlier_builds.back().c_str(), build_description().c_str());
+  }
   if (mode == RunMode::resume) fs::remove(dir / "summary.json");  // no longer finished
-  write_file_atomically(dir / "config.json", config_json(options));
+  write_file_atomically(dir / "config.json", config_json(options, earlier_builds));
   EpisodeLog log(dir / "episodes.csv", csv_bytes, !resume);
   const std::uint64_t decisions_before = trainer.decisions();
   Progress progress(options.episodes, trainer.episodes_done(), quiet);

@@ -33,8 +33,8 @@ struct SweepResult {
   std::size_t runs = 0;
   std::size_t skipped = 0;  // finished before this sweep started
   std::size_t reused = 0;   // taken from SweepOptions::reuse instead of being trained
-  // Of the skipped and reused runs, those another build (or an unrecorded one) trained last: their
-  // curves need not be what this build would train (run_build()).
+  // Of the skipped, reused and resumed runs, those another build (or an unrecorded one) trained, in
+  // whole or in part: their curves need not be what this build would train (run_build()).
   std::size_t other_build = 0;
   std::size_t resumed = 0;
   std::size_t started = 0;

@@ -43,7 +43,9 @@ inline constexpr InputKind kEpisodeLogInput{"a run's episodes.csv", ~std::uint64
 void validate(const TrainOptions& options);
 // Digest of every option that changes what is learned (not episodes or checkpoint_every).
 std::uint64_t fingerprint(const TrainOptions& options);
-std::string config_json(const TrainOptions& options);
+// `earlier_builds`: the builds that trained the run before this one, oldest first (a resume by
+// another build), written as "earlier_builds".
+std::string config_json(const TrainOptions& options, const std::vector<std::string>& earlier_builds = {});
 TrainOptions options_from_config_json(const std::string& json);  // throws std::runtime_error
 
 struct TrainSummary {
@@ -130,9 +132,12 @@ RunResult train_to_directory(const TrainOptions& options, const std::filesystem:
                              bool quiet);
 // The options a run directory was started with (its config.json).
 TrainOptions load_run_options(const std::filesystem::path& dir);
-// The build that last started or resumed the run in DIR, from its config.json's "build", described
-// as build_description() describes this one; "an unrecorded build" when config.json has no "build" (a run
-// trained before lander recorded its builds) or cannot be read.
+// The builds that trained the run in DIR, oldest first, from its config.json ("earlier_builds", then
+// "build"), each described as build_description() describes this one; "an unrecorded build" for a
+// run trained before lander recorded its builds, or whose config.json cannot be read. Empty without
+// config.json.
+std::vector<std::string> run_builds(const std::filesystem::path& dir);
+// run_builds() in one phrase: "A", or "A, then B" for a run that B resumed.
 std::string run_build(const std::filesystem::path& dir);
 
 }  // namespace lander::learn
