@@ -816,8 +816,9 @@ TEST_CASE("a run resumed by another build keeps the earlier build in its config.
   fs::remove(run / "summary.json");
   write_file_atomically(run / "config.json", config_json(runs[0].options));
   set_run_build(run, "0123456789ab");
-  const std::string other = std::string("0123456789ab, ") + build_compiler(), own = build_description();
-  CHECK(run_builds(run) == std::vector<std::string>{other});
+  const BuildId other_build{"0123456789ab", build_compiler()};
+  const std::string other = other_build.description(), own = build_description();
+  CHECK(run_builds(run) == std::vector<BuildId>{other_build});
 
   // The sweep continues it with this build, says so, and counts it.
   const std::string again = lander_cmd("sweep " + shell_quote((kTests / "sweep" / "tiny.json").string()) + " --out " +
@@ -833,9 +834,10 @@ TEST_CASE("a run resumed by another build keeps the earlier build in its config.
   CHECK(read_text_file(log).find("lander: warning: " + run.string() + " was trained so far by " + other + "; this build (" +
                                  own + ") continues it\n") != std::string::npos);
   // Finished now, it is a run of both builds.
-  CHECK(run_builds(run) == std::vector<std::string>{other, own});
+  CHECK(run_builds(run) == std::vector<BuildId>{other_build, this_build()});
   CHECK(run_build(run) == other + ", then " + own);
-  CHECK(nlohmann::json::parse(read_text_file(run / "config.json"))["earlier_builds"] == nlohmann::json::array({other}));
+  CHECK(nlohmann::json::parse(read_text_file(run / "config.json"))["earlier_builds"] ==
+        nlohmann::json::array({{{"commit", "0123456789ab"}, {"compiler", build_compiler()}}}));
   r = sh(again, tmp.path);
   REQUIRE(r.status == 0);
   j = nlohmann::json::parse(r.out);
@@ -851,12 +853,12 @@ TEST_CASE("a run resumed by another build keeps the earlier build in its config.
   r = sh(shell_command(resume), tmp.path);
   REQUIRE(r.status == 0);
   CHECK(r.err.find("warning") == std::string::npos);
-  CHECK(run_builds(run) == std::vector<std::string>{other, own});
+  CHECK(run_builds(run) == std::vector<BuildId>{other_build, this_build()});
   // A fresh start (--force) is this build's alone.
   std::vector<std::string> force = train_command(kLander, runs[0].options, run);
   force.emplace_back("--force");
   REQUIRE(sh(shell_command(force), tmp.path).status == 0);
-  CHECK(run_builds(run) == std::vector<std::string>{own});
+  CHECK(run_builds(run) == std::vector<BuildId>{this_build()});
 }
 
 TEST_CASE("a sweep is resumable: finished runs are skipped, half-written ones redone") {

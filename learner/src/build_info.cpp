@@ -17,6 +17,8 @@ const char* build_compiler() {
 #endif
 }
 
-std::string build_description() { return std::string(build_commit()) + ", " + build_compiler(); }
+BuildId this_build() { return {build_commit(), build_compiler()}; }
+
+std::string build_description() { return this_build().description(); }
 
 }  // namespace lander::learn

@@ -76,12 +76,22 @@ std::uint64_t fingerprint(const TrainOptions& o) {
   return d.value();
 }
 
-std::string config_json(const TrainOptions& o, const std::vector<std::string>& earlier_builds) {
+namespace {
+nlohmann::ordered_json build_json(const BuildId& b) { return {{"commit", b.commit}, {"compiler", b.compiler}}; }
+BuildId build_from_json(const nlohmann::json& j) {
+  return {j.at("commit").get<std::string>(), j.at("compiler").get<std::string>()};
+}
+}  // namespace
+
+std::string config_json(const TrainOptions& o, const std::vector<BuildId>& earlier_builds) {
   const TileCoder coder(make_config(o.coder));
   nlohmann::ordered_json j;
   j["version"] = LANDER_VERSION;
-  j["build"] = {{"commit", build_commit()}, {"compiler", build_compiler()}};
-  if (!earlier_builds.empty()) j["earlier_builds"] = earlier_builds;
+  j["build"] = build_json(this_build());
+  if (!earlier_builds.empty()) {
+    j["earlier_builds"] = nlohmann::ordered_json::array();
+    for (const BuildId& b : earlier_builds) j["earlier_builds"].push_back(build_json(b));
+  }
   j["episodes"] = o.episodes;
   j["seed"] = o.seed;
   j["workers"] = o.workers;
@@ -595,24 +605,25 @@ TrainOptions load_run_options(const fs::path& dir) {
   return options_from_config_json(read_text_file(dir / "config.json", kConfigInput));
 }
 
-std::vector<std::string> run_builds(const fs::path& dir) {
+std::vector<BuildId> run_builds(const fs::path& dir) {
   if (!fs::exists(dir / "config.json")) return {};
   try {
     const auto j = nlohmann::json::parse(read_text_file(dir / "config.json", kConfigInput));
-    std::vector<std::string> builds;
-    if (j.contains("earlier_builds")) builds = j.at("earlier_builds").get<std::vector<std::string>>();
-    const auto& b = j.at("build");
-    builds.push_back(b.at("commit").get<std::string>() + ", " + b.at("compiler").get<std::string>());
+    std::vector<BuildId> builds;
+    if (j.contains("earlier_builds")) {
+      for (const auto& b : j.at("earlier_builds")) builds.push_back(build_from_json(b));
+    }
+    builds.push_back(build_from_json(j.at("build")));
     return builds;
   } catch (const std::exception&) {
-    return {"an unrecorded build"};
+    return {BuildId{}};
   }
 }
 
 std::string run_build(const fs::path& dir) {
   std::string phrase;
-  for (const std::string& b : run_builds(dir)) phrase += (phrase.empty() ? "" : ", then ") + b;
-  return phrase.empty() ? "an unrecorded build" : phrase;
+  for (const BuildId& b : run_builds(dir)) phrase += (phrase.empty() ? "" : ", then ") + b.description();
+  return phrase.empty() ? BuildId{}.description() : phrase;
 }
 
 RunResult train_to_directory(const TrainOptions& options, const fs::path& dir, RunMode mode, bool quiet) {
@@ -676,13 +687,13 @@ RunResult train_to_directory(const TrainOptions& options, const fs::path& dir, R
     trainer.restore_records(parse_episodes_csv(csv, info.episodes, csv_path.string()));
   }
   // A run continued by another build is a run of both: config.json keeps the earlier ones.
-  std::vector<std::string> earlier_builds;
+  std::vector<BuildId> earlier_builds;
   if (resume) earlier_builds = run_builds(dir);
-  if (!earlier_builds.empty() && earlier_builds.back() == build_description()) {
+  if (!earlier_builds.empty() && earlier_builds.back() == this_build()) {
     earlier_builds.pop_back();  // the build written as "build" below
   } else if (!earlier_builds.empty()) {
     std::fprintf(stderr, "lander: warning: %s was trained so far by %s; this build (%s) continues it\n", dir.c_str(),
-                 earlier_builds.back().c_str(), build_description().c_str());
+                 earlier_builds.back().description().c_str(), build_description().c_str());
   }
   if (mode == RunMode::resume) fs::remove(dir / "summary.json");  // no longer finished
   write_file_atomically(dir / "config.json", config_json(options, earlier_builds));

@@ -13,7 +13,20 @@ const char* build_commit();
 // The compiler and its version, e.g. "GCC 12.2.0" or "Clang 14.0.6".
 const char* build_compiler();
 
-// Both, as `lander --version`, the sweep and the report print them: "57e7d65abcde, GCC 12.2.0".
+// A build as a run directory's config.json records it. An empty commit is a build that recorded
+// nothing (a run trained before lander recorded its builds).
+struct BuildId {
+  std::string commit;
+  std::string compiler;
+  // As `lander --version`, the sweep and the report print it: "57e7d65abcde, GCC 12.2.0", or "an
+  // unrecorded build".
+  std::string description() const { return commit.empty() ? "an unrecorded build" : commit + ", " + compiler; }
+  bool operator==(const BuildId&) const = default;
+};
+
+// This build.
+BuildId this_build();
+// this_build().description().
 std::string build_description();
 
 }  // namespace lander::learn

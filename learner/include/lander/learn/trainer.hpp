@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "lander/learn/actor_critic.hpp"
+#include "lander/learn/build_info.hpp"
 #include "lander/learn/files.hpp"
 
 namespace lander::learn {
@@ -45,7 +46,7 @@ void validate(const TrainOptions& options);
 std::uint64_t fingerprint(const TrainOptions& options);
 // `earlier_builds`: the builds that trained the run before this one, oldest first (a resume by
 // another build), written as "earlier_builds".
-std::string config_json(const TrainOptions& options, const std::vector<std::string>& earlier_builds = {});
+std::string config_json(const TrainOptions& options, const std::vector<BuildId>& earlier_builds = {});
 TrainOptions options_from_config_json(const std::string& json);  // throws std::runtime_error
 
 struct TrainSummary {
@@ -133,11 +134,10 @@ RunResult train_to_directory(const TrainOptions& options, const std::filesystem:
 // The options a run directory was started with (its config.json).
 TrainOptions load_run_options(const std::filesystem::path& dir);
 // The builds that trained the run in DIR, oldest first, from its config.json ("earlier_builds", then
-// "build"), each described as build_description() describes this one; "an unrecorded build" for a
-// run trained before lander recorded its builds, or whose config.json cannot be read. Empty without
-// config.json.
-std::vector<std::string> run_builds(const std::filesystem::path& dir);
-// run_builds() in one phrase: "A", or "A, then B" for a run that B resumed.
+// "build"); one unrecorded build (BuildId{}) for a run trained before lander recorded its builds, or
+// whose config.json cannot be read. Empty without config.json.
+std::vector<BuildId> run_builds(const std::filesystem::path& dir);
+// run_builds() in one phrase of their descriptions: "A", or "A, then B" for a run that B resumed.
 std::string run_build(const std::filesystem::path& dir);
 
 }  // namespace lander::learn
