@@ -127,6 +127,7 @@ TEST_CASE("flight: the timeout update is flown, traced and counted") {
   options.trace = &trace;
   const learn::FlightSummary s = learn::fly(baseline(hover_forever()), options);
   CHECK(s.timeout_rate == 1.0);
+  CHECK(s.timeout_on_ground_rate == 0.0);  // in the air, 5 m up
   CHECK(s.landing_rate == 0.0);
   CHECK(s.crash_rate == 0.0);
   const auto rows = parse_csv(trace.str());
@@ -141,6 +142,33 @@ TEST_CASE("flight: the timeout update is flown, traced and counted") {
   CHECK_THAT(s.mean_return, WithinAbs(ret, 1e-9));
   // The fuel is the applied thrust integrated over 600 s of hovering: about g per second.
   CHECK_THAT(s.mean_fuel, WithinRel(kGravity * 600.0, 0.02));
+}
+
+TEST_CASE("flight: a timeout standing on one leg is on the ground") {
+  // The stance the learned policies' greedy timeouts end in (docs/training.md): from a start on the
+  // ground, leaning on one leg at about 0.39 rad, held there by less thrust than g (less still as
+  // the lean grows) and the RCS.
+  const learn::Controller lean = [](const sim::Observation& o) {
+    const double error = o[4] - 0.39;
+    return sim::Action{std::max(0.0, 1.1 - 5.0 * (error + o[5])), std::clamp(-error - 2.0 * o[5], -kRcsMax, kRcsMax)};
+  };
+  std::uint64_t seed = 0;
+  for (std::uint64_t i = 0;; ++i) {  // the first initial state on the ground, tilted the right way
+    REQUIRE(i < 1000);
+    seed = fw::derive_seed(11, i);
+    sim::Episode ep(sim::Variant::original, sim::Frame::world);
+    const sim::Observation o = ep.reset(seed);
+    if (o[1] <= sim::rest_height(o[4]) + learn::kOnGroundClearance && o[4] > 0.3 && o[4] < 0.5) break;
+  }
+  const learn::FlightRecord rec = learn::fly_episode(lean, sim::Variant::original, seed, 0, nullptr);
+  CHECK(rec.outcome == sim::Outcome::timeout);
+  CHECK(rec.on_ground);
+  const learn::FlightRecord recs[] = {rec, {sim::Outcome::landed, 0.5, 0.1, 30.0, 0.9, 40, true},
+                                      {sim::Outcome::timeout, 2.0, 0.0, 1000.0, -6.0, 1200, false}};
+  const learn::FlightSummary s = learn::summarise(recs);
+  CHECK(s.timeout_rate == Approx(2.0 / 3));
+  CHECK(s.timeout_on_ground_rate == Approx(1.0 / 3));  // a landing on the ground is no timeout
+  CHECK(learn::summary_json(s).find(",\"timeout_on_ground_rate\":") != std::string::npos);
 }
 
 TEST_CASE("flight: the summary is the mean of the episodes' records") {

@@ -111,7 +111,8 @@ TEST_CASE("lander fly and baseline: the same summary keys, deterministic for a s
   REQUIRE(a.status == 0);
   const nlohmann::json j = last_json(a);
   const std::set<std::string> expected = {"episodes",   "landing_rate", "crash_rate", "timeout_rate",
-                                          "mean_abs_x", "mean_impact",  "mean_fuel",  "mean_return"};
+                                          "mean_abs_x", "mean_impact",  "mean_fuel",  "mean_return",
+                                          "timeout_on_ground_rate"};
   CHECK(keys(j) == expected);
   CHECK(j["episodes"] == 20);
   CHECK(j["landing_rate"].get<double>() + j["crash_rate"].get<double>() + j["timeout_rate"].get<double>() ==

@@ -5,7 +5,6 @@
 
 #include "cli.hpp"
 #include "lander/learn/flight.hpp"
-#include "lander/learn/json_line.hpp"
 #include "lander/sim/baseline.hpp"
 
 namespace lander::cli {
@@ -32,16 +31,7 @@ void register_baseline(CLI::App& app) {
     const sim::BaselineController controller;
     const learn::FlightSummary s =
         fly_traced([&](const sim::Observation& o) { return controller.step(o); }, options, args->trace);
-    learn::JsonLine j;
-    j.add("episodes", s.episodes)
-        .add("landing_rate", s.landing_rate)
-        .add("crash_rate", s.crash_rate)
-        .add("timeout_rate", s.timeout_rate)
-        .add("mean_abs_x", s.mean_abs_x)
-        .add("mean_impact", s.mean_impact)
-        .add("mean_fuel", s.mean_fuel)
-        .add("mean_return", s.mean_return);
-    std::printf("%s\n", j.str().c_str());
+    std::printf("%s\n", learn::summary_json(s).c_str());
   });
 }
 

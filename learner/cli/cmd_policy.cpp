@@ -56,13 +56,7 @@ struct LoadedPolicy {
   }
 };
 
-void print_summary(const learn::FlightSummary& s) {
-  learn::JsonLine j;
-  j.add("episodes", s.episodes).add("landing_rate", s.landing_rate).add("crash_rate", s.crash_rate)
-      .add("timeout_rate", s.timeout_rate).add("mean_abs_x", s.mean_abs_x).add("mean_impact", s.mean_impact)
-      .add("mean_fuel", s.mean_fuel).add("mean_return", s.mean_return);
-  std::printf("%s\n", j.str().c_str());
-}
+void print_summary(const learn::FlightSummary& s) { std::printf("%s\n", learn::summary_json(s).c_str()); }
 
 }  // namespace
 

@@ -59,6 +59,7 @@ FlightRecord fly_episode(const Controller& controller, sim::Variant variant, std
   }
   rec.outcome = ep.outcome();
   rec.abs_x = std::abs(ep.lander().position().x());
+  rec.on_ground = ep.lander().position().y() - sim::rest_height(ep.lander().theta()) <= kOnGroundClearance;
   rec.fuel = ep.fuel();
   return rec;
 }
@@ -67,11 +68,12 @@ FlightSummary summarise(std::span<const FlightRecord> records) {
   FlightSummary s;
   s.episodes = static_cast<int>(records.size());
   if (records.empty()) return s;
-  int landed = 0, crashed = 0, timeout = 0;
+  int landed = 0, crashed = 0, timeout = 0, timeout_on_ground = 0;
   for (const FlightRecord& r : records) {
     landed += r.outcome == sim::Outcome::landed;
     crashed += r.outcome == sim::Outcome::crashed;
     timeout += r.outcome == sim::Outcome::timeout;
+    timeout_on_ground += r.outcome == sim::Outcome::timeout && r.on_ground;
     s.mean_abs_x += r.abs_x;
     s.mean_impact += r.peak_impact;
     s.mean_fuel += r.fuel;
@@ -81,11 +83,26 @@ FlightSummary summarise(std::span<const FlightRecord> records) {
   s.landing_rate = landed / n;
   s.crash_rate = crashed / n;
   s.timeout_rate = timeout / n;
+  s.timeout_on_ground_rate = timeout_on_ground / n;
   s.mean_abs_x /= n;
   s.mean_impact /= n;
   s.mean_fuel /= n;
   s.mean_return /= n;
   return s;
+}
+
+std::string summary_json(const FlightSummary& s) {
+  JsonLine j;
+  j.add("episodes", s.episodes)
+      .add("landing_rate", s.landing_rate)
+      .add("crash_rate", s.crash_rate)
+      .add("timeout_rate", s.timeout_rate)
+      .add("mean_abs_x", s.mean_abs_x)
+      .add("mean_impact", s.mean_impact)
+      .add("mean_fuel", s.mean_fuel)
+      .add("mean_return", s.mean_return)
+      .add("timeout_on_ground_rate", s.timeout_on_ground_rate);
+  return j.str();
 }
 
 FlightSummary fly(const Controller& controller, const FlightOptions& options) {

@@ -6,6 +6,7 @@
 #include <functional>
 #include <iosfwd>
 #include <span>
+#include <string>
 
 #include "lander/sim/episode.hpp"
 
@@ -33,13 +34,20 @@ struct FlightRecord {
   double fuel = 0.0;         // Episode::fuel(): delta-v, m/s
   double ret = 0.0;          // undiscounted return, the timeout's -1 included
   int decisions = 0;         // ordinary decisions flown (the timeout update not counted)
+  // The lowest collider within kOnGroundClearance of the ground at the end: for a timeout, a lander
+  // that ran out of time standing (on one leg, say) rather than in the air.
+  bool on_ground = false;
 };
+
+// How close to y = 0 the lowest collider must be for FlightRecord::on_ground (m).
+inline constexpr double kOnGroundClearance = 0.01;
 
 struct FlightSummary {
   int episodes = 0;
   double landing_rate = 0.0;
   double crash_rate = 0.0;
   double timeout_rate = 0.0;
+  double timeout_on_ground_rate = 0.0;  // timed out with FlightRecord::on_ground: part of timeout_rate
   double mean_abs_x = 0.0;
   double mean_impact = 0.0;  // mean over episodes of the episode's peak impact stress
   double mean_fuel = 0.0;
@@ -62,5 +70,8 @@ FlightSummary fly(const Controller& controller, const FlightOptions& options);
 
 // The summary of a set of records (the arithmetic of fly(), exposed for tests).
 FlightSummary summarise(std::span<const FlightRecord> records);
+
+// The summary as the one JSON line `lander fly` and `lander baseline` print.
+std::string summary_json(const FlightSummary& summary);
 
 }  // namespace lander::learn
