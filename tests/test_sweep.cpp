@@ -739,6 +739,23 @@ TEST_CASE("sweep --emit slurm refuses a directory #SBATCH lines cannot carry bef
   CHECK(fs::is_empty(empty));
 }
 
+// `lander train` of `options` with `episodes` episodes into `run`, with `flag` (--quiet, --resume, --force).
+Ran train_run(TrainOptions options, std::uint64_t episodes, const fs::path& run, const char* flag, const fs::path& scratch) {
+  options.episodes = episodes;
+  std::vector<std::string> argv = train_command(kLander, options, run);
+  argv.emplace_back(flag);
+  return sh(shell_command(argv), scratch);
+}
+
+// Makes `run` what an interruption leaves of a run of `options`: a checkpoint at 100 of its
+// episodes, no summary, and the config.json of the whole run.
+void leave_interrupted_run(const fs::path& run, const TrainOptions& options, const fs::path& scratch) {
+  fs::remove_all(run);
+  REQUIRE(train_run(options, 100, run, "--quiet", scratch).status == 0);
+  fs::remove(run / "summary.json");
+  write_file_atomically(run / "config.json", config_json(options));
+}
+
 // The run's config.json as another build would have written it: the same options, its "build"
 // replaced (or removed, as a build before builds were recorded wrote it).
 void set_run_build(const fs::path& run, const std::string& commit) {
@@ -807,14 +824,7 @@ TEST_CASE("a run resumed by another build keeps the earlier build in its config.
   const fs::path dir = tmp.path / "sweep", run = dir / runs[0].relative;
   local_sweep(dir, tmp.path);
   // Run 0 as build 0123456789ab left it, stopped at 100 of its 200 episodes.
-  fs::remove_all(run);
-  TrainOptions half = runs[0].options;
-  half.episodes = 100;
-  std::vector<std::string> argv = train_command(kLander, half, run);
-  argv.emplace_back("--quiet");
-  REQUIRE(sh(shell_command(argv), tmp.path).status == 0);
-  fs::remove(run / "summary.json");
-  write_file_atomically(run / "config.json", config_json(runs[0].options));
+  leave_interrupted_run(run, runs[0].options, tmp.path);
   set_run_build(run, "0123456789ab");
   const BuildId other_build{"0123456789ab", build_compiler()};
   const std::string other = other_build.description(), own = build_description();
@@ -846,18 +856,12 @@ TEST_CASE("a run resumed by another build keeps the earlier build in its config.
   CHECK(r.err.find("\n  1 by " + other + ", then " + own + "\n") != std::string::npos);
 
   // Resumed once more by this build: no warning, and the history stays as it was.
-  TrainOptions longer = runs[0].options;
-  longer.episodes = 250;
-  std::vector<std::string> resume = train_command(kLander, longer, run);
-  resume.emplace_back("--resume");
-  r = sh(shell_command(resume), tmp.path);
+  r = train_run(runs[0].options, 250, run, "--resume", tmp.path);
   REQUIRE(r.status == 0);
   CHECK(r.err.find("warning") == std::string::npos);
   CHECK(run_builds(run) == std::vector<BuildId>{other_build, this_build()});
   // A fresh start (--force) is this build's alone.
-  std::vector<std::string> force = train_command(kLander, runs[0].options, run);
-  force.emplace_back("--force");
-  REQUIRE(sh(shell_command(force), tmp.path).status == 0);
+  REQUIRE(train_run(runs[0].options, runs[0].options.episodes, run, "--force", tmp.path).status == 0);
   CHECK(run_builds(run) == std::vector<BuildId>{this_build()});
 }
 
@@ -879,15 +883,7 @@ TEST_CASE("a sweep is resumable: finished runs are skipped, half-written ones re
   // Run 0 as an interruption leaves it: a checkpoint at 100 of its 200 episodes, a row cut short
   // after it, no summary.
   const fs::path r0 = dir / runs[0].relative;
-  fs::remove_all(r0);
-  TrainOptions half = runs[0].options;
-  half.episodes = 100;
-  std::vector<std::string> argv = train_command(kLander, half, r0);
-  argv.emplace_back("--quiet");
-  r = sh(shell_command(argv), tmp.path);
-  REQUIRE(r.status == 0);
-  fs::remove(r0 / "summary.json");
-  write_file_atomically(r0 / "config.json", config_json(runs[0].options));  // the run asked for 200
+  leave_interrupted_run(r0, runs[0].options, tmp.path);
   { std::ofstream(r0 / "episodes.csv", std::ios::app) << "101,-0.5,cra"; }
   // Run 1 as a crash before its first checkpoint leaves it: config.json and part of a log.
   const fs::path r1 = dir / runs[1].relative;
