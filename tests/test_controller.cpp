@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <vector>
 
 #include "lander/fw/controller.hpp"
 #include "lander/fw/crc32.hpp"
@@ -278,11 +279,11 @@ TEST_CASE("the controller refuses weight tables of mixed element types, which th
       reseal(b);
       return b;
     };
-    const std::uint32_t last = with_sigma ? fw::kRcsS : fw::kRcsMu;
     // The last table cannot shrink (the payload ends with it), so the first one of each pair is the
     // i16 one.
-    for (const std::uint32_t id : {std::uint32_t{fw::kThrustMu}, with_sigma ? std::uint32_t{fw::kThrustS} : last}) {
-      if (id == last) continue;
+    std::vector<std::uint32_t> ids{fw::kThrustMu};
+    if (with_sigma) ids.push_back(fw::kThrustS);
+    for (const std::uint32_t id : ids) {
       INFO("i16 table " << fw::kTableNames[id]);
       const auto b = with_i16_table(id);
       REQUIRE(check(b) == BlobError::ok);

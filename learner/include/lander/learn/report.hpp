@@ -41,7 +41,8 @@ struct Report {
   std::uint64_t episodes = 0;  // common to every run used
   std::vector<ReportVariant> variants;
   std::size_t unfinished = 0;  // run directories without summary.json, left out
-  // How many of the runs used each build last trained (run_build()): more than one is a warning.
+  // How many of the runs used each build history trained (run_build(): one build, or "A, then B"
+  // for a run B resumed); more than one entry is a warning.
   std::map<std::string, std::size_t> builds;
   std::vector<std::string> warnings;
 };
