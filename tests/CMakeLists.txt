@@ -50,6 +50,9 @@ lander_test(test_learner test_learner.cpp)
 lander_test(test_controller test_controller.cpp)
 lander_test(test_math test_math.cpp)
 lander_test(test_soft_double test_soft_double.cpp)
+# The user docs' links, anchors and quoted repository paths (README.md, docs/).
+lander_test(test_docs test_docs.cpp)
+target_compile_definitions(test_docs PRIVATE LANDER_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 # Heap checks replace the global allocator, so they get an executable of their own.
 lander_test(test_no_heap test_no_heap.cpp)
