@@ -385,7 +385,7 @@ std::uint32_t DeferredTrace::changed_positions(const std::uint32_t* x, const std
 // A line that is read and then written while another core may hold a copy (Hogwild workers share
 // rows) costs two coherence requests after a read prefetch: the line, then its ownership. x86-64's
 // PREFETCHW asks for ownership at once: two Hogwild workers made 1.14x (median) the decisions per
-// second of read prefetches (docs/training.md). One worker keeps the compiler's write prefetch,
+// second of read prefetches (docs/learner-speed.md). One worker keeps the compiler's write prefetch,
 // which on x86-64 without -mprfchw is a read prefetch.
 void DeferredTrace::prefetch_changed_for_write(const ParamRow* table, const std::uint32_t* x, std::uint32_t n) const {
 #if defined(__x86_64__)
