@@ -50,6 +50,14 @@ lander_test(test_learner test_learner.cpp)
 lander_test(test_controller test_controller.cpp)
 lander_test(test_math test_math.cpp)
 lander_test(test_soft_double test_soft_double.cpp)
+# The firmware headers refuse -ffast-math and its parts, and detect NaN and infinity by their bits
+# under the flags that no macro shows (tests/unsafe_math). Host compilers only: the probe runs.
+if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang" AND NOT CMAKE_CROSSCOMPILING)
+  add_test(NAME firmware_unsafe_math COMMAND ${CMAKE_COMMAND} -DCXX=${CMAKE_CXX_COMPILER}
+    -DCOMPILER_ID=${CMAKE_CXX_COMPILER_ID} -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
+    -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/unsafe_math -P ${CMAKE_CURRENT_SOURCE_DIR}/unsafe_math/check_unsafe_math.cmake)
+  set_tests_properties(firmware_unsafe_math PROPERTIES TIMEOUT 300)
+endif()
 # The user docs' links, anchors and quoted repository paths (README.md, docs/).
 lander_test(test_docs test_docs.cpp)
 target_compile_definitions(test_docs PRIVATE LANDER_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

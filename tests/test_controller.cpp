@@ -386,6 +386,37 @@ TEST_CASE("non-finite observations give a fault status and a finite, held comman
   CHECK(varied);
 }
 
+TEST_CASE("sigma bounds at the edge of double's range still give finite commands in stochastic mode") {
+  // sigma = sigma_min + (sigma_max - sigma_min) * logistic(s): with sigma_max = DBL_MAX the difference
+  // rounds up, and once logistic(s) rounds to 1 the sum is +inf unless clamped into the bounds; a
+  // truncated draw then computes inf * 0. The blob is valid: the reader takes any finite
+  // 0 < sigma_min < sigma_max.
+  const TileCoder coder(small_config());
+  ParameterTable table = random_table(coder, 8);
+  for (std::uint32_t i = 0; i < table.size(); ++i) table.data()[i].p[kThrustS] = 100.0;  // s >> 37
+  auto blob = make_blob(small_config(), table, true, {Dtype::f32, true});
+  using namespace fw::blob_layout;
+  poke<double>(blob, kThrustBounds + 16, 0x1.28626116af6fep+1021);  // sigma_min
+  poke<double>(blob, kThrustBounds + 24, std::numeric_limits<double>::max());
+  reseal(blob);
+  REQUIRE(check(blob) == BlobError::ok);
+  static fw::Controller<SmallConfig>::Workspace ws;
+  fw::Controller<SmallConfig> ctrl(ws);
+  REQUIRE(ctrl.load(blob.data(), blob.size(), fw::Controller<SmallConfig>::Mode::stochastic, 5) == BlobError::ok);
+  fw::Rng rng(3);
+  for (int i = 0; i < 200; ++i) {
+    const fw::Command c = ctrl.step(random_state(rng));
+    INFO("step " << i << ": thrust " << c.thrust << ", rcs " << c.rcs << ", status " << int(c.status));
+    REQUIRE(std::isfinite(c.thrust));
+    REQUIRE(std::isfinite(c.rcs));
+    CHECK(c.thrust >= 0.0);
+    CHECK(c.thrust <= thrust_bounds().a_max);
+    // Only the observation's own faults: the policy's command itself is finite (sigma is clamped),
+    // so the non-finite-command guard, which would hold the last command, is not what saved it.
+    CHECK((c.status & fw::kControlNonFiniteCommand) == 0);
+  }
+}
+
 TEST_CASE("a non-finite fallback given to the controller is replaced, loaded or not") {
   const TileCoder coder(small_config());
   const auto blob = make_blob(small_config(), random_table(coder, 8), true, {Dtype::f32, false});

@@ -321,3 +321,27 @@ TEST_CASE("the portable functions agree with libm") {
   CHECK(std::isnan(math::inverse_normal_cdf<math::Portable>(1.1)));
   CHECK(std::isnan(math::inverse_normal_cdf<math::Portable>(kNaN)));
 }
+
+TEST_CASE("is_finite and is_nan classify every kind of double by its bits") {
+  const auto from_bits = [](std::uint64_t b) { return std::bit_cast<double>(b); };
+  const double values[] = {0.0, -0.0, 1.0, -1.0, std::numeric_limits<double>::denorm_min(),
+                           -std::numeric_limits<double>::denorm_min(), std::numeric_limits<double>::min(),
+                           std::numeric_limits<double>::max(), -std::numeric_limits<double>::max(), kInf, -kInf,
+                           kNaN, -kNaN, from_bits(0x7FF0000000000001ULL),  // a signalling NaN: low word only
+                           from_bits(0x7FF0000100000000ULL),               // high word only
+                           from_bits(0xFFFFFFFFFFFFFFFFULL), from_bits(0x7FEFFFFFFFFFFFFFULL),
+                           from_bits(0x000FFFFFFFFFFFFFULL)};
+  for (const double v : values) {
+    INFO(std::bit_cast<std::uint64_t>(v));
+    CHECK(math::is_finite(v) == std::isfinite(v));
+    CHECK(math::is_nan(v) == std::isnan(v));
+  }
+  Rng rng(11);
+  for (int i = 0; i < 100000; ++i) {
+    const double v = from_bits(rng.next());
+    CHECK(math::is_finite(v) == std::isfinite(v));
+    CHECK(math::is_nan(v) == std::isnan(v));
+  }
+  static_assert(math::is_finite(1.0) && !math::is_finite(kInf) && math::is_nan(kNaN) && !math::is_nan(kInf));
+}
+

@@ -5,9 +5,25 @@
 #include <stdexcept>
 #include <string>
 
-#include "lander/fw/samplers.hpp"
+#include "lander/fw/math.hpp"
+#include "lander/fw/rng.hpp"
 
 namespace lander::sim {
+
+namespace {
+
+// Standard normal by Marsaglia's polar method (the second variate is discarded: one call, one
+// independent draw). A rejection loop, so it lives here and not in the bounded-loop firmware.
+double standard_normal(fw::Rng& rng) {
+  while (true) {
+    const double u = 2.0 * rng.uniform() - 1.0;
+    const double v = 2.0 * rng.uniform() - 1.0;
+    const double s = u * u + v * v;
+    if (s > 0.0 && s < 1.0) return u * fw::math::Portable::sqrt(-2.0 * fw::math::Portable::log(s) / s);
+  }
+}
+
+}  // namespace
 
 std::string_view to_string(Variant v) { return v == Variant::strict ? "strict" : "original"; }
 
@@ -34,7 +50,7 @@ Pose Episode::initial_pose(fw::Rng& rng) {
   const double magnitude = rng.uniform() * kInitialXMax;
   p.x = rng.coin() ? -magnitude : magnitude;
   p.y = rng.uniform() * kInitialYMax;  // raised to the ground by initialise() if needed
-  p.theta = kInitialThetaSigma * fw::standard_normal(rng);
+  p.theta = kInitialThetaSigma * standard_normal(rng);
   return p;
 }
 

@@ -38,6 +38,20 @@ Bytes blob(const fw::TileCoderConfig& c, std::uint64_t seed, bool truncated, lea
   return learn::make_blob(c, random_table(coder, seed), truncated, {dtype, sigma});
 }
 
+// Thrust sigma bounds at the edge of double's range, with s far past the logistic's saturation: the
+// unclamped sigma formula gives +inf there (sigma_max - sigma_min rounds up), and a truncated draw
+// inf * 0. Valid: the reader takes any finite 0 < sigma_min < sigma_max.
+Bytes edge_sigma_blob(const fw::TileCoderConfig& c, std::uint64_t seed) {
+  const learn::TileCoder coder(c);
+  learn::ParameterTable table = random_table(coder, seed);
+  for (std::uint32_t i = 0; i < table.size(); ++i) table.data()[i].p[learn::kThrustS] = 100.0f;
+  Bytes b = learn::make_blob(c, table, true, {learn::Dtype::f32, true});
+  test::poke<double>(b, fw::blob_layout::kThrustBounds + 16, 0x1.28626116af6fep+1021);
+  test::poke<double>(b, fw::blob_layout::kThrustBounds + 24, __DBL_MAX__);
+  test::reseal(b);
+  return b;
+}
+
 Bytes observations(std::initializer_list<fw::Observation> list) {
   Bytes out;
   for (const fw::Observation& o : list) {
@@ -69,6 +83,7 @@ std::vector<std::pair<std::string, Bytes>> corpus() {
       {"blob/singles_i16.llpb", blob(singles, 4, true, learn::Dtype::i16, false)},
       {"blob/joint_f32_sigma.llpb", blob(joint, 5, true, learn::Dtype::f32, true)},
       {"blob/overflowing_tiles_f32.llpb", wide},
+      {"blob/edge_sigma_f32.llpb", edge_sigma_blob(small, 7)},
       {"observation/nominal", observations({{3, 4, 0.5, -1, 0.1, 0}, {-12, 9, 2, -3, -0.4, 0.2}})},
       {"observation/faults", observations({{nan, 1, 0, 0, 0, 0}, {5, 5, 0, 0, inf, 0}, {5, 5, 0, -inf, 0, 0}})},
       {"observation/limits",

@@ -18,12 +18,15 @@ struct PaperConfig {
   static constexpr TileCoderConfig value = kPaperConfig;
 };
 
-// Status bits of a command: the encoder's (non-finite / out-of-range input) plus not-loaded.
+// Status bits of a command: the encoder's (non-finite / out-of-range input), not-loaded, and a
+// policy whose command came out non-finite for a valid input (only arithmetic at the edge of
+// double's range, in a blob with extreme bounds, could do that; it is held like a bad input).
 enum ControlStatus : std::uint8_t {
   kControlOk = 0,
   kControlNonFinite = kEncodeNonFinite,
   kControlOutOfRange = kEncodeOutOfRange,
   kControlNotLoaded = 4,
+  kControlNonFiniteCommand = 8,
 };
 
 struct Command {
@@ -130,16 +133,21 @@ class BasicController {
       thrust = sample(view_.thrust, mu[0], s[0]);
       rcs = sample(view_.rcs, mu[1], s[1]);
     }
-    // A fault holds the last command. Doubles chosen by math::select, not ?:, which compiles to a
-    // branch where double comparisons are library calls (Cortex-M4F).
-    const bool ok = status == kEncodeOk;
+    // A fault holds the last command: a bad input, or (defence in depth) a non-finite result, which
+    // must never reach the actuators or last_. Doubles chosen by math::select, not ?:, which
+    // compiles to a branch where double comparisons are library calls (Cortex-M4F).
+    const bool thrust_finite = math::is_finite(thrust), rcs_finite = math::is_finite(rcs);
+    const auto fault = static_cast<std::uint8_t>(status | !(thrust_finite & rcs_finite) * kControlNonFiniteCommand);
+    const bool ok = fault == kControlOk;
     const Command out{math::select(ok, thrust, last_.thrust), math::select(ok, sign * rcs, last_.rcs),
-                      status};  // kControlOk is kEncodeOk
+                      fault};  // kControlOk is kEncodeOk
     last_ = Command{out.thrust, out.rcs, kControlOk};
     return out;
   }
 
-  // The two linear outputs of a pair of tables at the last encoded state, in the project's one
+ private:
+  // The two linear outputs of a pair of tables at the last encoded state (the indices step() just wrote;
+  // the sigma tables only when the blob has them), in the project's one
   // summation order (fw::linear_outputs), so that an f32 blob reproduces the learner bit for bit.
   std::array<double, 2> outputs(TableId a, TableId b) const {
     const Layout& L = source_.layout();
@@ -168,7 +176,6 @@ class BasicController {
     return {total[0] * ta.scale, total[1] * tb.scale};
   }
 
- private:
   // 32-bit sums suffice when no family can exceed 2^31 / 32768 tilings (the paper's largest has 2,048).
   static constexpr bool kNarrow = requires { LayoutSource::kLayout; };
   static constexpr bool narrow_enough() {
@@ -185,7 +192,10 @@ class BasicController {
   // A draw from the policy: sigma from its logistic, mu clamped to 3 sigma beyond the bounds. Not
   // inlined: the sampler's registers would otherwise cost the greedy path spills (M7: +74 a step).
   [[gnu::noinline]] double sample(const ActionBounds& b, double mu_linear, double s_linear) {
-    const double sigma = b.sigma_min + (b.sigma_max - b.sigma_min) / (1.0 + math::exp(-s_linear));
+    // Clamped into [sigma_min, sigma_max]: the rounded formula can land one ulp above sigma_max, and
+    // with sigma_max near DBL_MAX on infinity (the draw would then be inf * 0).
+    const double sigma = clamp(b.sigma_min + (b.sigma_max - b.sigma_min) / (1.0 + math::exp(-s_linear)),
+                               b.sigma_min, b.sigma_max);
     const double mu = clamp(mu_linear, b.a_min - 3.0 * sigma, b.a_max + 3.0 * sigma);
     const double a =
         TruncatedNormal<math::Portable>(mu, sigma, b.a_min, b.a_max, view_.truncated()).sample(rng_.uniform_open());

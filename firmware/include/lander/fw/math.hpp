@@ -8,9 +8,16 @@
 #include <limits>
 
 // -ffast-math reorders and contracts: the controller would no longer match the learner bit for bit.
-// (-ffp-contract=off, also required, has no macro to test; linking lander_fw gives it: lander_fw_flags.)
-#if defined(__FAST_MATH__)
-#error "lander's firmware must be compiled without -ffast-math (and with -ffp-contract=off)"
+// Its parts are refused one by one where the compiler says so: -ffinite-math-only would also let the
+// compiler assume away the NaN and infinity tests that route a bad observation to the fault path.
+// Excess precision (x87) would change the sums' bits. (-ffp-contract=off, also required, has no
+// macro to test; linking lander_fw gives it: lander_fw_flags.)
+#if defined(__FAST_MATH__) || (defined(__FINITE_MATH_ONLY__) && __FINITE_MATH_ONLY__) || \
+    defined(__ASSOCIATIVE_MATH__) || defined(__RECIPROCAL_MATH__) || defined(__NO_SIGNED_ZEROS__)
+#error "lander's firmware must be compiled without -ffast-math or any of its parts (and with -ffp-contract=off)"
+#endif
+#if defined(__FLT_EVAL_METHOD__) && __FLT_EVAL_METHOD__ != 0
+#error "lander's firmware needs double arithmetic without excess precision (on x86, SSE2, not x87)"
 #endif
 
 namespace lander::fw::math {
@@ -24,8 +31,17 @@ inline constexpr double kLn2Hi = 6.93147180369123816490e-01;  // ln 2 split (Cod
 inline constexpr double kLn2Lo = 1.90821492927058770002e-10;
 inline constexpr double kInvLn2 = 1.44269504088896338700e+00;
 
-constexpr bool is_finite(double x) { return x - x == 0.0; }
-constexpr bool is_nan(double x) { return x != x; }
+// By the bits, not by comparisons, so that no flag (clang's -fno-honor-nans defines no macro) can
+// let the compiler assume the answer. The high word alone decides finiteness; a NaN is a high word
+// above infinity's once the low word's bits are folded into its lowest bit.
+constexpr std::uint32_t magnitude_high_word(double x) {
+  return static_cast<std::uint32_t>(std::bit_cast<std::uint64_t>(x) >> 32) & 0x7FFFFFFFu;
+}
+constexpr bool is_finite(double x) { return (magnitude_high_word(x) & 0x7FF00000u) != 0x7FF00000u; }
+constexpr bool is_nan(double x) {
+  const auto low = static_cast<std::uint32_t>(std::bit_cast<std::uint64_t>(x));
+  return (magnitude_high_word(x) | static_cast<std::uint32_t>(low != 0)) > 0x7FF00000u;
+}
 constexpr double abs(double x) {  // the sign bit cleared: no branch
   return std::bit_cast<double>(std::bit_cast<std::uint64_t>(x) & 0x7FFFFFFFFFFFFFFFULL);
 }

@@ -3,6 +3,8 @@
 #pragma once
 #include <cstdint>
 
+#include "lander/fw/math.hpp"
+
 namespace lander::fw {
 
 // splitmix64: expands one 64-bit seed into well-mixed state words (Steele, Lea, Flood 2014).
@@ -50,7 +52,7 @@ class Rng {
   // every stream the project has recorded, is unchanged.
   constexpr double uniform_open() {
     const double u = (static_cast<double>(next() >> 11) + 0.5) * 0x1.0p-53;
-    return u < 1.0 ? u : 0x1.fffffffffffffp-1;
+    return math::select(u < 1.0, u, 0x1.fffffffffffffp-1);  // not ?:, a branch on the Cortex-M4F
   }
   // Uniform on [lo, hi).
   constexpr double uniform(double lo, double hi) { return lo + (hi - lo) * uniform(); }

@@ -7,18 +7,6 @@
 
 namespace lander::fw {
 
-// Standard normal by Marsaglia's polar method (the second variate is discarded: one call, one
-// independent draw, whatever the caller does in between).
-template <class M = math::Portable>
-double standard_normal(Rng& rng) {
-  while (true) {
-    const double u = 2.0 * rng.uniform() - 1.0;
-    const double v = 2.0 * rng.uniform() - 1.0;
-    const double s = u * u + v * v;
-    if (s > 0.0 && s < 1.0) return u * M::sqrt(-2.0 * M::log(s) / s);
-  }
-}
-
 // The normal N(mu, sigma) truncated to [lo, hi]: what the actor needs of it, at one (mu, sigma).
 template <class M>
 struct TruncatedNormal {

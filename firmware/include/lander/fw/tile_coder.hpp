@@ -18,7 +18,7 @@ enum : int { kX = 0, kY = 1, kVx = 2, kVy = 3, kTheta = 4, kOmega = 5 };
 enum EncodeStatus : std::uint8_t {
   kEncodeOk = 0,
   kEncodeNonFinite = 1,   // NaN or infinity: NaN encodes as 0, +-inf as the clamp bound (0 if wrapping)
-  kEncodeOutOfRange = 2,  // a wrapping variable beyond 2^30 turns; encodes as 0
+  kEncodeOutOfRange = 2,  // a wrapping variable beyond 2^30 tile widths from 0; encodes as 0
 };
 
 // A wrapping variable further than this many tile widths from 0 cannot be reduced exactly in int32.
@@ -47,7 +47,7 @@ inline std::uint8_t variable_tiles(const Layout& layout, const Observation& obs,
       status = static_cast<std::uint8_t>(status | (!reducible & finite) * kEncodeOutOfRange);
       q = math::select(reducible, q, 0.0);
     } else {
-      double c = math::select(raw != raw, 0.0, raw);
+      double c = math::select(math::is_nan(raw), 0.0, raw);
       c = math::select(c < spec.lo, spec.lo, c);
       c = math::select(c > spec.hi, spec.hi, c);
       q = c / spec.width;
