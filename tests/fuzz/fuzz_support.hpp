@@ -30,7 +30,7 @@ struct SmallConfig {
 };
 
 // The status step() must report for this world-frame observation: non-finite if any input is NaN or
-// infinite, out-of-range if a wrapping variable lies beyond the encoder's 2^30 turns (the mirror
+// infinite, out-of-range if a wrapping variable lies beyond the encoder's 2^30 tile widths (the mirror
 // only flips signs, so it cannot change either).
 inline std::uint8_t expected_status(const fw::TileCoderConfig& c, const fw::Observation& o) {
   std::uint8_t s = fw::kControlOk;
@@ -92,7 +92,7 @@ inline const std::vector<fw::Observation>& probe_observations() {
         {-0.0, 2.882064, -0.0, -0.0, -0.0, -0.0},
         {1e300, -1e300, 4.9e-324, -2.2e-308, 1e9, -1e300},
         {5, 5, 0, -inf, 0, 0},
-        {5, 5, 0, 0, 1.0e10, 0},  // theta beyond 2^30 turns of pi/2: out of range
+        {5, 5, 0, 0, 1.0e10, 0},  // theta beyond 2^30 tile widths of pi/2: out of range
     };
   }();
   return probes;
