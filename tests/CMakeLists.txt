@@ -89,7 +89,7 @@ catch_discover_tests(test_sweep TEST_PREFIX "test_sweep: " PROPERTIES TIMEOUT 60
 add_executable(test_cli test_cli.cpp)
 target_link_libraries(test_cli PRIVATE lander_catch_main lander_learn nlohmann_json::nlohmann_json)
 target_compile_definitions(test_cli PRIVATE LANDER_EXE="$<TARGET_FILE:lander>" LANDER_TESTS_DIR="${CMAKE_CURRENT_SOURCE_DIR}"
-                          LANDER_TEST_VERSION="${PROJECT_VERSION}")
+                          LANDER_TEST_VERSION="${PROJECT_VERSION}" LANDER_CXX="${CMAKE_CXX_COMPILER}")
 add_dependencies(test_cli lander)
 catch_discover_tests(test_cli TEST_PREFIX "test_cli: " PROPERTIES TIMEOUT 300)
 # A firmware project's own CMake build that adds lander (tests/consumer, docs/policy-blob.md): in a

@@ -557,6 +557,97 @@ TEST_CASE("outputs follow symbolic links, and a FIFO or device is written in pla
   CHECK(!fs::exists(dir.path / "null.tmp"));
 }
 
+TEST_CASE("outputs: standard streams by name, FIFOs without a reader, link loops, an input named OUT.tmp") {
+  const test::TempDir dir("cli-output-edges");
+  const std::string policy = q(kGolden / "policy_h15.llpb");
+  const std::string lander = learn::shell_quote(LANDER_EXE);
+  const std::string in_dir = "cd " + q(dir.path) + " && ";
+  // --trace /dev/stdout with stdout appended to a file: the trace and then the JSON line follow
+  // what the file held. (It used to be renamed over: the earlier lines and the JSON line were lost.)
+  learn::write_file_atomically(dir.path / "log.txt", "an earlier line\n");
+  REQUIRE(test::sh(in_dir + lander + " baseline --episodes 1 --trace /dev/stdout >> log.txt", dir.path).status == 0);
+  const std::string log = learn::read_text_file(dir.path / "log.txt");
+  CHECK(log.rfind("an earlier line\nepisode,decision,", 0) == 0);
+  CHECK(log.find("{\"episodes\":1,") != std::string::npos);
+  // ... and into a pipe (it used to fail: the link's target is no path).
+  const Ran piped = test::sh(in_dir + lander + " fly " + policy + " --episodes 1 --trace /dev/stdout | cat", dir.path);
+  INFO(piped.err);
+  REQUIRE(piped.status == 0);
+  CHECK(piped.out.rfind("episode,decision,", 0) == 0);
+  CHECK(piped.out.find("\"landing_rate\"") != std::string::npos);
+  // A FIFO that nothing reads: refused after 2 s, not a hang; the flight never starts.
+  REQUIRE(::mkfifo((dir.path / "fifo").c_str(), 0600) == 0);
+  require_one_line_error(run_lander("fly " + policy + " --episodes 1 --trace fifo", dir),
+                         "--trace: cannot write 'fifo': no process read from this FIFO within 2 s");
+  // A loop of links: "too many levels", not a regular file in place of the link.
+  fs::create_symlink("loop2", dir.path / "loop1");
+  fs::create_symlink("loop1", dir.path / "loop2");
+  require_one_line_error(run_lander("fly " + policy + " --episodes 1 --trace loop1", dir),
+                         "--trace: cannot write 'loop1': Too many levels of symbolic links");
+  CHECK(fs::is_symlink(dir.path / "loop1"));
+  // An input named like the output's temporary would be overwritten and then renamed away.
+  fs::copy_file(kGolden / "policy_h15.llpb", dir.path / "pol.tmp");
+  require_one_line_error(run_lander("fly pol.tmp --episodes 1 --trace pol", dir),
+                         "--trace: 'pol' is written as 'pol.tmp' first, which is the input 'pol.tmp'");
+  require_one_line_error(run_lander("export pol.tmp --out pol", dir), "--out: 'pol' is written as 'pol.tmp' first");
+  CHECK(learn::read_text_file(dir.path / "pol.tmp") == learn::read_text_file(kGolden / "policy_h15.llpb"));
+  // --cpp and --out naming one file in two spellings, before either exists.
+  REQUIRE(run_lander("train --episodes 5 --hash-bits 10 --out run --quiet", dir).status == 0);
+  require_one_line_error(run_lander("export run --out x.llpb --cpp ./x.llpb", dir), "--cpp: './x.llpb' is also --out");
+  fs::create_symlink("y.llpb", dir.path / "y-link");
+  require_one_line_error(run_lander("export run --out y.llpb --cpp y-link", dir), "--cpp: 'y-link' is also --out");
+  CHECK(!fs::exists(dir.path / "x.llpb"));
+  CHECK(!fs::exists(dir.path / "y.llpb"));
+}
+
+TEST_CASE("pictures to a device or a FIFO are drawn privately, checked, then written, so a failed write is seen") {
+  const test::TempDir dir("cli-picture-in-place");
+  const std::string policy = q(kGolden / "policy_h15.llpb");
+  const fs::path fake = dir.path / "fake";
+  fs::create_directories(fake);
+  // A gnuplot that draws a minimal whole PNG into every `set output` file.
+  write_script(fake / "gnuplot", R"SH(sed -n 's/^set output "\(.*\)"$/\1/p' "$1" | while IFS= read -r f; do
+  printf '\211PNG\r\n\032\n\000\000\000\000IEND\256B`\202' > "$f"
+done
+)SH");
+  const std::string with_fake = "cd " + q(dir.path) + " && PATH=" + q(fake) + ":/usr/bin:/bin " + learn::shell_quote(LANDER_EXE);
+  // /dev/full through a link: the write fails, and says so (it used to exit 0 with nothing written).
+  fs::create_symlink("/dev/full", dir.path / "full.png");
+  require_one_line_error(test::sh(with_fake + " replay " + policy + " --out full.png", dir.path),
+                         "--out: cannot write 'full.png': No space left on device");
+  // A FIFO with a reader gets the whole picture (gnuplot's own open and close used to end the
+  // reader first, and then wait for ever).
+  REQUIRE(::mkfifo((dir.path / "pipe.png").c_str(), 0600) == 0);
+  const Ran r = test::sh("cd " + q(dir.path) + "; (PATH=" + q(fake) + ":/usr/bin:/bin " + learn::shell_quote(LANDER_EXE) +
+                             " replay " + policy + " --out pipe.png) & cat pipe.png > got.png; wait $!",
+                         dir.path);
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  CHECK(fs::file_size(dir.path / "got.png") == 20);
+  // No private drawing is left behind.
+  const Ran left = test::sh("ls " + q(fs::temp_directory_path()) + " | grep -c '^lander-picture-' || true", dir.path);
+  CHECK(left.out == "0\n");
+}
+
+TEST_CASE("train: an empty value is not 0, and resuming a finished run to its own length changes nothing") {
+  const test::TempDir dir("cli-train-edges");
+  for (const char* option : {"--lambda", "--alpha-v", "--alpha-u", "--exponent", "--threshold"}) {
+    require_one_line_error(run_lander(std::string("train --episodes 5 --out e --quiet ") + option + " ''", dir),
+                           std::string(option) + ": '' is not a finite number");
+  }
+  require_one_line_error(run_lander("tiles --lambda ''", dir), "--lambda: '' is not a finite number");
+  CHECK(!fs::exists(dir.path / "e"));
+  REQUIRE(run_lander("train --episodes 30 --hash-bits 10 --out run --quiet", dir).status == 0);
+  const std::string summary = learn::read_text_file(dir.path / "run" / "summary.json");
+  const std::string config = learn::read_text_file(dir.path / "run" / "config.json");
+  const Ran again = run_lander("train --episodes 30 --hash-bits 10 --out run --resume", dir);
+  REQUIRE(again.status == 0);
+  CHECK(again.err.find("is finished (30 episodes): nothing to do") != std::string::npos);
+  CHECK(again.out == summary);  // the same summary, its timing included (it used to say 0 decisions/s)
+  CHECK(learn::read_text_file(dir.path / "run" / "summary.json") == summary);
+  CHECK(learn::read_text_file(dir.path / "run" / "config.json") == config);
+}
+
 TEST_CASE("a trace whose writes fail (a full disk) is an error naming the file, the final flush included") {
   const test::TempDir dir("cli-trace-full");
   const std::string policy = (kGolden / "policy_h15.llpb").string();
@@ -789,7 +880,7 @@ TEST_CASE("export --cpp --namespace takes C++ namespace names only, and writes n
   const fs::path blob = dir.path / "p.llpb", cpp = dir.path / "p.cpp";
   const std::string files = " --out " + q(blob) + " --cpp " + q(cpp) + " --namespace ";
   for (const std::string ns : {"a b", "1x", "int", "a::", "::a", "a:::b", "ok::class", "x-y", "a;b", "std", "std::p", "_A",
-                               "a::_Policy", "a__b", "__p"}) {
+                               "a::_Policy", "a__b", "__p", "main", "NULL", "a::EOF", "errno", "stdin", "p::assert"}) {
     INFO(ns);
     require_one_line_error(run_lander("export " + policy + files + learn::shell_quote(ns), dir),
                            "--namespace: '" + ns + "' is not a C++ namespace name");
@@ -797,9 +888,20 @@ TEST_CASE("export --cpp --namespace takes C++ namespace names only, and writes n
     CHECK(!fs::exists(cpp));
   }
   require_one_line_error(run_lander("export " + policy + files + "''", dir), "--namespace: an empty value");
-  const Ran r = run_lander("export " + policy + files + "flight::_policy2::std", dir);
+  // Nested std and lander are fine: the source names ::std and ::lander (it did not, and its
+  // std::size_t then meant flight::_policy2::std::size_t). It compiles, with the C headers in front.
+  const Ran r = run_lander("export " + policy + files + "flight::_policy2::std::lander::main", dir);
   REQUIRE(r.status == 0);
-  CHECK(learn::read_text_file(cpp).find("namespace flight::_policy2::std {") != std::string::npos);
+  CHECK(learn::read_text_file(cpp).find("namespace flight::_policy2::std::lander::main {") != std::string::npos);
+  const fs::path unit = dir.path / "unit.cpp";
+  learn::write_file_atomically(unit, std::string("#include <cassert>\n#include <cerrno>\n#include <cstdio>\n#include ") +
+                                         "\"" + cpp.string() + "\"\n" +
+                                         "int main() { return flight::_policy2::std::lander::main::blob_size > 0 ? 0 : 1; }\n");
+  const Ran compiled = test::sh(learn::shell_quote(LANDER_CXX) + " -std=c++20 -fsyntax-only -I" +
+                                    q(fs::path(LANDER_TESTS_DIR).parent_path() / "firmware" / "include") + " " + q(unit),
+                                dir.path);
+  INFO(compiled.err);
+  CHECK(compiled.status == 0);
 }
 
 TEST_CASE("a directory or an unreadable file where a blob belongs: the path and the reason") {

@@ -68,6 +68,8 @@ CLI::Option* add_integer_option(CLI::App& cmd, const std::string& name, T& targe
 // A floating-point option's check: a finite number in [lo, hi] (CLI::Range lets NaN through: every
 // comparison with it is false).
 CLI::Validator finite_in(double lo, double hi);
+// Any finite number (an empty value is not 0): for options whose range the command checks itself.
+CLI::Validator finite_number();
 
 // A string option's check: not empty, and not the next option taken as the value
 // (`--subsets= --quiet` made "--quiet" the subset list).

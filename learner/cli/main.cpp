@@ -8,7 +8,9 @@
 #include <cstdlib>
 #include <cstring>
 #include <exception>
+#include <new>
 #include <filesystem>
+#include <limits>
 #include <sstream>
 #include <string_view>
 #include <vector>
@@ -56,22 +58,35 @@ void add_variant_option(CLI::App& cmd, std::string& target) {
       ->default_val("original");
 }
 
-CLI::Validator finite_in(double lo, double hi) {
-  std::ostringstream r;
-  r << "[" << lo << ", " << hi << "]";
-  const std::string range = r.str();
+namespace {
+
+// A finite number, all of the text, by the conversion CLI11 then makes (strtold): `range` is what
+// the refusal says it must be in (empty: any finite number).
+CLI::Validator finite_number_in(double lo, double hi, const std::string& range) {
+  const std::string wanted = range.empty() ? "" : " in " + range;
   return CLI::Validator(
-      [lo, hi, range](std::string& text) -> std::string {
-        // The same conversion CLI11 then makes (strtold, all of the text).
+      [lo, hi, range, wanted](std::string& text) -> std::string {
         char* end = nullptr;
         const long double v = text.empty() ? 0.0L : std::strtold(text.c_str(), &end);
         if (text.empty() || end != text.c_str() + text.size() || !std::isfinite(v)) {
-          return "'" + learn::printable(text) + "' is not a finite number in " + range;
+          return "'" + learn::printable(text) + "' is not a finite number" + wanted;
         }
         if (v < lo || v > hi) return learn::printable(text) + " is outside " + range;
         return std::string();
       },
-      "in " + range);
+      range.empty() ? "" : "in " + range);
+}
+
+}  // namespace
+
+CLI::Validator finite_in(double lo, double hi) {
+  std::ostringstream r;
+  r << "[" << lo << ", " << hi << "]";
+  return finite_number_in(lo, hi, r.str());
+}
+
+CLI::Validator finite_number() {
+  return finite_number_in(-std::numeric_limits<double>::max(), std::numeric_limits<double>::max(), "");
 }
 
 CLI::Validator given_value() {
@@ -112,16 +127,39 @@ std::vector<std::uint8_t> read_policy_file(const std::string& path, const std::s
   }
 }
 
+namespace {
+
+// Where a path leads: through its links, dangling ones included, as an output would follow them;
+// absolute and normalised (weakly_canonical leaves a relative path whose first part does not exist
+// as it is, so "x" and "./x" would differ).
+std::filesystem::path resolved(const std::string& p) {
+  namespace fs = std::filesystem;
+  learn::OutputTarget target;
+  const fs::path through = learn::output_target(p, target) == 0 ? target.path : fs::path(p);
+  std::error_code ec;
+  fs::path out = fs::weakly_canonical(fs::absolute(through, ec), ec);
+  return ec ? fs::absolute(through).lexically_normal() : out;
+}
+
+}  // namespace
+
 bool same_file(const std::string& a, const std::string& b) {
   namespace fs = std::filesystem;
   std::error_code ec;
   if (fs::exists(a, ec) && fs::exists(b, ec)) return fs::equivalent(a, b, ec);
-  const fs::path ca = fs::weakly_canonical(a, ec);
-  return !ec && ca == fs::weakly_canonical(b, ec) && !ec;
+  return resolved(a) == resolved(b);
 }
 
 void refuse_output_over(const std::string& option, const std::string& output, const std::vector<std::string>& inputs) {
+  // The output is written as PATH.tmp first: an input of that name would be overwritten, then renamed away.
+  learn::OutputTarget target;
+  const bool staged = learn::output_target(output, target) == 0 && !target.temporary.empty();
   for (const std::string& input : inputs) {
+    if (staged && same_file(target.temporary.string(), input)) {
+      throw UsageError(option + ": '" + learn::printable(output) + "' is written as '" +
+                       learn::printable(target.temporary.string()) + "' first, which is the input '" +
+                       learn::printable(input) + "': writing it would destroy it");
+    }
     if (same_file(output, input)) {
       throw UsageError(option + ": '" + learn::printable(output) + "' is the input '" + learn::printable(input) +
                        "': writing it would destroy it");
@@ -131,13 +169,9 @@ void refuse_output_over(const std::string& option, const std::string& output, co
 
 CheckedFile::CheckedFile(std::string what, std::string path) : what_(std::move(what)), path_(std::move(path)) {
   const auto refuse = [this](int error) {
-    throw UsageError(what_ + ": cannot write '" + path_ + "': " + std::strerror(error));
+    throw UsageError(what_ + ": cannot write '" + learn::printable(path_) + "': " + learn::output_error_text(error));
   };
-  try {
-    target_ = learn::output_target(path_);
-  } catch (const std::runtime_error&) {  // its one refusal
-    refuse(EISDIR);
-  }
+  if (const int error = learn::output_target(path_, target_); error != 0) refuse(error);
   fd_ = target_.open();
   if (fd_ < 0) refuse(errno);
   setp(buffer_.data(), buffer_.data() + buffer_.size());
@@ -266,6 +300,9 @@ int main(int argc, char** argv) {
   } catch (const UsageError& e) {
     std::fprintf(stderr, "lander: error: %s\n", e.what());
     return 2;
+  } catch (const std::bad_alloc&) {
+    std::fprintf(stderr, "lander: error: out of memory\n");
+    return 1;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "lander: error: %s\n", e.what());
     return 1;

@@ -58,9 +58,14 @@ bool is_namespace_name(std::string_view ns) {
       if (id == k) return false;
     }
     // Reserved to the implementation ([lex.name]): a double underscore anywhere, or an underscore
-    // and a capital at the start; and a top-level std is the standard library's.
+    // and a capital at the start; and a top-level std is the standard library's. (The source
+    // names ::std and ::lander absolutely, so a nested std or lander is harmless.)
     if (id.find("__") != std::string_view::npos || (id.size() > 1 && id[0] == '_' && id[1] >= 'A' && id[1] <= 'Z')) return false;
-    if (start == 0 && id == "std") return false;
+    if (start == 0 && (id == "std" || id == "main")) return false;  // main: the program's function
+    // Macros of the C library headers that a firmware source commonly includes: they would expand.
+    for (std::string_view m : {"NULL", "EOF", "errno", "stdin", "stdout", "stderr", "assert", "offsetof"}) {
+      if (id == m) return false;
+    }
     if (sep == std::string_view::npos) return true;
     start = sep + 2;
   }
@@ -168,7 +173,7 @@ std::string make_cpp_source(const std::vector<std::uint8_t>& blob, const fw::Til
   s += "// exported for. Do not edit. Fingerprint " + fp + ".\n";
   s += "#include <cstddef>\n#include <cstdint>\n\n#include \"lander/fw/blob.hpp\"\n\n";
   s += "namespace " + ns + " {\n\n";
-  s += "struct Config {\n  static constexpr lander::fw::TileCoderConfig value{\n      {{\n";
+  s += "struct Config {\n  static constexpr ::lander::fw::TileCoderConfig value{\n      {{\n";
   for (const fw::VariableSpec& v : c.variables) {
     std::snprintf(buf, sizeof buf, "          {%s, %d, %d, %s, %s, %s},\n", d(v.width).c_str(), v.tiles, v.offsets,
                   d(v.lo).c_str(), d(v.hi).c_str(), v.wraps ? "true" : "false");
@@ -178,20 +183,20 @@ std::string make_cpp_source(const std::vector<std::uint8_t>& blob, const fw::Til
                 static_cast<unsigned>(c.subset_sizes), d(c.exponent).c_str(), c.hash_bits, d(c.lambda).c_str(),
                 d(c.gamma).c_str(), d(c.threshold).c_str());
   s += buf;
-  s += "static_assert(lander::fw::config_fingerprint(Config::value) == 0x" + fp + "ULL);\n\n";
+  s += "static_assert(::lander::fw::config_fingerprint(Config::value) == 0x" + fp + "ULL);\n\n";
   s += "#ifdef LANDER_CONTROLLER_CONFIG\n";
-  s += "static_assert(lander::fw::same_config(Config::value, LANDER_CONTROLLER_CONFIG::value),\n";
+  s += "static_assert(::lander::fw::same_config(Config::value, LANDER_CONTROLLER_CONFIG::value),\n";
   s += "              \"this policy was exported for another tile-coder configuration than the controller's\");\n";
   s += "#endif\n\n";
   // The bytes as little-endian 32-bit words: a quarter of the tokens of a byte list, so even an
   // 8 MiB table compiles in seconds. The blob reader requires a little-endian target anyway.
-  s += "static_assert(lander::fw::kBlobByteOrder == 0x01020304u);\n";
-  s += "extern const unsigned char* const blob;\nextern const std::size_t blob_size;\n";
-  std::snprintf(buf, sizeof buf, "const std::size_t blob_size = %zu;\n", blob.size());
+  s += "static_assert(::lander::fw::kBlobByteOrder == 0x01020304u);\n";
+  s += "extern const unsigned char* const blob;\nextern const ::std::size_t blob_size;\n";
+  std::snprintf(buf, sizeof buf, "const ::std::size_t blob_size = %zu;\n", blob.size());
   s += buf;
   // The .tables section: firmware/target/ld/sections.ld places it in the board's large memory.
   // alignas first: clang rejects it after a GNU attribute ("an attribute list cannot appear here").
-  s += "namespace {\nalignas(64) __attribute__((section(\".tables\"), used)) const std::uint32_t words[] = {";
+  s += "namespace {\nalignas(64) __attribute__((section(\".tables\"), used)) const ::std::uint32_t words[] = {";
   for (std::size_t i = 0; i < blob.size(); i += 4) {
     std::uint32_t w = 0;
     for (std::size_t b = 0; b < 4 && i + b < blob.size(); ++b) w |= static_cast<std::uint32_t>(blob[i + b]) << (8 * b);

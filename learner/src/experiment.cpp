@@ -271,7 +271,7 @@ Experiment parse_experiment(std::string_view text) {
   check_text("title", ex.title, 200);
   if (root.contains("description")) ex.description = get_string(root.at("description"), "description");
   if (ex.description.size() > 10000) fail("description: longer than 10000 bytes");
-  if (root.contains("episodes")) ex.episodes = get_uint(root.at("episodes"), "episodes", 1, 1'000'000'000ULL);
+  if (root.contains("episodes")) ex.episodes = get_uint(root.at("episodes"), "episodes", 1, kMaxEpisodes);
   std::vector<std::uint64_t> default_seeds;
   if (root.contains("seeds")) default_seeds = get_seeds(root.at("seeds"), "seeds");
   TrainOptions base;
@@ -339,7 +339,7 @@ std::string experiment_json(const Experiment& ex) {
 }
 
 void override_episodes(Experiment& ex, std::uint64_t episodes) {
-  if (episodes < 1 || episodes > 1'000'000'000ULL) fail("--episodes must be in [1, 1e9]");
+  if (episodes < 1 || episodes > kMaxEpisodes) fail("--episodes must be in [1, 1e8]");
   ex.episodes = episodes;
   for (ExperimentVariant& v : ex.variants) v.options.episodes = episodes;
 }

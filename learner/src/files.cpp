@@ -33,37 +33,101 @@ int sync_named(const std::filesystem::path& path, std::string& failure) {
 
 }  // namespace
 
-OutputTarget output_target(const std::filesystem::path& path) {
+namespace {
+
+// The descriptor a path names when it is one of the process's standard streams by name.
+int standard_stream(const std::filesystem::path& path) {
+  const std::string p = path.lexically_normal().string();
+  if (p == "/dev/stdout") return 1;
+  if (p == "/dev/stderr") return 2;
+  for (const std::string& prefix : {std::string("/dev/fd/"), std::string("/proc/self/fd/"),
+                                   "/proc/" + std::to_string(::getpid()) + "/fd/"}) {
+    if (p.size() <= prefix.size() || p.size() > prefix.size() + 9 || p.compare(0, prefix.size(), prefix) != 0) continue;
+    const std::string digits = p.substr(prefix.size());
+    if (std::all_of(digits.begin(), digits.end(), [](char c) { return c >= '0' && c <= '9'; })) return std::stoi(digits);
+  }
+  return -1;
+}
+
+// How long an output waits for a FIFO's reader, as an input waits for its writer.
+constexpr int kFifoWaitMs = 2000;
+
+}  // namespace
+
+int output_target(const std::filesystem::path& path, OutputTarget& out) {
   namespace fs = std::filesystem;
-  OutputTarget out{path, {}};
+  out = OutputTarget{path, {}};
   std::error_code ec;
   // At most 40 links, as the kernel resolves them (a loop ends as "too many levels").
-  for (int hops = 0; hops < 40 && fs::is_symlink(fs::symlink_status(out.path, ec)); ++hops) {
+  for (int hops = 0;; ++hops) {
+    out.descriptor = standard_stream(out.path);
+    if (out.descriptor >= 0) return 0;
+    if (!fs::is_symlink(fs::symlink_status(out.path, ec))) break;
+    if (hops == 40) return ELOOP;
     const fs::path next = fs::read_symlink(out.path, ec);
     if (ec) break;
     out.path = next.is_absolute() ? next : out.path.parent_path() / next;
   }
   struct stat st {};
   const bool exists = ::stat(out.path.c_str(), &st) == 0;
-  if (exists && S_ISDIR(st.st_mode)) {
-    errno = EISDIR;
-    throw_io_error("cannot write", path);
-  }
+  if (exists && S_ISDIR(st.st_mode)) return EISDIR;
   if (!exists || S_ISREG(st.st_mode)) {
     out.temporary = out.path;
     out.temporary += ".tmp";
   }
+  return 0;
+}
+
+OutputTarget output_target(const std::filesystem::path& path) {
+  OutputTarget out;
+  errno = output_target(path, out);
+  if (errno != 0) throw_io_error("cannot write", path);
   return out;
 }
 
+std::string output_error_text(int error) {
+  return error == ETIMEDOUT ? "no process read from this FIFO within " + std::to_string(kFifoWaitMs / 1000) + " s"
+                            : std::strerror(error);
+}
+
 int OutputTarget::open() const {
-  if (temporary.empty()) return ::open(path.c_str(), O_WRONLY | O_CLOEXEC);
-  return ::open(temporary.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (descriptor >= 0) return ::fcntl(descriptor, F_DUPFD_CLOEXEC, 0);
+  if (!temporary.empty()) return ::open(temporary.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  // In place: without O_NONBLOCK the open of a FIFO that no process reads would wait for ever;
+  // with it, it fails with ENXIO until a reader comes.
+  for (int waited = 0;; waited += 10) {
+    const int fd = ::open(path.c_str(), O_WRONLY | O_NONBLOCK | O_CLOEXEC);
+    if (fd >= 0) {
+      const int flags = ::fcntl(fd, F_GETFL);
+      if (flags < 0 || ::fcntl(fd, F_SETFL, flags & ~O_NONBLOCK) != 0) {
+        const int error = errno;
+        ::close(fd);
+        errno = error;
+        return -1;
+      }
+      return fd;
+    }
+    if (errno != ENXIO) return -1;
+    struct stat st {};
+    if (::stat(path.c_str(), &st) != 0 || !S_ISFIFO(st.st_mode)) {
+      errno = ENXIO;  // a device without its driver, not a FIFO
+      return -1;
+    }
+    if (waited >= kFifoWaitMs) {
+      errno = ETIMEDOUT;
+      return -1;
+    }
+    ::usleep(10000);
+  }
 }
 
 AtomicFile::AtomicFile(std::filesystem::path path) : target_(output_target(path)) {
   fd_ = target_.open();
-  if (fd_ < 0) throw_io_error(target_.temporary.empty() ? "cannot open" : "cannot create", target_.written());
+  if (fd_ < 0) {
+    const int error = errno;
+    throw std::runtime_error(std::string(target_.temporary.empty() ? "cannot open" : "cannot create") + " '" +
+                             target_.written().string() + "': " + output_error_text(error));
+  }
 }
 
 AtomicFile::~AtomicFile() {

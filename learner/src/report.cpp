@@ -662,7 +662,7 @@ void draw_pictures(const GnuplotRun& run, const std::vector<fs::path>& pictures,
                    const std::function<std::string(const std::vector<std::string>& outputs)>& script) {
   const std::string prefix = run.option.empty() ? "" : run.option + ": ";
   const auto cannot_write = [&prefix](const fs::path& picture, int error) {
-    return std::runtime_error(prefix + "cannot write '" + picture.string() + "': " + std::strerror(error));
+    return std::runtime_error(prefix + "cannot write '" + printable(picture.string()) + "': " + output_error_text(error));
   };
   // Whatever fails, no temporary stays (a picture renamed into place is no longer one).
   struct Temporaries {
@@ -675,20 +675,31 @@ void draw_pictures(const GnuplotRun& run, const std::vector<fs::path>& pictures,
   std::vector<OutputTarget> targets;
   std::vector<std::string> outputs;
   for (const fs::path& picture : pictures) {
-    try {
-      targets.push_back(output_target(picture));
-    } catch (const std::runtime_error&) {  // its one refusal
-      throw cannot_write(picture, EISDIR);
+    targets.emplace_back();
+    if (const int error = output_target(picture, targets.back()); error != 0) throw cannot_write(picture, error);
+    const OutputTarget& target = targets.back();
+    fs::path drawn;
+    if (!target.temporary.empty()) {
+      // Created here, so that a missing directory or a read-only one is named with its reason, not
+      // left to gnuplot's "cannot open file".
+      const int fd = target.open();
+      if (fd < 0) throw cannot_write(picture, errno);
+      ::close(fd);
+      drawn = target.temporary;
+    } else {
+      // A device, a FIFO or a standard stream: gnuplot draws into a private file, which is checked
+      // and then copied in, so that a failed write is seen (gnuplot's own would not be) and gnuplot
+      // never opens a FIFO (its open and close would end a reader before the picture).
+      const std::string extension = picture.extension().string();
+      std::string path = (fs::absolute(fs::temp_directory_path()) / ("lander-picture-XXXXXX" + extension)).string();
+      const int fd = ::mkstemps(path.data(), static_cast<int>(extension.size()));
+      if (fd < 0) throw_io_error("cannot create", path);
+      ::close(fd);
+      drawn = path;
     }
-    // Created here, so that a missing directory or a read-only one is named with its reason, not
-    // left to gnuplot's "cannot open file".
-    const int fd = targets.back().open();
-    if (fd < 0) throw cannot_write(picture, errno);
-    ::close(fd);
-    const fs::path& written = targets.back().written();
-    temporaries.files.push_back(targets.back().temporary);
+    temporaries.files.push_back(drawn);
     // Absolute: a name starting with '|' would be a pipe to gnuplot.
-    outputs.push_back(gnuplot_quote(fs::absolute(written).string()));
+    outputs.push_back(gnuplot_quote(fs::absolute(drawn).string()));
   }
   std::string path = (fs::absolute(fs::temp_directory_path()) / "lander-gnuplot-XXXXXX.gp").string();
   const int fd = ::mkstemps(path.data(), 3);
@@ -702,23 +713,31 @@ void draw_pictures(const GnuplotRun& run, const std::vector<fs::path>& pictures,
     throw_io_error("cannot write", path);
   }
   run_gnuplot(run, path);
+  std::vector<std::vector<std::uint8_t>> drawings;
   for (std::size_t i = 0; i < pictures.size(); ++i) {
-    if (targets[i].temporary.empty()) continue;  // a device or FIFO: drawn in place
-    const std::vector<std::uint8_t> bytes = read_binary_file(targets[i].temporary);
+    drawings.push_back(read_binary_file(temporaries.files[i]));
+    const std::vector<std::uint8_t>& bytes = drawings.back();
     const std::string defect = picture_defect(bytes, pictures[i].extension() == ".png");
     if (!defect.empty()) {
-      throw std::runtime_error(prefix + "gnuplot wrote an incomplete picture for '" + pictures[i].string() + "' (" +
-                               std::to_string(bytes.size()) + " bytes, " + defect + "; is the disk full?)");
+      throw std::runtime_error(prefix + "gnuplot wrote an incomplete picture for '" + printable(pictures[i].string()) +
+                               "' (" + std::to_string(bytes.size()) + " bytes, " + defect + "; is the disk full?)");
     }
   }
   for (std::size_t i = 0; i < pictures.size(); ++i) {
-    if (targets[i].temporary.empty()) continue;
-    const int picture_fd = ::open(targets[i].temporary.c_str(), O_RDONLY | O_CLOEXEC);
+    const OutputTarget& target = targets[i];
+    const bool staged = !target.temporary.empty();
+    const int picture_fd = staged ? ::open(target.temporary.c_str(), O_RDONLY | O_CLOEXEC) : target.open();
     if (picture_fd < 0) throw cannot_write(pictures[i], errno);
+    if (!staged) {
+      if (const int write_error = write_all(picture_fd, drawings[i].data(), drawings[i].size()); write_error != 0) {
+        ::close(picture_fd);
+        throw cannot_write(pictures[i], write_error);
+      }
+    }
     std::string failure;
-    const int commit_error = targets[i].commit(picture_fd, failure);
+    const int commit_error = target.commit(picture_fd, failure);
     if (commit_error != 0) throw std::runtime_error(prefix + failure + ": " + std::strerror(commit_error));
-    temporaries.files[i].clear();
+    if (staged) temporaries.files[i].clear();
   }
 }
 

@@ -37,7 +37,7 @@ namespace fs = std::filesystem;
 
 void validate(const TrainOptions& o) {
   auto fail = [](const std::string& m) { throw std::invalid_argument(m); };
-  if (o.episodes < 1 || o.episodes > kMaxEpisodes) fail("--episodes must be in [1, 1e9]");
+  if (o.episodes < 1 || o.episodes > kMaxEpisodes) fail("--episodes must be in [1, 1e8]");
   if (o.workers < 1 || o.workers > kMaxWorkers) fail("--workers must be in [1, 64]");
   if (!(o.coder.lambda >= 0.0 && o.coder.lambda <= 1.0)) fail("--lambda must be in [0, 1]");
   if (!(o.agent.alpha_v > 0.0) || !std::isfinite(o.agent.alpha_v)) fail("--alpha-v must be a finite number > 0");
@@ -225,7 +225,9 @@ Trainer::Trainer(const TrainOptions& options)
     }
     workers_.push_back(std::move(worker));
   }
-  records_.reserve(options_.episodes);
+  // Up to 2^20 records up front; beyond, the log grows as episodes finish, so a long run fails (if
+  // at all) when memory runs out, with its checkpoints on disk, not before it starts.
+  records_.reserve(std::min<std::uint64_t>(options_.episodes, 1u << 20));
 }
 
 Trainer::~Trainer() = default;
@@ -685,6 +687,23 @@ RunResult train_to_directory(const TrainOptions& options, const fs::path& dir, R
     const std::size_t got = log_in.read(csv.data(), csv.size());
     if (got < csv.size()) throw shorter(got);
     trainer.restore_records(parse_episodes_csv(csv, info.episodes, csv_path.string()));
+    // A finished run resumed to the episodes it has: nothing to do, and nothing is rewritten (its
+    // summary keeps the time of the invocation that trained it).
+    const fs::path summary_path = dir / "summary.json";
+    if (trainer.episodes_done() == options.episodes && fs::exists(summary_path)) {
+      RunResult result;
+      result.summary = trainer.summary(0.0, 0);
+      try {
+        const auto saved = nlohmann::json::parse(read_text_file(summary_path, InputKind{"a run's summary.json", 1 << 20, true}));
+        result.summary.seconds = saved.at("seconds").get<double>();
+        result.summary.decisions_per_second = saved.at("decisions_per_second").get<double>();
+      } catch (const std::exception&) {
+        // An unreadable summary says only how long the training took: the zeros stand.
+      }
+      if (!quiet) std::fprintf(stderr, "lander: %s is finished (%llu episodes): nothing to do\n", dir.c_str(),
+                               static_cast<unsigned long long>(options.episodes));
+      return result;
+    }
   }
   // A run continued by another build is a run of both: config.json keeps the earlier ones.
   std::vector<BuildId> earlier_builds;

@@ -30,7 +30,9 @@ struct TrainOptions {
 
 inline constexpr int kMaxWorkers = 64;
 // The bounds validate() enforces, which `lander train`'s options state too.
-inline constexpr std::uint64_t kMaxEpisodes = 1'000'000'000;
+// A run keeps every episode's record in memory (40 bytes: 4 GB at the limit) and in episodes.csv
+// (about 100 bytes each); 10^8 episodes take about a day here.
+inline constexpr std::uint64_t kMaxEpisodes = 100'000'000;
 inline constexpr int kMaxTrainHashBits = 26;  // 2^26 rows is 2.5 GiB
 inline constexpr std::uint64_t kSummaryWindow = 2000;
 
