@@ -600,6 +600,20 @@ TEST_CASE("outputs: standard streams by name, FIFOs without a reader, link loops
   CHECK(!fs::exists(dir.path / "y.llpb"));
 }
 
+TEST_CASE("a path with control characters is quoted on one line in an error") {
+  const test::TempDir dir("cli-path-controls");
+  // $'...' is bash; the test's shell may be dash, so the names come from printf.
+  for (const std::string& command : {std::string("inspect \"$(printf 'a\\nb.llpb')\""),
+                                     std::string("export \"$(printf 'no\\033[2Jpe')\" --out x.llpb"),
+                                     std::string("train --resume --out \"$(printf 't\\nx')\""),
+                                     std::string("report \"$(printf 'x\\ny')\"")}) {
+    INFO(command);
+    const Ran r = run_lander(command, dir);
+    require_one_line_error(r, "?");
+    CHECK(r.err.find('\033') == std::string::npos);
+  }
+}
+
 TEST_CASE("pictures to a device or a FIFO are drawn privately, checked, then written, so a failed write is seen") {
   const test::TempDir dir("cli-picture-in-place");
   const std::string policy = q(kGolden / "policy_h15.llpb");

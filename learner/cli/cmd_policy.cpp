@@ -44,9 +44,9 @@ struct LoadedPolicy {
     // A valid greedy-only blob asked to sample: say what to do rather than name the missing table.
     fw::PolicyView view;
     if (stochastic && fw::read_blob(bytes.data(), bytes.size(), view) == fw::BlobError::ok && !view.has_sigma()) {
-      throw std::runtime_error("'" + path + "' has no sigma tables for the stochastic mode: export it with --with-sigma");
+      throw std::runtime_error("'" + learn::printable_path(path) + "' has no sigma tables for the stochastic mode: export it with --with-sigma");
     }
-    throw std::runtime_error("'" + path + "' is not a valid policy: " + fw::to_string(e));
+    throw std::runtime_error("'" + learn::printable_path(path) + "' is not a valid policy: " + fw::to_string(e));
   }
   learn::Controller as_flight_controller() {
     return [this](const sim::Observation& obs) {
@@ -95,7 +95,7 @@ void register_export(CLI::App& app) {
       blob = read_policy_file(a->run);
       fw::PolicyView v;
       const fw::BlobError e = fw::read_blob(blob.data(), blob.size(), v);
-      if (e != fw::BlobError::ok) throw std::runtime_error("'" + a->run + "' is not a valid policy: " + fw::to_string(e));
+      if (e != fw::BlobError::ok) throw std::runtime_error("'" + learn::printable_path(a->run) + "' is not a valid policy: " + fw::to_string(e));
       config = v.config;
       j.add("source", a->run);
     } else {

@@ -175,7 +175,7 @@ void register_report(CLI::App& app) {
   cmd->callback([dirs, out, opt, no_figures] {
     opt->figures = !*no_figures;
     for (const std::string& d : *dirs) {
-      if (!fs::is_directory(d)) throw UsageError("'" + d + "' is not a directory");
+      if (!fs::is_directory(d)) throw UsageError("'" + learn::printable_path(d) + "' is not a directory");
     }
     const bool runs = std::all_of(dirs->begin(), dirs->end(), [](const std::string& d) {
       return !fs::exists(fs::path(d) / "runs") && learn::is_run_directory(d);

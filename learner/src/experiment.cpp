@@ -437,33 +437,6 @@ std::vector<std::string> train_command(const std::string& lander, const TrainOpt
   return argv;
 }
 
-std::string printable(std::string_view text, std::size_t max) {
-  const std::string_view head = text.substr(0, max);
-  std::string out;
-  for (std::size_t i = 0; i < head.size();) {
-    const auto byte = [&head](std::size_t k) { return k < head.size() ? static_cast<unsigned char>(head[k]) : 0u; };
-    const unsigned c = byte(i);
-    // Well-formed UTF-8 is kept (legends may be any language); control characters, C1 controls and
-    // stray bytes (a binary file's) become '?'.
-    std::size_t n = c < 0x80 ? 1 : c >= 0xC2 && c <= 0xDF ? 2 : c >= 0xE0 && c <= 0xEF ? 3 : c >= 0xF0 && c <= 0xF4 ? 4 : 0;
-    const unsigned lo = c == 0xE0 ? 0xA0 : c == 0xF0 ? 0x90 : 0x80, hi = c == 0xED ? 0x9F : c == 0xF4 ? 0x8F : 0xBF;
-    if (n > 1 && !(byte(i + 1) >= lo && byte(i + 1) <= hi)) n = 0;
-    for (std::size_t k = 2; k < n; ++k) {
-      if (byte(i + k) < 0x80 || byte(i + k) > 0xBF) n = 0;
-    }
-    const bool control = c < 0x20 || c == 0x7f || (c == 0xC2 && byte(i + 1) < 0xA0);
-    if (n == 0 || control) {
-      out += '?';
-      ++i;
-    } else {
-      out.append(head.substr(i, n));
-      i += n;
-    }
-  }
-  if (text.size() > max) out += "...";
-  return out;
-}
-
 std::string shell_quote(std::string_view w) {
   const bool plain = !w.empty() && std::all_of(w.begin(), w.end(), [](char c) {
     return std::isalnum(static_cast<unsigned char>(c)) || std::strchr("_./=,:+-@%", c) != nullptr;

@@ -13,8 +13,35 @@
 
 namespace lander::learn {
 
+std::string printable(std::string_view text, std::size_t max) {
+  const std::string_view head = text.substr(0, max);
+  std::string out;
+  for (std::size_t i = 0; i < head.size();) {
+    const auto byte = [&head](std::size_t k) { return k < head.size() ? static_cast<unsigned char>(head[k]) : 0u; };
+    const unsigned c = byte(i);
+    // Well-formed UTF-8 is kept (legends may be any language); control characters, C1 controls and
+    // stray bytes (a binary file's) become '?'.
+    std::size_t n = c < 0x80 ? 1 : c >= 0xC2 && c <= 0xDF ? 2 : c >= 0xE0 && c <= 0xEF ? 3 : c >= 0xF0 && c <= 0xF4 ? 4 : 0;
+    const unsigned lo = c == 0xE0 ? 0xA0 : c == 0xF0 ? 0x90 : 0x80, hi = c == 0xED ? 0x9F : c == 0xF4 ? 0x8F : 0xBF;
+    if (n > 1 && !(byte(i + 1) >= lo && byte(i + 1) <= hi)) n = 0;
+    for (std::size_t k = 2; k < n; ++k) {
+      if (byte(i + k) < 0x80 || byte(i + k) > 0xBF) n = 0;
+    }
+    const bool control = c < 0x20 || c == 0x7f || (c == 0xC2 && byte(i + 1) < 0xA0);
+    if (n == 0 || control) {
+      out += '?';
+      ++i;
+    } else {
+      out.append(head.substr(i, n));
+      i += n;
+    }
+  }
+  if (text.size() > max) out += "...";
+  return out;
+}
+
 void throw_io_error(std::string_view what, const std::filesystem::path& path) {
-  throw std::runtime_error(std::string(what) + " '" + path.string() + "': " + std::strerror(errno));
+  throw std::runtime_error(std::string(what) + " '" + printable_path(path) + "': " + std::strerror(errno));
 }
 
 namespace {
@@ -25,7 +52,7 @@ int sync_named(const std::filesystem::path& path, std::string& failure) {
   int error = 0;
   if (fd < 0 || ::fsync(fd) != 0) {
     error = errno;
-    failure = std::string(fd < 0 ? "cannot open" : "cannot sync") + " '" + path.string() + "'";
+    failure = std::string(fd < 0 ? "cannot open" : "cannot sync") + " '" + printable_path(path) + "'";
   }
   if (fd >= 0) ::close(fd);
   return error;
@@ -126,7 +153,7 @@ AtomicFile::AtomicFile(std::filesystem::path path) : target_(output_target(path)
   if (fd_ < 0) {
     const int error = errno;
     throw std::runtime_error(std::string(target_.temporary.empty() ? "cannot open" : "cannot create") + " '" +
-                             target_.written().string() + "': " + output_error_text(error));
+                             printable_path(target_.written()) + "': " + output_error_text(error));
   }
 }
 
@@ -160,7 +187,7 @@ void AtomicFile::write(const void* data, std::size_t size) {
 int OutputTarget::commit(int fd, std::string& failure) const {
   const auto fail = [&failure](const char* step, const std::filesystem::path& file) {
     const int error = errno;
-    failure = std::string(step) + " '" + file.string() + "'";
+    failure = std::string(step) + " '" + printable_path(file) + "'";
     return error;
   };
   if (!temporary.empty() && ::fsync(fd) != 0) {
@@ -244,7 +271,7 @@ std::string InputFile::too_large() const {
 void InputFile::fail(const std::string& what) {
   if (fd_ >= 0) ::close(fd_);  // a throwing constructor runs no destructor
   fd_ = -1;
-  throw std::runtime_error(path_.string() + ": " + what);
+  throw std::runtime_error(printable_path(path_) + ": " + what);
 }
 
 std::size_t InputFile::read(void* p, std::size_t n) {

@@ -226,7 +226,7 @@ std::vector<std::array<double, 4>> thin(std::uint64_t from, std::uint64_t to, F 
 }
 
 std::string neither(const fs::path& dir) {
-  return "'" + dir.string() + "' is neither a sweep directory (runs/) nor a run directory (episodes.csv)";
+  return "'" + printable_path(dir) + "' is neither a sweep directory (runs/) nor a run directory (episodes.csv)";
 }
 
 void check_options(const ReportOptions& options) {

@@ -209,7 +209,7 @@ RunState run_state(const fs::path& run_dir) {
 
 void prepare_sweep(const Experiment& ex, const fs::path& dir_in, const std::string& lander) {
   const fs::path dir = absolute_dir(dir_in);
-  if (fs::exists(dir) && !fs::is_directory(dir)) throw std::runtime_error("'" + dir.string() + "' is not a directory");
+  if (fs::exists(dir) && !fs::is_directory(dir)) throw std::runtime_error("'" + printable_path(dir) + "' is not a directory");
   const fs::path saved = dir / "experiment.json";
   Experiment held = ex;  // what the directory holds once this sweep has run
   if (fs::exists(saved)) {
@@ -221,7 +221,7 @@ void prepare_sweep(const Experiment& ex, const fs::path& dir_in, const std::stri
     }
     const std::string why = incompatibility(existing, ex);
     if (!why.empty()) {
-      throw std::runtime_error("'" + dir.string() + "' holds another sweep (" + why + "): use another --out");
+      throw std::runtime_error("'" + printable_path(dir) + "' holds another sweep (" + why + "): use another --out");
     }
     try {
       held = merged_experiment(existing, ex);
@@ -229,7 +229,7 @@ void prepare_sweep(const Experiment& ex, const fs::path& dir_in, const std::stri
       throw std::runtime_error(saved.string() + ": " + e.what());
     }
   } else if (fs::exists(dir) && !fs::is_empty(dir)) {
-    throw std::runtime_error("'" + dir.string() + "' is not empty and holds no sweep (no experiment.json)");
+    throw std::runtime_error("'" + printable_path(dir) + "' is not empty and holds no sweep (no experiment.json)");
   }
   // A local sweep running here holds sweep.lock (run_sweep): refuse before rewriting the resolved
   // experiment and the commands it is running (held while they are written).

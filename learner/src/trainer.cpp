@@ -602,7 +602,7 @@ TrainOptions load_run_options(const fs::path& dir) {
   // most config.json.tmp.
   std::error_code ec;
   if (!fs::exists(fs::symlink_status(dir / "config.json", ec))) {
-    throw std::runtime_error("'" + dir.string() + "' holds no run (no config.json)");
+    throw std::runtime_error("'" + printable_path(dir) + "' holds no run (no config.json)");
   }
   return options_from_config_json(read_text_file(dir / "config.json", kConfigInput));
 }
@@ -637,10 +637,10 @@ RunResult train_to_directory(const TrainOptions& options, const fs::path& dir, R
   const StopSignals signals(/*ignore_file_size_signal=*/true);
   const auto t0 = std::chrono::steady_clock::now();
   const bool exists = fs::exists(dir);
-  if (exists && !fs::is_directory(dir)) throw std::runtime_error("'" + dir.string() + "' exists and is not a directory");
+  if (exists && !fs::is_directory(dir)) throw std::runtime_error("'" + printable_path(dir) + "' exists and is not a directory");
   const fs::path checkpoint = dir / "checkpoint";
   if (mode == RunMode::resume && !fs::exists(dir / "config.json")) {
-    throw std::runtime_error("'" + dir.string() + "' holds no run to resume (no config.json)");
+    throw std::runtime_error("'" + printable_path(dir) + "' holds no run to resume (no config.json)");
   }
   const std::string not_empty = "run directory '" + dir.string() +
                                 "' is not empty: use --resume to continue it or --force to overwrite it";
@@ -661,7 +661,7 @@ RunResult train_to_directory(const TrainOptions& options, const fs::path& dir, R
     // A finished run always has its checkpoint: without it there is nothing to continue from, and
     // starting again would replace the run's results.
     if (fs::exists(dir / "summary.json")) {
-      throw std::runtime_error("'" + dir.string() +
+      throw std::runtime_error("'" + printable_path(dir) +
                                "' holds a finished run but no checkpoint: it cannot be resumed (--force runs it again)");
     }
     if (!quiet) std::fprintf(stderr, "lander: %s has no checkpoint yet: starting the run from the beginning\n", dir.c_str());

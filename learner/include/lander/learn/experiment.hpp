@@ -91,9 +91,6 @@ std::vector<SweepRun> sweep_runs(const Experiment& experiment);
 // `lander train` parses back exactly this value.
 std::vector<std::string> train_command(const std::string& lander, const TrainOptions& options,
                                        const std::filesystem::path& out);
-// Text quoted from the input in an error message, kept on one line: control characters become '?',
-// and more than `max` bytes are cut with "...".
-std::string printable(std::string_view text, std::size_t max = 80);
 // POSIX shell quoting (single quotes) of one word and of a whole command.
 std::string shell_quote(std::string_view word);
 std::string shell_command(const std::vector<std::string>& argv);

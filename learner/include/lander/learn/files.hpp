@@ -12,6 +12,13 @@
 
 namespace lander::learn {
 
+// Text quoted from the input in an error message, kept on one line: control characters become '?',
+// and more than `max` bytes are cut with "...".
+std::string printable(std::string_view text, std::size_t max = 80);
+// A path in an error message: its control characters made '?' (a newline in a name would split the
+// one-line error, an escape sequence reach the terminal), never cut.
+inline std::string printable_path(const std::filesystem::path& path) { return printable(path.string(), ~std::size_t{0}); }
+
 // Where output to `path` goes. A symbolic link is followed to the file it names (which may not
 // exist yet), so that the link stays a link. An existing file that is not a regular file is
 // written in place, never renamed over: a rename would put a regular file where a device, FIFO or
