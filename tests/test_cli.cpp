@@ -598,6 +598,12 @@ TEST_CASE("outputs: standard streams by name, FIFOs without a reader, link loops
   require_one_line_error(run_lander("export run --out y.llpb --cpp y-link", dir), "--cpp: 'y-link' is also --out");
   CHECK(!fs::exists(dir.path / "x.llpb"));
   CHECK(!fs::exists(dir.path / "y.llpb"));
+  // export's two outputs: both are written whole before either replaces its file.
+  learn::write_file_atomically(dir.path / "kept.llpb", "the earlier blob");
+  require_one_line_error(run_lander("export run --out kept.llpb --cpp /dev/full", dir),
+                         "--cpp: cannot write '/dev/full': No space left on device");
+  CHECK(learn::read_text_file(dir.path / "kept.llpb") == "the earlier blob");
+  CHECK(!fs::exists(dir.path / "kept.llpb.tmp"));
 }
 
 TEST_CASE("a path with control characters is quoted on one line in an error") {

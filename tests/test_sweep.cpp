@@ -817,6 +817,49 @@ TEST_CASE("a sweep and its report say when finished runs were trained by another
   CHECK(one["warnings"].empty());
 }
 
+TEST_CASE("a report leaves out runs its experiment did not make, and refuses a run given twice") {
+  TempDir tmp("report-foreign");
+  const fs::path dir = tmp.path / "sweep";
+  local_sweep(dir, tmp.path);
+  const std::vector<SweepRun> runs = sweep_runs(tiny());
+  const auto report = [&](const std::string& what) {
+    const Ran r = sh(lander_cmd("report " + what + " --no-figures"), tmp.path);
+    INFO(r.err);
+    REQUIRE(r.status == 0);
+    return std::pair{nlohmann::json::parse(read_text_file(dir / "report" / "report.json")), r.err};
+  };
+  const auto [clean, clean_err] = report(shell_quote(dir.string()));
+  CHECK(clean["warnings"].empty());
+  // Copied in: a run of one variant as another seed of the same variant (its config.json says
+  // another seed), a run of another variant, and a variant the experiment does not have.
+  const fs::path v0 = (dir / runs[0].relative).parent_path();
+  const auto other = std::find_if(runs.begin(), runs.end(), [&](const SweepRun& r) { return (dir / r.relative).parent_path() != v0; });
+  REQUIRE(other != runs.end());
+  fs::copy(dir / runs[0].relative, v0 / "seed-77", fs::copy_options::recursive);
+  fs::copy(dir / other->relative, v0 / "seed-78", fs::copy_options::recursive);
+  fs::create_directories(dir / "runs" / "stray");
+  fs::copy(dir / runs[0].relative, dir / "runs" / "stray" / "seed-1", fs::copy_options::recursive);
+  const auto [mixed, mixed_err] = report(shell_quote(dir.string()));
+  const std::string name = v0.filename().string();
+  const std::vector<std::string> expected = {
+      "runs/stray is no variant of experiment.json: reported as it is",
+      "runs/" + name + "/seed-77 was not trained with variant '" + name + "' of experiment.json (its config.json differs): left out",
+      "runs/" + name + "/seed-78 was not trained with variant '" + name + "' of experiment.json (its config.json differs): left out"};
+  CHECK(mixed["warnings"] == nlohmann::json(expected));
+  for (const std::string& w : expected) CHECK(mixed_err.find("lander report: warning: " + w) != std::string::npos);
+  // The experiment's variants are as before: the same seeds and the same statistics.
+  for (std::size_t i = 0; i < clean["variants"].size(); ++i) CHECK(mixed["variants"][i] == clean["variants"][i]);
+  CHECK(mixed["variants"].size() == clean["variants"].size() + 1);
+  // Run directories: the same run twice (by two spellings) compares it with itself, so it is refused.
+  const std::string run = shell_quote((dir / runs[0].relative).string());
+  const std::string again = shell_quote((dir / runs[0].relative / ".").string());
+  const Ran twice = sh(lander_cmd("report " + run + " " + again + " --out " + shell_quote((tmp.path / "twice").string()) +
+                                  " --no-figures"),
+                       tmp.path);
+  CHECK(twice.status != 0);
+  CHECK(twice.err.find("are the same run: give each run once") != std::string::npos);
+}
+
 TEST_CASE("a run resumed by another build keeps the earlier build in its config.json, and a sweep counts it") {
   TempDir tmp("resume-build");
   const Experiment ex = tiny();

@@ -5,6 +5,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <limits>
+#include <memory>
 #include <sstream>
 
 #include "cli.hpp"
@@ -136,14 +137,33 @@ void register_export(CLI::App& app) {
         throw UsageError(std::string("--namespace: ") + e.what());
       }
     }
-    if (!a->out.empty()) {
-      learn::write_file_atomically(a->out, std::string_view(reinterpret_cast<const char*>(blob.data()), blob.size()));
-      j.add("out", a->out);
-    }
-    if (!a->cpp.empty()) {
-      learn::write_file_atomically(a->cpp, source);
-      j.add("cpp", a->cpp);
-    }
+    // Both outputs are written whole before either replaces its file: a full disk under the
+    // second leaves the first as it was too. Each error names its option.
+    struct Output {
+      const char* option;
+      const std::string& path;
+      std::string_view bytes;
+      std::unique_ptr<learn::AtomicFile> file;
+    };
+    std::vector<Output> outputs;
+    if (!a->out.empty()) outputs.push_back({"--out", a->out, {reinterpret_cast<const char*>(blob.data()), blob.size()}, {}});
+    if (!a->cpp.empty()) outputs.push_back({"--cpp", a->cpp, source, {}});
+    const auto each = [&outputs](const auto& step) {
+      for (Output& o : outputs) {
+        try {
+          step(o);
+        } catch (const std::runtime_error& e) {
+          throw std::runtime_error(std::string(o.option) + ": " + e.what());
+        }
+      }
+    };
+    each([](Output& o) {
+      o.file = std::make_unique<learn::AtomicFile>(o.path);
+      o.file->write(o.bytes);
+    });
+    each([](Output& o) { o.file->commit(); });
+    if (!a->out.empty()) j.add("out", a->out);
+    if (!a->cpp.empty()) j.add("cpp", a->cpp);
     j.add("bytes", static_cast<std::uint64_t>(blob.size())).add("fingerprint", hex64(fw::config_fingerprint(config)));
     std::printf("%s\n", j.str().c_str());
   });

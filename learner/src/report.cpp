@@ -273,12 +273,16 @@ Report build_report(const fs::path& dir, const ReportOptions& options) {
   rep.title = dir.filename().string();
   if (rep.title.empty()) rep.title = fs::absolute(dir).parent_path().filename().string();
   std::vector<std::pair<std::string, std::string>> order;  // name, label from experiment.json
+  std::map<std::string, TrainOptions> declared;             // name, the options its runs must have
   const fs::path ex_file = dir / "experiment.json";
   if (fs::exists(ex_file)) {
     try {
       const Experiment ex = parse_experiment(read_text_file(ex_file, kSweepExperimentInput));
       rep.title = ex.title.empty() ? ex.name : ex.title;
-      for (const ExperimentVariant& v : ex.variants) order.emplace_back(v.name, v.label);
+      for (const ExperimentVariant& v : ex.variants) {
+        order.emplace_back(v.name, v.label);
+        declared[v.name] = v.options;
+      }
     } catch (const std::exception& e) {
       rep.warnings.push_back(ex_file.string() + " ignored: " + e.what());
     }
@@ -298,6 +302,9 @@ Report build_report(const fs::path& dir, const ReportOptions& options) {
   for (const std::string& n : names) {
     if (std::none_of(variants.begin(), variants.end(), [&](const auto& v) { return v.first == n; })) {
       variants.emplace_back(n, n);
+      if (!declared.empty()) {
+        rep.warnings.push_back("runs/" + printable(n) + " is no variant of experiment.json: reported as it is");
+      }
     }
   }
   std::uint64_t shortest = UINT64_MAX, longest = 0;
@@ -316,6 +323,25 @@ Report build_report(const fs::path& dir, const ReportOptions& options) {
       if (!fs::exists(run / "summary.json")) {
         ++rep.unfinished;
         continue;
+      }
+      // A run the experiment's variant did not make (copied in, or left from an older
+      // experiment.json) would be averaged into the variant's curve: it is left out.
+      // (A run without config.json, such as a log written by other tools, cannot be told; it stays.)
+      if (const auto it = declared.find(name); it != declared.end() && fs::exists(run / "config.json")) {
+        TrainOptions wanted = it->second, saved;
+        bool same = false;
+        try {
+          saved = load_run_options(run);
+          wanted.seed = saved.seed;
+          same = saved.seed == seed && fingerprint(saved) == fingerprint(wanted);
+        } catch (const std::exception&) {
+        }
+        if (!same) {
+          rep.warnings.push_back("runs/" + printable(name) + "/seed-" + std::to_string(seed) +
+                                 " was not trained with variant '" + printable(name) +
+                                 "' of experiment.json (its config.json differs): left out");
+          continue;
+        }
       }
       append_run(rep, v, seed, run, shortest, longest);
     }
@@ -380,6 +406,13 @@ Report build_run_report(const std::vector<fs::path>& dirs, const ReportOptions& 
   for (std::size_t i = 0; i < dirs.size(); ++i) {
     const fs::path& dir = dirs[i];
     if (!is_run_directory(dir)) throw std::invalid_argument(neither(dir));
+    for (std::size_t k = 0; k < i; ++k) {
+      std::error_code ec;
+      if (fs::equivalent(dirs[k], dir, ec)) {
+        throw std::invalid_argument("'" + printable_path(dirs[k]) + "' and '" + printable_path(dir) +
+                                    "' are the same run: give each run once");
+      }
+    }
     ReportVariant v;
     v.label = labels[i];
     v.name = v.label;
