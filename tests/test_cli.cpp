@@ -262,6 +262,11 @@ TEST_CASE("drop and tiles print the JSON keys of their issue") {
   REQUIRE(e.status == 0);
   CHECK(last_json(e)["indices"].size() == 2300);
   CHECK(last_json(e)["weights"].size() == 2300);
+  CHECK(last_json(e)["status"] == 0);
+  // theta beyond 2^30 tile widths encodes as 0: the status says so (it was left out).
+  const Ran far = run_lander("tiles --encode 10,20,0,-2,1e300,0", dir);
+  REQUIRE(far.status == 0);
+  CHECK(last_json(far)["status"] == 2);
 }
 
 TEST_CASE("bench controller: warm and flushed latencies, greedy or stochastic, one JSON line") {
@@ -575,6 +580,10 @@ TEST_CASE("outputs: standard streams by name, FIFOs without a reader, link loops
   REQUIRE(piped.status == 0);
   CHECK(piped.out.rfind("episode,decision,", 0) == 0);
   CHECK(piped.out.find("\"landing_rate\"") != std::string::npos);
+  // "-" is standard output too (it used to write a file named "-").
+  const Ran dash = test::sh(in_dir + lander + " fly " + policy + " --episodes 1 --trace - | cat", dir.path);
+  CHECK(dash.out == piped.out);
+  CHECK(!fs::exists(dir.path / "-"));
   // A FIFO that nothing reads: refused after 2 s, not a hang; the flight never starts.
   REQUIRE(::mkfifo((dir.path / "fifo").c_str(), 0600) == 0);
   require_one_line_error(run_lander("fly " + policy + " --episodes 1 --trace fifo", dir),

@@ -448,7 +448,7 @@ TEST_CASE("file inputs: /dev/zero, sparse files, FIFOs without a writer and non-
       {{"fly", "/dev/zero"}, 1, "", not_blob},
       {{"record", "/dev/zero", "--out", out}, 1, "", not_blob},
       {{"golden", "controller", "--policy", "/dev/zero"}, 1, "", not_blob},
-      {{"bench", "controller", "--policy", "/dev/zero"}, 1, "", "lander: error: policy: wrong magic: not a lander policy blob\n"},
+      {{"bench", "controller", "--policy", "/dev/zero"}, 1, "", "lander: error: --policy: '/dev/zero' is not a valid paper-configuration policy: wrong magic: not a lander policy blob\n"},
       {{"inspect", sparse3.string()}, 1,
        R"({"policy":")" + sparse3.string() + R"(","valid":false,"bytes":3221225472,"error":"wrong magic: not a lander policy blob"})" "\n", ""},
       {{"inspect", sparse5.string()}, 2, "", "lander: error: " + sparse5.string() + ": more than 4294967295 bytes, the limit for a policy blob\n"},

@@ -243,7 +243,10 @@ void bench_controller(std::uint64_t steps, const std::string& policy_path, const
   using Mode = fw::Controller<fw::PaperConfig>::Mode;
   const fw::BlobError e = ctrl.load(blob.data(), blob.size(), stochastic ? Mode::stochastic : Mode::greedy, 1);
   if (e == fw::BlobError::missing_table) throw std::runtime_error("--stochastic: the policy has no sigma tables: export it with --with-sigma");
-  if (e != fw::BlobError::ok) throw std::runtime_error(std::string("policy: ") + fw::to_string(e));
+  if (e != fw::BlobError::ok) {
+    const std::string what = policy_path.empty() ? std::string("the benchmark's policy") : "'" + learn::printable_path(policy_path) + "'";
+    throw std::runtime_error("--policy: " + what + " is not a valid paper-configuration policy: " + fw::to_string(e));
+  }
   const fw::PolicyView& view = ctrl.policy();
 
   // Observations from the whole envelope, with clipped, mirrored, wrapped and non-finite ones mixed in.

@@ -14,7 +14,8 @@ void register_golden(CLI::App& app) {
   cmd->add_option("kind", *kind, "Which golden file: tiles, sim, controller or arith")
       ->required()->check(CLI::IsMember({"tiles", "sim", "controller", "arith"}));
   cmd->add_option("--policy", *policy, "controller: the policy blob flown")->check(given_value())->capture_default_str();
-  cmd->callback([kind, policy] {
+  cmd->callback([kind, policy, cmd] {
+    if (cmd->count("--policy") && *kind != "controller") throw UsageError("--policy: only the controller golden file flies a policy");
     std::string text;
     if (*kind == "tiles") text = learn::golden_tiles();
     if (*kind == "sim") text = learn::golden_sim();
@@ -23,7 +24,7 @@ void register_golden(CLI::App& app) {
       try {
         text = learn::golden_controller(read_policy_file(*policy, "--policy"));
       } catch (const std::invalid_argument& e) {
-        throw std::runtime_error("'" + *policy + "' is " + e.what());
+        throw std::runtime_error("'" + learn::printable_path(*policy) + "' is " + e.what());
       }
     }
     std::fputs(text.c_str(), stdout);

@@ -47,8 +47,11 @@ void register_tiles(CLI::App& app) {
       fw::Observation obs;
       for (std::size_t i = 0; i < 6; ++i) obs[i] = v[i];
       std::vector<std::uint32_t> indices(L.active);
-      coder.encode(obs, indices.data());
+      const std::uint8_t status = coder.encode(obs, indices.data());
       j.add("indices", indices).add("weights", coder.feature_weights());
+      // The encoder's status bits (1: a non-finite value, encoded as 0 or its clamp bound; 2: theta
+      // beyond 2^30 tile widths, encoded as 0): the features of such a state are not its own.
+      j.add("status", static_cast<std::uint64_t>(status));
     }
     std::printf("%s\n", j.str().c_str());
   });

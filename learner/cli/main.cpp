@@ -171,7 +171,8 @@ CheckedFile::CheckedFile(std::string what, std::string path) : what_(std::move(w
   const auto refuse = [this](int error) {
     throw UsageError(what_ + ": cannot write '" + learn::printable(path_) + "': " + learn::output_error_text(error));
   };
-  if (const int error = learn::output_target(path_, target_); error != 0) refuse(error);
+  // "-" is standard output, as it is standard input for `sim --commands`.
+  if (const int error = learn::output_target(path_ == "-" ? "/dev/stdout" : path_, target_); error != 0) refuse(error);
   fd_ = target_.open();
   if (fd_ < 0) refuse(errno);
   setp(buffer_.data(), buffer_.data() + buffer_.size());
