@@ -621,6 +621,14 @@ TEST_CASE("lander report of run directories: one run, several side by side, one 
   CHECK(j["variants"][0]["name"] == "a");
   CHECK(j["variants"][0]["seeds"] == std::vector<int>{3});
   CHECK(j["variants"][0]["final_cumulative_return"]["mean"].get<double>() == Approx(a_total).epsilon(1e-12));
+  // Its figures too, where gnuplot is installed: a run no longer than the window is one point per
+  // curve, with a y range of none, which gnuplot used to widen with four warnings on stderr.
+  if (sh("command -v gnuplot", tmp.path).status == 0) {
+    const Ran drawn = sh(lander_cmd("report " + shell_quote(a.string()) + " --out " + shell_quote((tmp.path / "drawn").string())),
+                         tmp.path);
+    CHECK(drawn.status == 0);
+    CHECK(drawn.err.empty());
+  }
 
   // Two runs side by side: over the episodes both have, each named after its directory or run-<i>.
   const fs::path both = tmp.path / "both";

@@ -330,8 +330,10 @@ void register_replay(CLI::App& app) {
     }
     LoadedPolicy policy(a->policy);
     // Absolute: the script names the trace, and a relative name starting with '<' is a command to gnuplot.
-    const fs::path dir = fs::absolute(fs::temp_directory_path()) / ("lander-replay-" + std::to_string(::getpid()));
-    fs::create_directories(dir);
+    // A fresh private directory (mkdtemp: mode 0700, a name no other process chose first).
+    std::string dir_name = (fs::absolute(fs::temp_directory_path()) / "lander-replay-XXXXXX").string();
+    if (::mkdtemp(dir_name.data()) == nullptr) learn::throw_io_error("cannot create", dir_name);
+    const fs::path dir = dir_name;
     struct RemoveDir {
       fs::path p;
       ~RemoveDir() {

@@ -199,6 +199,20 @@ std::string gnuplot_script(const std::string& name, const std::string& title, co
   if (!series.empty() && series[0].points.size() == 1) {  // one full window only: give the axis a width
     const double x = series[0].points[0][0];
     s += "set xrange [" + std::to_string(x - 1) + ":" + std::to_string(x + 1) + "]\nset xtics 1\n";
+    // And the y axis a height where the points span none (a single run's one point: its band has
+    // no width), which gnuplot would widen itself, with a warning on stderr.
+    double lo = series[0].points[0][2], hi = series[0].points[0][3];
+    for (const Series& sr : series) {
+      if (sr.points.empty()) continue;
+      lo = std::min({lo, sr.points[0][1], sr.points[0][2]});
+      hi = std::max({hi, sr.points[0][1], sr.points[0][3]});
+    }
+    if (hi - lo < 1e-9 * std::max(1.0, std::abs(hi))) {
+      const double pad = std::max(0.05 * std::abs(hi), 0.01);
+      char buf[96];
+      std::snprintf(buf, sizeof buf, "set yrange [%.9g:%.9g]\n", lo - pad, hi + pad);
+      s += buf;
+    }
   }
   const std::string style =
       !series.empty() && series[0].points.size() == 1 ? "with points pt 7 ps 1.5" : "with lines lw 2";
