@@ -675,6 +675,12 @@ TEST_CASE("train: an empty value is not 0, and resuming a finished run to its ow
   CHECK(again.out == summary);  // the same summary, its timing included (it used to say 0 decisions/s)
   CHECK(learn::read_text_file(dir.path / "run" / "summary.json") == summary);
   CHECK(learn::read_text_file(dir.path / "run" / "config.json") == config);
+  // A config.json key of the wrong type: the file, the key and the type are named.
+  auto edited = nlohmann::json::parse(config);
+  edited["lambda"] = "0.75";
+  learn::write_file_atomically(dir.path / "run" / "config.json", edited.dump());
+  require_one_line_error(run_lander("train --episodes 40 --out run --resume", dir),
+                         "--resume: run/config.json is not a lander run configuration: 'lambda' must be a number, not string");
 }
 
 TEST_CASE("a trace whose writes fail (a full disk) is an error naming the file, the final flush included") {

@@ -145,6 +145,23 @@ template <class T>
 T json_integer(const nlohmann::json& j, const char* key, T fallback) {
   return j.contains(key) ? json_integer<T>(j, key) : fallback;
 }
+// A key of another JSON type is named, with the type it must have (nlohmann's own message says
+// neither: "type must be number, but is string").
+const nlohmann::json& json_typed(const nlohmann::json& j, const char* key, nlohmann::json::value_t type, const char* what) {
+  const nlohmann::json& v = j.at(key);
+  const bool number = type == nlohmann::json::value_t::number_float;
+  if (number ? !v.is_number() : v.type() != type) {
+    throw std::runtime_error(std::string("config.json is not a lander run configuration: '") + key + "' must be " + what +
+                             ", not " + v.type_name());
+  }
+  return v;
+}
+double json_double(const nlohmann::json& j, const char* key) {
+  return json_typed(j, key, nlohmann::json::value_t::number_float, "a number").get<double>();
+}
+double json_double(const nlohmann::json& j, const char* key, double fallback) {
+  return j.contains(key) ? json_double(j, key) : fallback;
+}
 }  // namespace
 
 TrainOptions options_from_config_json(const std::string& text) {
@@ -154,18 +171,22 @@ TrainOptions options_from_config_json(const std::string& text) {
     o.episodes = json_integer<std::uint64_t>(j, "episodes");
     o.seed = json_integer<std::uint64_t>(j, "seed");
     o.workers = json_integer<int>(j, "workers");
-    o.coder.lambda = j.at("lambda").get<double>();
-    o.agent.alpha_v = j.at("alpha_v").get<double>();
-    o.agent.alpha_u = j.at("alpha_u").get<double>();
-    o.agent.truncated = j.at("truncation").get<bool>();
-    o.coder.subsets = j.at("subsets").get<std::string>();
-    o.coder.exponent = j.at("exponent").get<double>();
+    o.coder.lambda = json_double(j, "lambda");
+    o.agent.alpha_v = json_double(j, "alpha_v");
+    o.agent.alpha_u = json_double(j, "alpha_u");
+    o.agent.truncated = json_typed(j, "truncation", nlohmann::json::value_t::boolean, "true or false").get<bool>();
+    o.coder.subsets = json_typed(j, "subsets", nlohmann::json::value_t::string, "a string").get<std::string>();
+    o.coder.exponent = json_double(j, "exponent");
     o.coder.hash_bits = json_integer<int>(j, "hash_bits");
-    o.coder.threshold = j.at("threshold").get<double>();
-    o.coder.gamma = j.value("gamma", 1.0);
-    o.agent.critic_v0 = j.value("critic_v0", 1.0);
-    const auto v = sim::parse_variant(j.at("variant").get<std::string>());
-    if (!v) throw std::runtime_error("unknown variant");
+    o.coder.threshold = json_double(j, "threshold");
+    o.coder.gamma = json_double(j, "gamma", 1.0);
+    o.agent.critic_v0 = json_double(j, "critic_v0", 1.0);
+    const std::string variant = json_typed(j, "variant", nlohmann::json::value_t::string, "a string").get<std::string>();
+    const auto v = sim::parse_variant(variant);
+    if (!v) {
+      throw std::runtime_error("config.json is not a lander run configuration: 'variant' is '" + printable(variant) +
+                               "', not original or strict");
+    }
     o.variant = *v;
     o.checkpoint_every = json_integer<std::uint64_t>(j, "checkpoint_every", 5000);
   } catch (const nlohmann::json::exception& e) {
@@ -604,7 +625,14 @@ TrainOptions load_run_options(const fs::path& dir) {
   if (!fs::exists(fs::symlink_status(dir / "config.json", ec))) {
     throw std::runtime_error("'" + printable_path(dir) + "' holds no run (no config.json)");
   }
-  return options_from_config_json(read_text_file(dir / "config.json", kConfigInput));
+  // Its errors name the file: "RUN/config.json is not a lander run configuration: ...".
+  try {
+    return options_from_config_json(read_text_file(dir / "config.json", kConfigInput));
+  } catch (const std::runtime_error& e) {
+    const std::string what = e.what();
+    if (what.rfind("config.json ", 0) != 0) throw;
+    throw std::runtime_error(printable_path(dir / "config.json") + what.substr(std::string("config.json").size()));
+  }
 }
 
 std::vector<BuildId> run_builds(const fs::path& dir) {
