@@ -8,9 +8,9 @@
 #include <cstdlib>
 #include <cstring>
 #include <exception>
-#include <new>
 #include <filesystem>
 #include <limits>
+#include <new>
 #include <sstream>
 #include <string_view>
 #include <vector>
@@ -156,12 +156,12 @@ void refuse_output_over(const std::string& option, const std::string& output, co
   const bool staged = learn::output_target(output, target) == 0 && !target.temporary.empty();
   for (const std::string& input : inputs) {
     if (staged && same_file(target.temporary.string(), input)) {
-      throw UsageError(option + ": '" + learn::printable(output) + "' is written as '" +
-                       learn::printable(target.temporary.string()) + "' first, which is the input '" +
-                       learn::printable(input) + "': writing it would destroy it");
+      throw UsageError(option + ": '" + learn::printable_path(output) + "' is written as '" +
+                       learn::printable_path(target.temporary) + "' first, which is the input '" +
+                       learn::printable_path(input) + "': writing it would destroy it");
     }
     if (same_file(output, input)) {
-      throw UsageError(option + ": '" + learn::printable(output) + "' is the input '" + learn::printable(input) +
+      throw UsageError(option + ": '" + learn::printable_path(output) + "' is the input '" + learn::printable_path(input) +
                        "': writing it would destroy it");
     }
   }
@@ -169,7 +169,7 @@ void refuse_output_over(const std::string& option, const std::string& output, co
 
 CheckedFile::CheckedFile(std::string what, std::string path) : what_(std::move(what)), path_(std::move(path)) {
   const auto refuse = [this](int error) {
-    throw UsageError(what_ + ": cannot write '" + learn::printable(path_) + "': " + learn::output_error_text(error));
+    throw UsageError(what_ + ": cannot write '" + learn::printable_path(path_) + "': " + learn::output_error_text(error));
   };
   // "-" is standard output, as it is standard input for `sim --commands`.
   if (const int error = learn::output_target(path_ == "-" ? "/dev/stdout" : path_, target_); error != 0) refuse(error);

@@ -709,7 +709,7 @@ void draw_pictures(const GnuplotRun& run, const std::vector<fs::path>& pictures,
                    const std::function<std::string(const std::vector<std::string>& outputs)>& script) {
   const std::string prefix = run.option.empty() ? "" : run.option + ": ";
   const auto cannot_write = [&prefix](const fs::path& picture, int error) {
-    return std::runtime_error(prefix + "cannot write '" + printable(picture.string()) + "': " + output_error_text(error));
+    return std::runtime_error(prefix + "cannot write '" + printable_path(picture) + "': " + output_error_text(error));
   };
   // Whatever fails, no temporary stays (a picture renamed into place is no longer one).
   struct Temporaries {
@@ -766,7 +766,7 @@ void draw_pictures(const GnuplotRun& run, const std::vector<fs::path>& pictures,
     const std::vector<std::uint8_t>& bytes = drawings.back();
     const std::string defect = picture_defect(bytes, pictures[i].extension() == ".png");
     if (!defect.empty()) {
-      throw std::runtime_error(prefix + "gnuplot wrote an incomplete picture for '" + printable(pictures[i].string()) +
+      throw std::runtime_error(prefix + "gnuplot wrote an incomplete picture for '" + printable_path(pictures[i]) +
                                "' (" + std::to_string(bytes.size()) + " bytes, " + defect + "; is the disk full?)");
     }
   }
