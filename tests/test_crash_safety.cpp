@@ -15,6 +15,7 @@
 #include <chrono>
 #include <csignal>
 #include <filesystem>
+#include <cstdlib>
 #include <fstream>
 #include <functional>
 #include <iterator>
@@ -287,6 +288,44 @@ TEST_CASE("SIGINT and SIGTERM: a checkpoint, exit 130, and the resumed run equal
   REQUIRE(run(resume_args(dir), scratch.log("resumed")).code == 0);
   CHECK(read_bytes(dir / "episodes.csv") == read_bytes(ref / "episodes.csv"));
   CHECK(read_bytes(dir / "checkpoint") == read_bytes(ref / "checkpoint"));
+}
+
+TEST_CASE("SIGINT or SIGTERM ending fly or replay leaves no temporary, and the earlier output as it was", "[crash]") {
+  const Scratch scratch("outputs-on-signal");
+  const std::string policy = (fs::path(LANDER_GOLDEN_DIR) / "policy_h15.llpb").string();
+  const fs::path trace = scratch / "trace.csv", tmp = scratch / "trace.csv.tmp";
+  std::ofstream(trace) << "the earlier trace\n";
+  for (const int sig : {SIGINT, SIGTERM}) {
+    INFO("signal " << sig);
+    const pid_t pid = spawn({"fly", policy, "--episodes", "100000000", "--trace", trace.string()}, scratch.log("fly"));
+    const auto deadline = Clock::now() + std::chrono::seconds(30);
+    while (!fs::exists(tmp) && Clock::now() < deadline) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    REQUIRE(fs::exists(tmp));
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));  // a part of the trace written
+    ::kill(pid, sig);
+    CHECK(wait_exit(pid) == 128 + sig);  // the signal ends it, as without lander's handler
+    CHECK(!fs::exists(tmp));
+    CHECK(read_bytes(trace) == "the earlier trace\n");
+  }
+  // replay's scratch directory and gnuplot's script, in a TMPDIR of the test's own: gone too.
+  const fs::path own_tmp = scratch / "tmp";
+  fs::create_directories(own_tmp);
+  const char* old_tmpdir = std::getenv("TMPDIR");
+  const std::string saved = old_tmpdir != nullptr ? old_tmpdir : "";
+  ::setenv("TMPDIR", own_tmp.c_str(), 1);
+  const pid_t pid = spawn({"replay", policy, "--out", (scratch / "descent.png").string()}, scratch.log("replay"));
+  if (old_tmpdir != nullptr) {
+    ::setenv("TMPDIR", saved.c_str(), 1);
+  } else {
+    ::unsetenv("TMPDIR");
+  }
+  const auto deadline = Clock::now() + std::chrono::seconds(30);
+  while (fs::is_empty(own_tmp) && Clock::now() < deadline) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  ::kill(pid, SIGTERM);
+  const int code = wait_exit(pid);
+  CHECK((code == 128 + SIGTERM || code == 0 || code == 1));  // it may have finished, or found no gnuplot
+  CHECK(fs::is_empty(own_tmp));
+  CHECK(!fs::exists(scratch / "descent.png.tmp"));
 }
 
 TEST_CASE("SIGKILL with two Hogwild workers: resumes complete with every episode logged once", "[crash]") {

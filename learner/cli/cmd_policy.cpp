@@ -342,6 +342,8 @@ void register_replay(CLI::App& app) {
       }
     } remove_dir{dir};
     const fs::path data = dir / "trace.csv";
+    // A Ctrl-C ends the process without the destructor: the signal handler removes both.
+    const learn::RemovedOnSignal data_on_signal(data), dir_on_signal(dir, true);
     learn::FlightRecord rec;
     {
       CheckedFile trace("replay", data.string());

@@ -7,7 +7,9 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cerrno>
+#include <cstdlib>
 #include <cstring>
 #include <stdexcept>
 
@@ -38,6 +40,60 @@ std::string printable(std::string_view text, std::size_t max) {
   }
   if (text.size() > max) out += "...";
   return out;
+}
+
+namespace {
+
+// Each slot holds a path the handler may read at any moment: a heap copy, published by a release
+// store and taken back by an exchange before it is freed, so the handler never sees a freed one.
+struct TemporarySlot {
+  std::atomic<char*> path{nullptr};
+  std::atomic<bool> directory{false};
+};
+constexpr int kTemporarySlots = 64;
+TemporarySlot g_temporaries[kTemporarySlots];
+
+}  // namespace
+
+RemovedOnSignal::RemovedOnSignal(const std::filesystem::path& path, bool directory) {
+  const std::string& p = path.native();
+  for (int i = 0; i < kTemporarySlots; ++i) {
+    if (g_temporaries[i].path.load() != nullptr) continue;
+    char* copy = static_cast<char*>(std::malloc(p.size() + 1));
+    if (copy == nullptr) return;
+    std::memcpy(copy, p.c_str(), p.size() + 1);
+    g_temporaries[i].directory.store(directory);
+    char* expected = nullptr;
+    if (g_temporaries[i].path.compare_exchange_strong(expected, copy)) {
+      slot_ = i;
+      return;
+    }
+    std::free(copy);
+  }
+}
+
+RemovedOnSignal& RemovedOnSignal::operator=(RemovedOnSignal&& other) noexcept {
+  if (this != &other) {
+    release();
+    slot_ = other.slot_;
+    other.slot_ = -1;
+  }
+  return *this;
+}
+
+void RemovedOnSignal::release() {
+  if (slot_ < 0) return;
+  std::free(g_temporaries[slot_].path.exchange(nullptr));
+  slot_ = -1;
+}
+
+void remove_temporaries_on_signal() {
+  for (const bool directories : {false, true}) {
+    for (TemporarySlot& slot : g_temporaries) {
+      const char* p = slot.path.load();
+      if (p != nullptr && slot.directory.load() == directories) directories ? ::rmdir(p) : ::unlink(p);
+    }
+  }
 }
 
 void throw_io_error(std::string_view what, const std::filesystem::path& path) {
@@ -149,6 +205,7 @@ int OutputTarget::open() const {
 }
 
 AtomicFile::AtomicFile(std::filesystem::path path) : target_(output_target(path)) {
+  if (!target_.temporary.empty()) on_signal_ = RemovedOnSignal(target_.temporary);
   fd_ = target_.open();
   if (fd_ < 0) {
     const int error = errno;
@@ -208,6 +265,7 @@ void AtomicFile::commit() {
   fd_ = -1;
   if (error != 0) throw std::runtime_error(failure + ": " + std::strerror(error));
   committed_ = true;
+  on_signal_.release();  // renamed into place: no longer a temporary
 }
 
 void write_file_atomically(const std::filesystem::path& path, std::string_view content) {

@@ -714,6 +714,11 @@ void draw_pictures(const GnuplotRun& run, const std::vector<fs::path>& pictures,
   // Whatever fails, no temporary stays (a picture renamed into place is no longer one).
   struct Temporaries {
     std::vector<fs::path> files;
+    std::vector<RemovedOnSignal> on_signal;  // and none after a Ctrl-C either
+    void add(const fs::path& f) {
+      files.push_back(f);
+      on_signal.emplace_back(f);
+    }
     ~Temporaries() {
       for (const fs::path& f : files)
         if (!f.empty()) ::unlink(f.c_str());
@@ -744,14 +749,14 @@ void draw_pictures(const GnuplotRun& run, const std::vector<fs::path>& pictures,
       ::close(fd);
       drawn = path;
     }
-    temporaries.files.push_back(drawn);
+    temporaries.add(drawn);
     // Absolute: a name starting with '|' would be a pipe to gnuplot.
     outputs.push_back(gnuplot_quote(fs::absolute(drawn).string()));
   }
   std::string path = (fs::absolute(fs::temp_directory_path()) / "lander-gnuplot-XXXXXX.gp").string();
   const int fd = ::mkstemps(path.data(), 3);
   if (fd < 0) throw_io_error("cannot create", path);
-  temporaries.files.emplace_back(path);
+  temporaries.add(path);
   const std::string text = script(outputs);
   int error = write_all(fd, text.data(), text.size());
   if (::close(fd) != 0 && error == 0) error = errno;
@@ -784,7 +789,10 @@ void draw_pictures(const GnuplotRun& run, const std::vector<fs::path>& pictures,
     std::string failure;
     const int commit_error = target.commit(picture_fd, failure);
     if (commit_error != 0) throw std::runtime_error(prefix + failure + ": " + std::strerror(commit_error));
-    if (staged) temporaries.files[i].clear();
+    if (staged) {
+      temporaries.files[i].clear();
+      temporaries.on_signal[i].release();
+    }
   }
 }
 

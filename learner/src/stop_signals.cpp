@@ -1,5 +1,7 @@
 #include "lander/learn/stop_signals.hpp"
 
+#include "lander/learn/files.hpp"
+
 namespace lander::learn {
 
 namespace {
@@ -11,7 +13,8 @@ volatile sig_atomic_t g_int_ignored = 0, g_term_ignored = 0;
 extern "C" void on_stop_signal(int sig) {
   if (!g_in_scope.load() && (sig == SIGINT ? g_int_ignored : g_term_ignored) == 0) {
     // Before any scope, a signal the process was not started to ignore ends it, as it would have
-    // without the early handler: nothing has been written yet.
+    // without the early handler, and no temporary file of an output stays behind.
+    remove_temporaries_on_signal();
     ::signal(sig, SIG_DFL);
     ::raise(sig);  // delivered when the handler returns
     return;

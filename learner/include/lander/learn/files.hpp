@@ -48,6 +48,27 @@ int output_target(const std::filesystem::path& path, OutputTarget& out);
 // strerror, except for open()'s ETIMEDOUT: "no process read from this FIFO within 2 s".
 std::string output_error_text(int error);
 
+// A temporary file (or an emptied scratch directory) that a SIGINT or SIGTERM ending the process
+// removes first, for as long as this object lives (StopSignals: outside a scope those signals end
+// the process). At most 64 at a time; beyond, a path is simply not covered. SIGKILL leaves them.
+class RemovedOnSignal {
+ public:
+  RemovedOnSignal() = default;
+  explicit RemovedOnSignal(const std::filesystem::path& path, bool directory = false);
+  ~RemovedOnSignal() { release(); }
+  RemovedOnSignal(const RemovedOnSignal&) = delete;
+  RemovedOnSignal& operator=(const RemovedOnSignal&) = delete;
+  RemovedOnSignal(RemovedOnSignal&& other) noexcept : slot_(other.slot_) { other.slot_ = -1; }
+  RemovedOnSignal& operator=(RemovedOnSignal&& other) noexcept;
+  void release();  // no longer removed (renamed into place, or removed by its owner)
+
+ private:
+  int slot_ = -1;
+};
+// Called by the signal handler before the signal ends the process: async-signal-safe (unlink,
+// rmdir), every file first, then the directories.
+void remove_temporaries_on_signal();
+
 class AtomicFile {
  public:
   explicit AtomicFile(std::filesystem::path path);
@@ -62,6 +83,7 @@ class AtomicFile {
 
  private:
   OutputTarget target_;
+  RemovedOnSignal on_signal_;
   int fd_ = -1;
   bool committed_ = false;
 };
