@@ -21,7 +21,9 @@
 #include <string>
 #include <vector>
 
+#include "blob_edit.hpp"
 #include "command_runner.hpp"
+#include "lander/fw/controller.hpp"
 #include "lander/learn/build_info.hpp"
 #include "lander/learn/experiment.hpp"
 #include "lander/learn/files.hpp"
@@ -613,6 +615,36 @@ TEST_CASE("outputs: standard streams by name, FIFOs without a reader, link loops
                          "--cpp: cannot write '/dev/full': No space left on device");
   CHECK(learn::read_text_file(dir.path / "kept.llpb") == "the earlier blob");
   CHECK(!fs::exists(dir.path / "kept.llpb.tmp"));
+}
+
+TEST_CASE("a valid blob too large for the host tools' controller says so, not 'another configuration'") {
+  const test::TempDir dir("cli-blob-capacity");
+  std::vector<std::uint8_t> b;
+  {
+    const std::string text = learn::read_text_file(kGolden / "policy_h15.llpb");
+    b.assign(text.begin(), text.end());
+  }
+  fw::PolicyView view;
+  REQUIRE(fw::read_blob(b.data(), b.size(), view) == fw::BlobError::ok);
+  // 8 offsets on every variable and every subset size: far more active features than the
+  // adopting controller's workspace (fw::kMaxAdoptedActive), and still a valid configuration.
+  fw::TileCoderConfig c = view.config;
+  using namespace fw::blob_layout;
+  for (int v = 0; v < fw::kVariables; ++v) {
+    c.variables[static_cast<std::size_t>(v)].offsets = 8;
+    test::poke<std::int32_t>(b, kVariableSpecs + static_cast<std::uint32_t>(v) * kVariableBytes + 28, 8);
+  }
+  c.subset_sizes = fw::subset_bits({0, 1, 2, 3, 4, 5, 6});
+  b[kSubsets] = c.subset_sizes;
+  test::poke<std::uint64_t>(b, kFingerprint, fw::config_fingerprint(c));
+  test::reseal(b);
+  REQUIRE(test::check(b) == fw::BlobError::ok);
+  REQUIRE(fw::make_layout(c).active > fw::kMaxAdoptedActive);
+  learn::write_file_atomically(dir.path / "wide.llpb", std::string(b.begin(), b.end()));
+  require_one_line_error(run_lander("fly wide.llpb --episodes 1", dir),
+                         "'wide.llpb' is a valid policy, but its configuration has " +
+                             std::to_string(fw::make_layout(c).active) + " active features, more than the " +
+                             std::to_string(fw::kMaxAdoptedActive) + " the host tools' controller holds");
 }
 
 TEST_CASE("a path with control characters is quoted on one line in an error") {

@@ -47,6 +47,16 @@ struct LoadedPolicy {
     if (stochastic && fw::read_blob(bytes.data(), bytes.size(), view) == fw::BlobError::ok && !view.has_sigma()) {
       throw std::runtime_error("'" + learn::printable_path(path) + "' has no sigma tables for the stochastic mode: export it with --with-sigma");
     }
+    // The adopting controller's one refusal of a valid blob: more active features than its
+    // workspace holds. "Another tile-coder configuration" would not say that.
+    if (e == fw::BlobError::config_mismatch && fw::read_blob(bytes.data(), bytes.size(), view) == fw::BlobError::ok) {
+      const fw::Layout layout = fw::make_layout(view.config);
+      if (layout.ok() && layout.active > fw::kMaxAdoptedActive) {
+        throw std::runtime_error("'" + learn::printable_path(path) + "' is a valid policy, but its configuration has " +
+                                 std::to_string(layout.active) + " active features, more than the " +
+                                 std::to_string(fw::kMaxAdoptedActive) + " the host tools' controller holds");
+      }
+    }
     throw std::runtime_error("'" + learn::printable_path(path) + "' is not a valid policy: " + fw::to_string(e));
   }
   learn::Controller as_flight_controller() {
