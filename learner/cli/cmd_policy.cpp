@@ -340,9 +340,17 @@ void register_replay(CLI::App& app) {
     }
     LoadedPolicy policy(a->policy);
     // Absolute: the script names the trace, and a relative name starting with '<' is a command to gnuplot.
-    // A fresh private directory (mkdtemp: mode 0700, a name no other process chose first).
+    // A fresh private directory (mkdtemp: mode 0700, a name no other process chose first). A Ctrl-C
+    // ends the process without the destructor: the signal handler removes the trace and the
+    // directory, registered before a signal can come.
     std::string dir_name = (fs::absolute(fs::temp_directory_path()) / "lander-replay-XXXXXX").string();
-    if (::mkdtemp(dir_name.data()) == nullptr) learn::throw_io_error("cannot create", dir_name);
+    learn::RemovedOnSignal data_on_signal, dir_on_signal;
+    {
+      const learn::SignalsHeld held;
+      if (::mkdtemp(dir_name.data()) == nullptr) learn::throw_io_error("cannot create", dir_name);
+      data_on_signal = learn::RemovedOnSignal(fs::path(dir_name) / "trace.csv");
+      dir_on_signal = learn::RemovedOnSignal(dir_name, true);
+    }
     const fs::path dir = dir_name;
     struct RemoveDir {
       fs::path p;
@@ -352,8 +360,6 @@ void register_replay(CLI::App& app) {
       }
     } remove_dir{dir};
     const fs::path data = dir / "trace.csv";
-    // A Ctrl-C ends the process without the destructor: the signal handler removes both.
-    const learn::RemovedOnSignal data_on_signal(data), dir_on_signal(dir, true);
     learn::FlightRecord rec;
     {
       CheckedFile trace("replay", data.string());

@@ -4,6 +4,7 @@
 #include <poll.h>
 #include <sys/file.h>
 #include <sys/stat.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -87,7 +88,29 @@ void RemovedOnSignal::release() {
   slot_ = -1;
 }
 
+namespace {
+std::atomic<int> g_child_on_signal{0};
+}  // namespace
+
+void kill_child_on_signal(int pid) { g_child_on_signal.store(pid); }
+
+SignalsHeld::SignalsHeld() {
+  sigset_t held;
+  sigemptyset(&held);
+  sigaddset(&held, SIGINT);
+  sigaddset(&held, SIGTERM);
+  ::pthread_sigmask(SIG_BLOCK, &held, &previous_);
+}
+
+SignalsHeld::~SignalsHeld() { ::pthread_sigmask(SIG_SETMASK, &previous_, nullptr); }
+
+void SignalsHeld::restore_in_child() const { ::sigprocmask(SIG_SETMASK, &previous_, nullptr); }
+
 void remove_temporaries_on_signal() {
+  if (const int child = g_child_on_signal.load(); child > 0) {
+    ::kill(child, SIGKILL);
+    ::waitpid(child, nullptr, 0);
+  }
   for (const bool directories : {false, true}) {
     for (TemporarySlot& slot : g_temporaries) {
       const char* p = slot.path.load();

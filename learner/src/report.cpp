@@ -657,18 +657,30 @@ namespace {
 
 // `GNUPLOT SCRIPT`, gnuplot's output going to stderr.
 void run_gnuplot(const GnuplotRun& run, const std::string& script) {
-  const pid_t pid = ::fork();
-  if (pid < 0) throw std::runtime_error(std::string("cannot start gnuplot: ") + std::strerror(errno));
-  if (pid == 0) {
-    // gnuplot's messages are for the user, and stdout is for lander's JSON line.
-    if (::dup2(2, 1) < 0) ::_exit(126);
-    ::execlp(run.gnuplot.c_str(), run.gnuplot.c_str(), script.c_str(), static_cast<char*>(nullptr));
-    ::_exit(127);
+  pid_t pid = -1;
+  {
+    // Registered before a signal can come: lander ended by one ends gnuplot first, which would
+    // otherwise go on drawing into the files the handler removes.
+    const SignalsHeld held;
+    pid = ::fork();
+    if (pid < 0) throw std::runtime_error(std::string("cannot start gnuplot: ") + std::strerror(errno));
+    if (pid == 0) {
+      held.restore_in_child();
+      // gnuplot's messages are for the user, and stdout is for lander's JSON line.
+      if (::dup2(2, 1) < 0) ::_exit(126);
+      ::execlp(run.gnuplot.c_str(), run.gnuplot.c_str(), script.c_str(), static_cast<char*>(nullptr));
+      ::_exit(127);
+    }
+    kill_child_on_signal(pid);
   }
   int status = 0;
   while (::waitpid(pid, &status, 0) < 0) {
-    if (errno != EINTR) throw std::runtime_error(std::string("waiting for gnuplot: ") + std::strerror(errno));
+    if (errno != EINTR) {
+      kill_child_on_signal(0);
+      throw std::runtime_error(std::string("waiting for gnuplot: ") + std::strerror(errno));
+    }
   }
+  kill_child_on_signal(0);
   if (WIFEXITED(status) && WEXITSTATUS(status) == 0) return;
   // Only 127 (the exec above failed) means gnuplot is missing; any other failure is gnuplot refusing
   // the script, and its own messages on stderr say why.
@@ -732,31 +744,37 @@ void draw_pictures(const GnuplotRun& run, const std::vector<fs::path>& pictures,
     const OutputTarget& target = targets.back();
     fs::path drawn;
     if (!target.temporary.empty()) {
+      drawn = target.temporary;
+      temporaries.add(drawn);  // before it exists: a signal then never leaves it
       // Created here, so that a missing directory or a read-only one is named with its reason, not
       // left to gnuplot's "cannot open file".
       const int fd = target.open();
       if (fd < 0) throw cannot_write(picture, errno);
       ::close(fd);
-      drawn = target.temporary;
     } else {
       // A device, a FIFO or a standard stream: gnuplot draws into a private file, which is checked
       // and then copied in, so that a failed write is seen (gnuplot's own would not be) and gnuplot
       // never opens a FIFO (its open and close would end a reader before the picture).
       const std::string extension = picture.extension().string();
       std::string path = (fs::absolute(fs::temp_directory_path()) / ("lander-picture-XXXXXX" + extension)).string();
+      const SignalsHeld held;  // created and registered before a signal can end the process
       const int fd = ::mkstemps(path.data(), static_cast<int>(extension.size()));
       if (fd < 0) throw_io_error("cannot create", path);
       ::close(fd);
       drawn = path;
+      temporaries.add(drawn);
     }
-    temporaries.add(drawn);
     // Absolute: a name starting with '|' would be a pipe to gnuplot.
     outputs.push_back(gnuplot_quote(fs::absolute(drawn).string()));
   }
   std::string path = (fs::absolute(fs::temp_directory_path()) / "lander-gnuplot-XXXXXX.gp").string();
-  const int fd = ::mkstemps(path.data(), 3);
-  if (fd < 0) throw_io_error("cannot create", path);
-  temporaries.add(path);
+  int fd = -1;
+  {
+    const SignalsHeld held;  // created and registered before a signal can end the process
+    fd = ::mkstemps(path.data(), 3);
+    if (fd < 0) throw_io_error("cannot create", path);
+    temporaries.add(path);
+  }
   const std::string text = script(outputs);
   int error = write_all(fd, text.data(), text.size());
   if (::close(fd) != 0 && error == 0) error = errno;

@@ -4,6 +4,8 @@
 // PATH is first resolved by output_target(): through symbolic links, and written in place when it
 // is not a regular file (/dev/null, a FIFO, a terminal), which a rename would replace.
 #pragma once
+#include <signal.h>
+
 #include <cstdint>
 #include <filesystem>
 #include <string>
@@ -65,9 +67,27 @@ class RemovedOnSignal {
  private:
   int slot_ = -1;
 };
-// Called by the signal handler before the signal ends the process: async-signal-safe (unlink,
-// rmdir), every file first, then the directories.
+// Called by the signal handler before the signal ends the process: async-signal-safe. A child
+// registered with kill_child_on_signal is killed and reaped first (it could still create the files),
+// then every file is unlinked, then the directories are removed.
 void remove_temporaries_on_signal();
+// The child process (gnuplot) that a signal ending lander must end first; 0: none.
+void kill_child_on_signal(int pid);
+
+// SIGINT and SIGTERM held back for a scope, so that a file is created and registered with
+// RemovedOnSignal (or a child started and registered) before a signal can end the process.
+class SignalsHeld {
+ public:
+  SignalsHeld();
+  ~SignalsHeld();
+  SignalsHeld(const SignalsHeld&) = delete;
+  SignalsHeld& operator=(const SignalsHeld&) = delete;
+  // For a child forked in the scope, before its exec: the mask the process had.
+  void restore_in_child() const;
+
+ private:
+  sigset_t previous_;
+};
 
 class AtomicFile {
  public:
