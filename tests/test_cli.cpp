@@ -647,6 +647,26 @@ TEST_CASE("a valid blob too large for the host tools' controller says so, not 'a
                              std::to_string(fw::kMaxAdoptedActive) + " the host tools' controller holds");
 }
 
+TEST_CASE("filesystem errors read as lander's own, and an unreadable run is not 'no run'") {
+  const test::TempDir dir("cli-filesystem-errors");
+  REQUIRE(run_lander("train --episodes 5 --hash-bits 10 --out run --quiet", dir).status == 0);
+  // libstdc++'s "filesystem error: cannot create directories: Not a directory [run/episodes.csv]".
+  require_one_line_error(run_lander("report run --out run/episodes.csv --no-figures", dir),
+                         "lander: error: cannot create directories 'run/episodes.csv': Not a directory");
+  // A run directory that cannot be searched: the permission is the reason (it said "holds no run").
+  const bool root = ::geteuid() == 0;
+  if (root && test::sh("command -v setpriv", dir.path).status != 0) {
+    WARN("no setpriv to drop root's privileges: the unreadable-directory case is not checked");
+    return;
+  }
+  fs::permissions(dir.path / "run", fs::perms::none);
+  const std::string as_user = root ? "setpriv --reuid=65534 --regid=65534 --clear-groups " : "";
+  const Ran r = test::sh("cd " + q(dir.path) + " && " + as_user + learn::shell_quote(LANDER_EXE) + " train --out run --resume",
+                         dir.path);
+  fs::permissions(dir.path / "run", fs::perms::owner_all);
+  require_one_line_error(r, "--resume: cannot read 'run/config.json': Permission denied");
+}
+
 TEST_CASE("a path with control characters is quoted on one line in an error") {
   const test::TempDir dir("cli-path-controls");
   // $'...' is bash; the test's shell may be dash, so the names come from printf.

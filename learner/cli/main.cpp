@@ -306,6 +306,19 @@ int main(int argc, char** argv) {
   } catch (const std::bad_alloc&) {
     std::fprintf(stderr, "lander: error: out of memory\n");
     return 1;
+  } catch (const std::filesystem::filesystem_error& e) {
+    // In lander's own form: "cannot remove 'PATH': Permission denied", not libstdc++'s
+    // "filesystem error: cannot remove: Permission denied [PATH]".
+    std::string what = e.what();
+    const std::string prefix = "filesystem error: ", reason = ": " + e.code().message();
+    if (what.rfind(prefix, 0) == 0) what.erase(0, prefix.size());
+    if (const std::size_t at = what.find(reason); at != std::string::npos) what.erase(at);
+    std::string paths;
+    for (const std::filesystem::path* p : {&e.path1(), &e.path2()}) {
+      if (!p->empty()) paths += (paths.empty() ? " '" : " to '") + lander::learn::printable_path(*p) + "'";
+    }
+    std::fprintf(stderr, "lander: error: %s%s: %s\n", what.c_str(), paths.c_str(), e.code().message().c_str());
+    return 1;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "lander: error: %s\n", e.what());
     return 1;

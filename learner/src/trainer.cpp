@@ -622,7 +622,12 @@ TrainOptions load_run_options(const fs::path& dir) {
   // No config.json is no run, not a read error: a run killed in its first milliseconds leaves at
   // most config.json.tmp.
   std::error_code ec;
-  if (!fs::exists(fs::symlink_status(dir / "config.json", ec))) {
+  const fs::file_status config = fs::symlink_status(dir / "config.json", ec);
+  // A directory that cannot be searched (permissions) is not one without a run.
+  if (ec && ec != std::errc::no_such_file_or_directory) {
+    throw std::runtime_error("cannot read '" + printable_path(dir / "config.json") + "': " + ec.message());
+  }
+  if (!fs::exists(config)) {
     throw std::runtime_error("'" + printable_path(dir) + "' holds no run (no config.json)");
   }
   // Its errors name the file: "RUN/config.json is not a lander run configuration: ...".
