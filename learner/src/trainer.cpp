@@ -121,6 +121,11 @@ std::string config_json(const TrainOptions& o, const std::vector<BuildId>& earli
 }
 
 namespace {
+// What is wrong with one key of a config.json; options_from_config_json names the file.
+struct BadConfigKey : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
 // nlohmann's get<int>() of a JSON float is an unchecked cast (undefined behaviour beyond int's range,
 // found by tests/fuzz/fuzz_config), and of an integer a silent truncation: integer options must be
 // JSON integers within their type's range.
@@ -136,8 +141,7 @@ T json_integer(const nlohmann::json& j, const char* key) {
                   : std::numeric_limits<T>::is_signed && i >= static_cast<std::int64_t>(std::numeric_limits<T>::min());
   }
   if (!fits) {
-    throw std::runtime_error(std::string("config.json is not a lander run configuration: '") + key +
-                             "' must be an integer in the range of its option");
+    throw BadConfigKey(std::string("'") + key + "' must be an integer in the range of its option");
   }
   return v.get<T>();
 }
@@ -151,8 +155,7 @@ const nlohmann::json& json_typed(const nlohmann::json& j, const char* key, nlohm
   const nlohmann::json& v = j.at(key);
   const bool number = type == nlohmann::json::value_t::number_float;
   if (number ? !v.is_number() : v.type() != type) {
-    throw std::runtime_error(std::string("config.json is not a lander run configuration: '") + key + "' must be " + what +
-                             ", not " + v.type_name());
+    throw BadConfigKey(std::string("'") + key + "' must be " + what + ", not " + v.type_name());
   }
   return v;
 }
@@ -164,7 +167,10 @@ double json_double(const nlohmann::json& j, const char* key, double fallback) {
 }
 }  // namespace
 
-TrainOptions options_from_config_json(const std::string& text) {
+TrainOptions options_from_config_json(const std::string& text, const std::string& file) {
+  const auto not_a_configuration = [&file](const std::string& why) {
+    return std::runtime_error(file + " is not a lander run configuration: " + why);
+  };
   TrainOptions o;
   try {
     const auto j = nlohmann::json::parse(text);
@@ -183,19 +189,18 @@ TrainOptions options_from_config_json(const std::string& text) {
     o.agent.critic_v0 = json_double(j, "critic_v0", 1.0);
     const std::string variant = json_typed(j, "variant", nlohmann::json::value_t::string, "a string").get<std::string>();
     const auto v = sim::parse_variant(variant);
-    if (!v) {
-      throw std::runtime_error("config.json is not a lander run configuration: 'variant' is '" + printable(variant) +
-                               "', not original or strict");
-    }
+    if (!v) throw BadConfigKey("'variant' is '" + printable(variant) + "', not original or strict");
     o.variant = *v;
     o.checkpoint_every = json_integer<std::uint64_t>(j, "checkpoint_every", 5000);
+  } catch (const BadConfigKey& e) {
+    throw not_a_configuration(e.what());
   } catch (const nlohmann::json::exception& e) {
-    throw std::runtime_error(std::string("config.json is not a lander run configuration: ") + e.what());
+    throw not_a_configuration(e.what());
   }
   try {
     validate(o);
   } catch (const std::invalid_argument& e) {
-    throw std::runtime_error(std::string("config.json holds invalid options: ") + e.what());
+    throw std::runtime_error(file + " holds invalid options: " + e.what());
   }
   return o;
 }
@@ -630,14 +635,7 @@ TrainOptions load_run_options(const fs::path& dir) {
   if (!fs::exists(config)) {
     throw std::runtime_error("'" + printable_path(dir) + "' holds no run (no config.json)");
   }
-  // Its errors name the file: "RUN/config.json is not a lander run configuration: ...".
-  try {
-    return options_from_config_json(read_text_file(dir / "config.json", kConfigInput));
-  } catch (const std::runtime_error& e) {
-    const std::string what = e.what();
-    if (what.rfind("config.json ", 0) != 0) throw;
-    throw std::runtime_error(printable_path(dir / "config.json") + what.substr(std::string("config.json").size()));
-  }
+  return options_from_config_json(read_text_file(dir / "config.json", kConfigInput), printable_path(dir / "config.json"));
 }
 
 std::vector<BuildId> run_builds(const fs::path& dir) {

@@ -49,7 +49,9 @@ std::uint64_t fingerprint(const TrainOptions& options);
 // `earlier_builds`: the builds that trained the run before this one, oldest first (a resume by
 // another build), written as "earlier_builds".
 std::string config_json(const TrainOptions& options, const std::vector<BuildId>& earlier_builds = {});
-TrainOptions options_from_config_json(const std::string& json);  // throws std::runtime_error
+// Throws std::runtime_error "FILE is not a lander run configuration: ..." or "FILE holds invalid
+// options: ...".
+TrainOptions options_from_config_json(const std::string& json, const std::string& file = "config.json");
 
 struct TrainSummary {
   std::uint64_t episodes = 0;
