@@ -128,7 +128,6 @@ class CheckedFile : std::streambuf {
   bool drain();
   std::string what_, path_;
   learn::OutputTarget target_;
-  learn::RemovedOnSignal on_signal_;
   int fd_ = -1;
   int error_ = 0;
   std::array<char, 1 << 16> buffer_{};

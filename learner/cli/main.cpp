@@ -173,7 +173,6 @@ CheckedFile::CheckedFile(std::string what, std::string path) : what_(std::move(w
   };
   // "-" is standard output, as it is standard input for `sim --commands`.
   if (const int error = learn::output_target(path_ == "-" ? "/dev/stdout" : path_, target_); error != 0) refuse(error);
-  if (!target_.temporary.empty()) on_signal_ = learn::RemovedOnSignal(target_.temporary);
   fd_ = target_.open();
   if (fd_ < 0) refuse(errno);
   setp(buffer_.data(), buffer_.data() + buffer_.size());
@@ -214,7 +213,6 @@ void CheckedFile::finish() {
   fd_ = -1;
   check();
   target_.temporary.clear();  // renamed into place: the destructor must leave it
-  on_signal_.release();
 }
 
 learn::FlightSummary fly_traced(const learn::Controller& controller, learn::FlightOptions options,

@@ -162,7 +162,8 @@ constexpr int kFifoWaitMs = 2000;
 
 int output_target(const std::filesystem::path& path, OutputTarget& out) {
   namespace fs = std::filesystem;
-  out = OutputTarget{path, {}};
+  out = OutputTarget{};
+  out.path = path;
   std::error_code ec;
   // At most 40 links, as the kernel resolves them (a loop ends as "too many levels").
   for (int hops = 0;; ++hops) {
@@ -196,9 +197,12 @@ std::string output_error_text(int error) {
                             : std::strerror(error);
 }
 
-int OutputTarget::open() const {
+int OutputTarget::open() {
   if (descriptor >= 0) return ::fcntl(descriptor, F_DUPFD_CLOEXEC, 0);
-  if (!temporary.empty()) return ::open(temporary.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (!temporary.empty()) {
+    temporary_on_signal = RemovedOnSignal(temporary);  // before the file exists: a signal never leaves it
+    return ::open(temporary.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  }
   // In place: without O_NONBLOCK the open of a FIFO that no process reads would wait for ever;
   // with it, it fails with ENXIO until a reader comes.
   for (int waited = 0;; waited += 10) {
@@ -228,7 +232,6 @@ int OutputTarget::open() const {
 }
 
 AtomicFile::AtomicFile(std::filesystem::path path) : target_(output_target(path)) {
-  if (!target_.temporary.empty()) on_signal_ = RemovedOnSignal(target_.temporary);
   fd_ = target_.open();
   if (fd_ < 0) {
     const int error = errno;
@@ -264,7 +267,7 @@ void AtomicFile::write(const void* data, std::size_t size) {
   }
 }
 
-int OutputTarget::commit(int fd, std::string& failure) const {
+int OutputTarget::commit(int fd, std::string& failure) {
   const auto fail = [&failure](const char* step, const std::filesystem::path& file) {
     const int error = errno;
     failure = std::string(step) + " '" + printable_path(file) + "'";
@@ -279,6 +282,7 @@ int OutputTarget::commit(int fd, std::string& failure) const {
   if (::close(fd) != 0) return fail("cannot close", written());
   if (temporary.empty()) return 0;
   if (::rename(temporary.c_str(), path.c_str()) != 0) return fail("cannot rename into place", path);
+  temporary_on_signal.release();  // no longer a temporary: the output itself
   return sync_named(path.has_parent_path() ? path.parent_path() : std::filesystem::path("."), failure);
 }
 
@@ -288,7 +292,6 @@ void AtomicFile::commit() {
   fd_ = -1;
   if (error != 0) throw std::runtime_error(failure + ": " + std::strerror(error));
   committed_ = true;
-  on_signal_.release();  // renamed into place: no longer a temporary
 }
 
 void write_file_atomically(const std::filesystem::path& path, std::string_view content) {

@@ -724,10 +724,12 @@ void draw_pictures(const GnuplotRun& run, const std::vector<fs::path>& pictures,
     return std::runtime_error(prefix + "cannot write '" + printable_path(picture) + "': " + output_error_text(error));
   };
   // Whatever fails, no temporary stays (a picture renamed into place is no longer one).
+  // (A picture's own PATH.tmp is removed on a signal by its OutputTarget; the private files, which
+  // no OutputTarget has, are registered here.)
   struct Temporaries {
     std::vector<fs::path> files;
-    std::vector<RemovedOnSignal> on_signal;  // and none after a Ctrl-C either
-    void add(const fs::path& f) {
+    std::vector<RemovedOnSignal> on_signal;
+    void add_private(const fs::path& f) {
       files.push_back(f);
       on_signal.emplace_back(f);
     }
@@ -741,11 +743,11 @@ void draw_pictures(const GnuplotRun& run, const std::vector<fs::path>& pictures,
   for (const fs::path& picture : pictures) {
     targets.emplace_back();
     if (const int error = output_target(picture, targets.back()); error != 0) throw cannot_write(picture, error);
-    const OutputTarget& target = targets.back();
+    OutputTarget& target = targets.back();
     fs::path drawn;
     if (!target.temporary.empty()) {
       drawn = target.temporary;
-      temporaries.add(drawn);  // before it exists: a signal then never leaves it
+      temporaries.files.push_back(drawn);
       // Created here, so that a missing directory or a read-only one is named with its reason, not
       // left to gnuplot's "cannot open file".
       const int fd = target.open();
@@ -762,7 +764,7 @@ void draw_pictures(const GnuplotRun& run, const std::vector<fs::path>& pictures,
       if (fd < 0) throw_io_error("cannot create", path);
       ::close(fd);
       drawn = path;
-      temporaries.add(drawn);
+      temporaries.add_private(drawn);
     }
     // Absolute: a name starting with '|' would be a pipe to gnuplot.
     outputs.push_back(gnuplot_quote(fs::absolute(drawn).string()));
@@ -773,7 +775,7 @@ void draw_pictures(const GnuplotRun& run, const std::vector<fs::path>& pictures,
     const SignalsHeld held;  // created and registered before a signal can end the process
     fd = ::mkstemps(path.data(), 3);
     if (fd < 0) throw_io_error("cannot create", path);
-    temporaries.add(path);
+    temporaries.add_private(path);
   }
   const std::string text = script(outputs);
   int error = write_all(fd, text.data(), text.size());
@@ -794,7 +796,7 @@ void draw_pictures(const GnuplotRun& run, const std::vector<fs::path>& pictures,
     }
   }
   for (std::size_t i = 0; i < pictures.size(); ++i) {
-    const OutputTarget& target = targets[i];
+    OutputTarget& target = targets[i];
     const bool staged = !target.temporary.empty();
     const int picture_fd = staged ? ::open(target.temporary.c_str(), O_RDONLY | O_CLOEXEC) : target.open();
     if (picture_fd < 0) throw cannot_write(pictures[i], errno);
@@ -807,10 +809,7 @@ void draw_pictures(const GnuplotRun& run, const std::vector<fs::path>& pictures,
     std::string failure;
     const int commit_error = target.commit(picture_fd, failure);
     if (commit_error != 0) throw std::runtime_error(prefix + failure + ": " + std::strerror(commit_error));
-    if (staged) {
-      temporaries.files[i].clear();
-      temporaries.on_signal[i].release();
-    }
+    if (staged) temporaries.files[i].clear();
   }
 }
 

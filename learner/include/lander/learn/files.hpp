@@ -21,35 +21,6 @@ std::string printable(std::string_view text, std::size_t max = 80);
 // one-line error, an escape sequence reach the terminal), never cut.
 inline std::string printable_path(const std::filesystem::path& path) { return printable(path.string(), ~std::size_t{0}); }
 
-// Where output to `path` goes. A symbolic link is followed to the file it names (which may not
-// exist yet), so that the link stays a link. An existing file that is not a regular file is
-// written in place, never renamed over: a rename would put a regular file where a device, FIFO or
-// socket was. The standard streams by name (/dev/stdout, /dev/stderr, /dev/fd/N, /proc/self/fd/N,
-// or a link to one) are the process's own descriptors, written in place: reopening them would
-// start a file that the shell opened for appending at its first byte, and renaming over such a
-// file would unlink the shell's. A directory throws std::runtime_error "cannot write 'PATH': Is a
-// directory", a loop of links "... Too many levels of symbolic links".
-struct OutputTarget {
-  std::filesystem::path path;       // `path` through its links
-  std::filesystem::path temporary;  // PATH.tmp, renamed over path when complete; empty: in place
-  int descriptor = -1;              // >= 0: a standard stream by name, written through a duplicate
-  // What the writes go to, and what their errors name.
-  const std::filesystem::path& written() const { return temporary.empty() ? path : temporary; }
-  // Opens it for writing (the temporary created empty); -1 with errno on failure. A FIFO that no
-  // process reads is waited for at most 2 s, then ETIMEDOUT (output_error_text says what it means).
-  int open() const;
-  // Completes the output written to `fd` (from open()) and closes it: the temporary is synced,
-  // renamed over path and its directory synced; in place, it is only closed. Returns 0, or the
-  // errno of the step that failed, with `failure` set to what failed ("cannot sync 'PATH.tmp'").
-  // The fd is closed either way.
-  int commit(int fd, std::string& failure) const;
-};
-OutputTarget output_target(const std::filesystem::path& path);
-// The same without throwing: 0, or the errno of the refusal (EISDIR, ELOOP).
-int output_target(const std::filesystem::path& path, OutputTarget& out);
-// strerror, except for open()'s ETIMEDOUT: "no process read from this FIFO within 2 s".
-std::string output_error_text(int error);
-
 // A temporary file (or an emptied scratch directory) that a SIGINT or SIGTERM ending the process
 // removes first, for as long as this object lives (StopSignals: outside a scope those signals end
 // the process). At most 64 at a time; beyond, a path is simply not covered. SIGKILL leaves them.
@@ -67,6 +38,39 @@ class RemovedOnSignal {
  private:
   int slot_ = -1;
 };
+
+// Where output to `path` goes. A symbolic link is followed to the file it names (which may not
+// exist yet), so that the link stays a link. An existing file that is not a regular file is
+// written in place, never renamed over: a rename would put a regular file where a device, FIFO or
+// socket was. The standard streams by name (/dev/stdout, /dev/stderr, /dev/fd/N, /proc/self/fd/N,
+// or a link to one) are the process's own descriptors, written in place: reopening them would
+// start a file that the shell opened for appending at its first byte, and renaming over such a
+// file would unlink the shell's. A directory throws std::runtime_error "cannot write 'PATH': Is a
+// directory", a loop of links "... Too many levels of symbolic links".
+struct OutputTarget {
+  std::filesystem::path path;       // `path` through its links
+  std::filesystem::path temporary;  // PATH.tmp, renamed over path when complete; empty: in place
+  int descriptor = -1;              // >= 0: a standard stream by name, written through a duplicate
+  // What the writes go to, and what their errors name.
+  const std::filesystem::path& written() const { return temporary.empty() ? path : temporary; }
+  // Opens it for writing (the temporary created empty, and from then on removed by a signal that
+  // ends the process, until commit() renames it); -1 with errno on failure. A FIFO that no process
+  // reads is waited for at most 2 s, then ETIMEDOUT (output_error_text says what it means).
+  int open();
+  // Completes the output written to `fd` (from open()) and closes it: the temporary is synced,
+  // renamed over path and its directory synced; in place, it is only closed. Returns 0, or the
+  // errno of the step that failed, with `failure` set to what failed ("cannot sync 'PATH.tmp'").
+  // The fd is closed either way.
+  int commit(int fd, std::string& failure);
+
+  RemovedOnSignal temporary_on_signal;  // the temporary once open() has created it
+};
+OutputTarget output_target(const std::filesystem::path& path);
+// The same without throwing: 0, or the errno of the refusal (EISDIR, ELOOP).
+int output_target(const std::filesystem::path& path, OutputTarget& out);
+// strerror, except for open()'s ETIMEDOUT: "no process read from this FIFO within 2 s".
+std::string output_error_text(int error);
+
 // Called by the signal handler before the signal ends the process: async-signal-safe. A child
 // registered with kill_child_on_signal is killed and reaped first (it could still create the files),
 // then every file is unlinked, then the directories are removed.
@@ -103,7 +107,6 @@ class AtomicFile {
 
  private:
   OutputTarget target_;
-  RemovedOnSignal on_signal_;
   int fd_ = -1;
   bool committed_ = false;
 };
