@@ -14,6 +14,7 @@
 #include <type_traits>
 #include <vector>
 
+#include "lander/learn/coder.hpp"
 #include "lander/learn/experiment.hpp"
 #include "lander/learn/files.hpp"
 #include "lander/learn/flight.hpp"
@@ -70,6 +71,9 @@ CLI::Option* add_integer_option(CLI::App& cmd, const std::string& name, T& targe
 CLI::Validator finite_in(double lo, double hi);
 // Any finite number (an empty value is not 0): for options whose range the command checks itself.
 CLI::Validator finite_number();
+// The tile coder's options, as `train` and `tiles` take them: --subsets, --exponent, --hash-bits
+// (1 to max_hash_bits), --lambda, --threshold.
+void add_coder_options(CLI::App& cmd, learn::CoderOptions& coder, int max_hash_bits);
 
 // A string option's check: not empty, and not the next option taken as the value
 // (`--subsets= --quiet` made "--quiet" the subset list).

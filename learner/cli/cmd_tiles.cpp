@@ -14,17 +14,7 @@ void register_tiles(CLI::App& app) {
   };
   auto args = std::make_shared<Args>();
   CLI::App* cmd = app.add_subcommand("tiles", "Tile coder counts (SPEC 3); with --encode, one observation's features");
-  cmd->add_option("--subsets", args->coder.subsets, "Subset sizes, e.g. 1,2,6 (0 adds a bias tiling)")
-      ->check(given_value())->capture_default_str();
-  cmd->add_option("--exponent", args->coder.exponent, "Weighting exponent p (tilings weighted n^-p)")
-      ->check(finite_in(-8.0, 8.0))
-      ->capture_default_str();
-  cmd->add_option("--lambda", args->coder.lambda, "Trace decay lambda")->check(finite_in(0.0, 1.0))->capture_default_str();
-  cmd->add_option("--threshold", args->coder.threshold, "Trace cut-off threshold in (0, 1)")
-      ->check(finite_number())
-      ->capture_default_str();
-  add_integer_option(*cmd, "--hash-bits", args->coder.hash_bits, "Hashed table of 2^B entries", 1, fw::kMaxHashBits)
-      ->capture_default_str();
+  add_coder_options(*cmd, args->coder, fw::kMaxHashBits);
   cmd->add_option("--encode", args->encode, "Agent observation X,Y,VX,VY,THETA,OMEGA (already mirrored)")->check(given_value());
   cmd->callback([args] {
     fw::TileCoderConfig config;

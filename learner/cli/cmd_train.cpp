@@ -56,18 +56,10 @@ void register_train(CLI::App& app) {
   add_integer_option(*cmd, "--seed", o.seed, "Random seed")->capture_default_str();
   add_integer_option(*cmd, "--workers", o.workers, "Parallel workers sharing the table (1 is bit-reproducible)", 1,
                      learn::kMaxWorkers)->capture_default_str();
-  cmd->add_option("--lambda", o.coder.lambda, "Trace decay lambda in [0, 1]")->check(finite_in(0.0, 1.0))->capture_default_str();
   cmd->add_option("--alpha-v", o.agent.alpha_v, "Critic step size (> 0)")->check(finite_number())->capture_default_str();
   cmd->add_option("--alpha-u", o.agent.alpha_u, "Actor step size (> 0)")->check(finite_number())->capture_default_str();
   cmd->add_flag("--no-truncation", a->no_truncation, "Plain normal policy; the simulator clips actions");
-  cmd->add_option("--subsets", o.coder.subsets, "Tile-coder subset sizes, e.g. 1,2,6")->check(given_value())->capture_default_str();
-  cmd->add_option("--exponent", o.coder.exponent, "Tiling weight exponent p (0 = unweighted)")
-      ->check(finite_in(-8.0, 8.0))
-      ->capture_default_str();
-  add_integer_option(*cmd, "--hash-bits", o.coder.hash_bits, "Hashed table of 2^B rows", 1, learn::kMaxTrainHashBits)->capture_default_str();
-  cmd->add_option("--threshold", o.coder.threshold, "Trace cut-off threshold in (0, 1)")
-      ->check(finite_number())
-      ->capture_default_str();
+  add_coder_options(*cmd, o.coder, learn::kMaxTrainHashBits);
   add_variant_option(*cmd, a->variant);
   add_integer_option(*cmd, "--checkpoint-every", o.checkpoint_every, "Episodes between checkpoints", 1)->capture_default_str();
   cmd->add_flag("--resume", a->resume, "Continue the run in --out from its checkpoint");

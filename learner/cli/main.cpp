@@ -89,6 +89,18 @@ CLI::Validator finite_number() {
   return finite_number_in(-std::numeric_limits<double>::max(), std::numeric_limits<double>::max(), "");
 }
 
+void add_coder_options(CLI::App& cmd, learn::CoderOptions& coder, int max_hash_bits) {
+  cmd.add_option("--subsets", coder.subsets, "Tile-coder subset sizes, e.g. 1,2,6 (0 adds a bias tiling)")
+      ->check(given_value())
+      ->capture_default_str();
+  cmd.add_option("--exponent", coder.exponent, "Tiling weight exponent p: tilings weighted n^-p (0 = unweighted)")
+      ->check(finite_in(-8.0, 8.0))
+      ->capture_default_str();
+  add_integer_option(cmd, "--hash-bits", coder.hash_bits, "Hashed table of 2^B rows", 1, max_hash_bits)->capture_default_str();
+  cmd.add_option("--lambda", coder.lambda, "Trace decay lambda in [0, 1]")->check(finite_in(0.0, 1.0))->capture_default_str();
+  cmd.add_option("--threshold", coder.threshold, "Trace cut-off threshold in (0, 1)")->check(finite_number())->capture_default_str();
+}
+
 CLI::Validator given_value() {
   return CLI::Validator(
       [](std::string& text) -> std::string {
