@@ -490,18 +490,18 @@ CheckpointInfo read_checkpoint(const fs::path& path, Trainer& trainer) {
   if (std::memcmp(h.magic, kCheckpointMagic, sizeof h.magic) != 0) throw std::runtime_error(where + " is not a lander checkpoint");
   if (h.version != kCheckpointVersion) {
     throw std::runtime_error(where + ": unsupported version " + std::to_string(h.version) +
-                             (h.version == 1 ? " (f64 rows, from an older build)" : ""));
+                             (h.version == 1 ? " (f64 rows, from an older build)" : " (a newer build's, or a corrupt header)"));
   }
-  if (h.fingerprint != fingerprint(trainer.options())) {
-    throw std::runtime_error(where + " is from another configuration (options differ from this run's)");
-  }
+  // The header's fields are only trusted once the CRC over the whole file has been checked: a bit
+  // flipped in the fingerprint or the episode count is corruption, not another configuration or an
+  // --episodes below the run's. Only sizes that do not fit this run are judged before (the rows
+  // could not be read), by the fingerprint: another configuration's table, or a corrupt header.
+  const bool same_configuration = h.fingerprint == fingerprint(trainer.options());
+  const std::string foreign = where + " is from another configuration (options differ from this run's)";
   if (h.params_per_row != kParamCount || h.rows != trainer.table().size() ||
       h.workers != static_cast<std::uint32_t>(trainer.options().workers)) {
+    if (!same_configuration) throw std::runtime_error(foreign);
     throw std::runtime_error("corrupt " + where + ": header does not match the run");
-  }
-  if (h.episodes > trainer.options().episodes) {
-    throw std::runtime_error(where + " already holds " + std::to_string(h.episodes) + " episodes, more than the " +
-                             std::to_string(trainer.options().episodes) + " asked for");
   }
   std::vector<fw::Rng::State> states(h.workers);
   for (auto& s : states) read(s.words, sizeof s.words);
@@ -520,6 +520,11 @@ CheckpointInfo read_checkpoint(const fs::path& path, Trainer& trainer) {
   if (stored != computed) throw std::runtime_error("corrupt " + where + ": CRC mismatch");
   char extra = 0;
   if (in.read(&extra, 1) != 0) throw std::runtime_error("corrupt " + where + ": trailing bytes");
+  if (!same_configuration) throw std::runtime_error(foreign);
+  if (h.episodes > trainer.options().episodes) {
+    throw std::runtime_error(where + " already holds " + std::to_string(h.episodes) + " episodes, more than the " +
+                             std::to_string(trainer.options().episodes) + " asked for");
+  }
   trainer.set_rng_states(states);
   return {h.episodes, h.csv_bytes};
 }
