@@ -13,6 +13,7 @@
 
 #include "lander/fw/rng.hpp"
 #include "lander/learn/flight.hpp"
+#include "lander/learn/rescue.hpp"
 #include "lander/sim/baseline.hpp"
 
 // Counting operator new, for the controller's no-heap check (this executable only).
@@ -296,4 +297,72 @@ TEST_CASE("baseline: mirror-symmetric commands") {
     CHECK_THAT(m.thrust, WithinAbs(a.thrust, 1e-2));
     CHECK_THAT(m.rcs, WithinAbs(-a.rcs, 1e-2));
   }
+}
+
+// The rescue search (lander/learn/rescue.hpp): what it finds on episodes whose fate is known.
+TEST_CASE("the rescue search lands a savable episode, and finds nothing for a lander tipping on one leg") {
+  // Episode 0 of seed 1 starts in the air: any first command followed by the baseline lands it.
+  learn::RescueOptions small;
+  small.grid_depth = 1;
+  small.grid_levels = 2;
+  small.samples = 0;
+  const learn::RescueResult saved = learn::search_rescue(fw::derive_seed(1, 0), small);
+  CHECK(saved.landed);
+  CHECK(saved.sequences == 1);
+  CHECK(saved.landing_return > 0.0);
+  CHECK(saved.landing_return <= 1.0);
+
+  // Episode 1782 of seed 1 starts on the ground tilted by 1.42 rad: past the tipping angle, and
+  // T_max cos(theta) < g. The baseline crashes it (docs/baseline.md, "Failures"); so does every
+  // sequence tried, and all of them are flown.
+  sim::Episode start(sim::Variant::original, sim::Frame::world);
+  start.reset(fw::derive_seed(1, 1782));
+  REQUIRE(start.lander().theta() == Approx(1.42).margin(0.01));
+  learn::RescueOptions search;
+  search.grid_depth = 2;
+  search.grid_levels = 3;
+  search.samples = 2000;
+  const learn::RescueResult lost = learn::search_rescue(fw::derive_seed(1, 1782), search);
+  CHECK_FALSE(lost.landed);
+  CHECK(lost.sequences == 81 + 2000);
+  CHECK(std::isinf(lost.landing_return));
+
+  // The baseline alone (grid depth 0) is the first sequence: it lands what the baseline lands.
+  learn::RescueOptions baseline_only;
+  baseline_only.grid_depth = 0;
+  baseline_only.samples = 0;
+  const sim::BaselineController baseline;
+  for (int i = 0; i < 20; ++i) {
+    const std::uint64_t seed = fw::derive_seed(1, static_cast<std::uint64_t>(i));
+    const learn::FlightRecord flown =
+        learn::fly_episode([&](const sim::Observation& o) { return baseline.step(o); }, sim::Variant::original, seed);
+    const learn::RescueResult r = learn::search_rescue(seed, baseline_only);
+    CHECK(r.sequences == 1);
+    CHECK(r.landed == (flown.outcome == sim::Outcome::landed));
+    if (r.landed) CHECK(r.landing_return == flown.ret);
+  }
+}
+
+TEST_CASE("the rescue search is deterministic and checks its options") {
+  learn::RescueOptions o;
+  o.grid_depth = 1;
+  o.samples = 300;
+  o.seed = 5;
+  // Episode 6229 of seed 1: another of the baseline's crashes; the random part runs whole.
+  const learn::RescueResult a = learn::search_rescue(fw::derive_seed(1, 6229), o);
+  const learn::RescueResult b = learn::search_rescue(fw::derive_seed(1, 6229), o);
+  CHECK(a.sequences == b.sequences);
+  CHECK(a.landed == b.landed);
+  CHECK(a.sequences == 25 + 300);
+
+  learn::RescueOptions bad;
+  bad.grid_levels = 1;
+  CHECK_THROWS_WITH(learn::validate(bad), Catch::Contains("grid levels"));
+  bad = {};
+  bad.grid_depth = learn::kMaxRescueGridDepth + 1;
+  CHECK_THROWS_WITH(learn::validate(bad), Catch::Contains("grid depth"));
+  bad = {};
+  bad.horizon = 0;
+  CHECK_THROWS_WITH(learn::validate(bad), Catch::Contains("horizon"));
+  CHECK_THROWS_AS(learn::search_rescue(1, bad), std::invalid_argument);
 }

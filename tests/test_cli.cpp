@@ -132,6 +132,47 @@ TEST_CASE("lander fly and baseline: the same summary keys, deterministic for a s
   CHECK(fs::file_size(trace) > 100);
 }
 
+TEST_CASE("lander rescue: a line per failed episode, then the summary with the landing-rate bound") {
+  const test::TempDir dir("cli-rescue");
+  // The default 200 episodes of seed 1 hold one of the baseline's unsavable crashes (episode 84).
+  const Ran r = run_lander("rescue --samples 200 --grid-depth 1", dir);
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  std::vector<nlohmann::json> lines;
+  std::istringstream in(r.out);
+  for (std::string line; std::getline(in, line);) lines.push_back(nlohmann::json::parse(line));
+  REQUIRE(lines.size() == 2);
+  const std::set<std::string> failure = {"episode", "outcome", "x", "y", "theta", "rescued", "sequences", "rescue_return"};
+  CHECK(keys(lines[0]) == failure);
+  CHECK(lines[0]["episode"] == 84);
+  CHECK(lines[0]["outcome"] == "crashed");
+  CHECK(lines[0]["rescued"] == false);
+  CHECK(lines[0]["sequences"] == 25 + 200);
+  CHECK(lines[0]["rescue_return"].is_null());
+  const nlohmann::json& s = lines[1];
+  const std::set<std::string> summary = {"episodes", "controller", "landing_rate", "failures", "rescued",
+                                         "unsaved", "sequences", "landing_rate_bound"};
+  CHECK(keys(s) == summary);
+  CHECK(s["controller"] == "baseline");
+  CHECK(s["failures"] == 1);
+  CHECK(s["unsaved"] == 1);
+  CHECK(s["landing_rate"].get<double>() == 199.0 / 200.0);
+  CHECK(s["landing_rate_bound"].get<double>() == 199.0 / 200.0);
+
+  // A policy blob instead of the baseline: the small committed policy fails the same episode only.
+  const Ran p = run_lander("rescue --policy " + q(kGolden / "policy_h15.llpb") + " --samples 50 --grid-depth 1", dir);
+  INFO(p.err);
+  REQUIRE(p.status == 0);
+  const nlohmann::json ps = last_json(p);
+  CHECK(ps["controller"] == (kGolden / "policy_h15.llpb").string());
+  CHECK(ps["failures"] == 1);
+  CHECK(ps["unsaved"] == 1);
+  CHECK(nlohmann::json::parse(p.out.substr(0, p.out.find('\n')))["episode"] == 84);
+
+  require_one_line_error(run_lander("rescue --grid-levels 1", dir), "--grid-levels");
+  require_one_line_error(run_lander("rescue --policy " + q(dir.path / "missing.llpb"), dir), "missing.llpb");
+}
+
 TEST_CASE("train, export (f32, i16 with sigma, C++), inspect and fly a tiny run") {
   const test::TempDir dir("cli-pipeline");
   const fs::path run = dir.path / "run";

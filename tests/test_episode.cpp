@@ -219,3 +219,26 @@ TEST_CASE("the same seed gives the same episode") {
   Episode c;
   CHECK(c.reset(100) != a.observation());
 }
+
+TEST_CASE("the RCS sign fixed at a decision is held even when x changes sign during the interval") {
+  // Starts just left of x = 0 moving right: x crosses 0 within the first interval.
+  const Pose p{-0.2, 15.0, 1.0, 0.0, 0.05, 0.01};
+  Episode agent(Variant::original, Frame::agent), world(Variant::original, Frame::world);
+  const Observation seen = agent.reset(p);
+  world.reset(p);
+  CHECK(seen[0] > 0.0);  // mirrored
+  bool crossed = false;
+  for (int d = 0; d < 3; ++d) {
+    const double sign = world.lander().position().x() < 0.0 ? -1.0 : 1.0;
+    agent.hold(Action{2.0, 0.1});
+    world.hold(Action{2.0, sign * 0.1});
+    for (int t = 0; t < kStepsPerDecision; ++t) {
+      agent.tick();
+      world.tick();
+      crossed = crossed || (d == 0 && agent.lander().position().x() > 0.0 && t < kStepsPerDecision - 1);
+      REQUIRE(agent.lander().applied_rcs() == world.lander().applied_rcs());
+      REQUIRE(agent.lander().pose().theta == world.lander().pose().theta);
+    }
+  }
+  CHECK(crossed);
+}

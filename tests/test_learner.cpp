@@ -600,6 +600,50 @@ std::int64_t lockstep(A& a, ParameterTable& ta, sim::Episode& ea, B& b, Paramete
 }
 }  // namespace
 
+TEST_CASE("a bit flipped in a checkpoint's header is reported as corruption, not as another configuration") {
+  TrainOptions o;
+  o.episodes = 20;
+  o.seed = 7;
+  o.coder.hash_bits = 10;
+  Trainer t(o);
+  t.run_until(5);
+  const auto dir = temp_dir("ckpthdr");
+  std::filesystem::create_directories(dir);
+  write_checkpoint(dir / "checkpoint", t, 0);
+  const std::string good = read_text_file(dir / "checkpoint");
+  // Header: magic 0..7, version 8..11, params 12..15, fingerprint 16..23, episodes 24..31,
+  // csv_bytes 32..39, workers 40..43, rows 44..47.
+  struct Flip {
+    std::size_t byte;
+    unsigned char mask;
+  };
+  const Flip flips[] = {{8, 0x04}, {16, 0x01}, {28, 0x01}, {12, 0x01}, {44, 0x01}};
+  for (const Flip& f : flips) {
+    std::string bad = good;
+    bad[f.byte] = static_cast<char>(bad[f.byte] ^ f.mask);
+    write_file_atomically(dir / "checkpoint", bad);
+    Trainer u(o);
+    INFO("byte " << f.byte);
+    CHECK_THROWS_WITH(read_checkpoint(dir / "checkpoint", u), Catch::Contains("corrupt"));
+  }
+  // A checkpoint of another configuration is still named as such.
+  TrainOptions other = o;
+  other.coder.lambda = 0.5;
+  write_file_atomically(dir / "checkpoint", good);
+  Trainer v(other);
+  CHECK_THROWS_WITH(read_checkpoint(dir / "checkpoint", v), Catch::Contains("another configuration"));
+  TrainOptions bigger = o;
+  bigger.coder.hash_bits = 11;
+  Trainer w(bigger);
+  CHECK_THROWS_WITH(read_checkpoint(dir / "checkpoint", w), Catch::Contains("another configuration"));
+  // And one that holds more episodes than asked for, as such.
+  TrainOptions fewer = o;
+  fewer.episodes = 3;
+  Trainer x(fewer);
+  CHECK_THROWS_WITH(read_checkpoint(dir / "checkpoint", x), Catch::Contains("already holds 5"));
+  std::filesystem::remove_all(dir);
+}
+
 TEST_CASE("every episode leaves the run counts in the table's rows empty") {
   // The counts are reset as the last states are written (DeferredTrace::flush): a count left over
   // would make a later window see a shared row that is not there. Both in-row slots, both accesses.

@@ -153,5 +153,6 @@ void register_replay(CLI::App& app);
 void register_sweep(CLI::App& app);
 void register_report(CLI::App& app);
 void register_record(CLI::App& app);
+void register_rescue(CLI::App& app);
 
 }  // namespace lander::cli

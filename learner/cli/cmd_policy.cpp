@@ -16,7 +16,9 @@
 #include "lander/learn/flight.hpp"
 #include "lander/learn/json_line.hpp"
 #include "lander/learn/report.hpp"
+#include "lander/learn/rescue.hpp"
 #include "lander/learn/trainer.hpp"
+#include "lander/sim/baseline.hpp"
 
 namespace lander::cli {
 
@@ -255,6 +257,69 @@ void register_fly(CLI::App& app) {
     fo.seed = a->seed;
     fo.variant = parse_variant_option(a->variant);
     print_summary(fly_traced(policy.as_flight_controller(), fo, a->trace));
+  });
+}
+
+// `lander rescue`: which of a controller's failed episodes could any controller have landed? Each
+// failure is searched (lander/learn/rescue.hpp); one JSON line per failure, then a summary whose
+// landing_rate_bound is the landing rate no policy exceeds on these initial states if the search
+// missed nothing.
+void register_rescue(CLI::App& app) {
+  struct Args {
+    std::string policy, variant = "original";
+    int episodes = 200;
+    std::uint64_t seed = 1;
+    learn::RescueOptions search;
+  };
+  auto a = std::make_shared<Args>();
+  CLI::App* cmd = app.add_subcommand(
+      "rescue", "Search the episodes a controller fails for any commands that land them: an upper bound on the landing rate");
+  cmd->add_option("--policy", a->policy, "Blob file (.llpb) flown greedy; the baseline controller if not given")->check(given_value());
+  add_integer_option(*cmd, "--episodes", a->episodes, "Episodes", 1, 100000000)->capture_default_str();
+  add_integer_option(*cmd, "--seed", a->seed, "Seed of the initial states")->capture_default_str();
+  add_variant_option(*cmd, a->variant);
+  add_integer_option(*cmd, "--grid-depth", a->search.grid_depth, "Decisions searched exhaustively over the grid", 0,
+                     learn::kMaxRescueGridDepth)->capture_default_str();
+  add_integer_option(*cmd, "--grid-levels", a->search.grid_levels, "Values of each control on the grid", 2,
+                     learn::kMaxRescueGridLevels)->capture_default_str();
+  add_integer_option(*cmd, "--samples", a->search.samples, "Random command sequences", std::uint64_t{0},
+                     learn::kMaxRescueSamples)->capture_default_str();
+  add_integer_option(*cmd, "--horizon", a->search.horizon, "Decisions of each random sequence before the baseline takes over", 1,
+                     learn::kMaxRescueHorizon)->capture_default_str();
+  add_integer_option(*cmd, "--search-seed", a->search.seed, "Seed of the random sequences")->capture_default_str();
+  cmd->callback([a] {
+    a->search.variant = parse_variant_option(a->variant);
+    std::unique_ptr<LoadedPolicy> policy;
+    if (!a->policy.empty()) policy = std::make_unique<LoadedPolicy>(a->policy);
+    const sim::BaselineController baseline;
+    const learn::Controller controller =
+        policy ? policy->as_flight_controller() : [&baseline](const sim::Observation& o) { return baseline.step(o); };
+    int landed = 0, rescued = 0, unsaved = 0;
+    std::uint64_t sequences = 0;
+    for (int i = 0; i < a->episodes; ++i) {
+      const std::uint64_t episode_seed = fw::derive_seed(a->seed, static_cast<std::uint64_t>(i));
+      const learn::FlightRecord flown = learn::fly_episode(controller, a->search.variant, episode_seed, i);
+      if (flown.outcome == sim::Outcome::landed) {
+        ++landed;
+        continue;
+      }
+      sim::Episode start(a->search.variant, sim::Frame::world);
+      start.reset(episode_seed);
+      const learn::RescueResult r = learn::search_rescue(episode_seed, a->search);
+      (r.landed ? rescued : unsaved) += 1;
+      sequences += r.sequences;
+      learn::JsonLine j;
+      j.add("episode", i).add("outcome", sim::to_string(flown.outcome));
+      j.add("x", start.lander().position().x()).add("y", start.lander().position().y()).add("theta", start.lander().theta());
+      j.add("rescued", r.landed).add("sequences", r.sequences).add("rescue_return", r.landing_return);
+      std::printf("%s\n", j.str().c_str());
+    }
+    const double n = a->episodes;
+    learn::JsonLine j;
+    j.add("episodes", a->episodes).add("controller", a->policy.empty() ? std::string("baseline") : a->policy);
+    j.add("landing_rate", landed / n).add("failures", a->episodes - landed).add("rescued", rescued).add("unsaved", unsaved);
+    j.add("sequences", sequences).add("landing_rate_bound", (a->episodes - unsaved) / n);
+    std::printf("%s\n", j.str().c_str());
   });
 }
 

@@ -266,6 +266,7 @@ int main(int argc, char** argv) {
   register_sweep(app);
   register_report(app);
   register_record(app);
+  register_rescue(app);
   // `lander help [COMMAND]` is `lander [COMMAND] --help`.
   std::vector<char*> args(argv, argv + argc);
   static char help_flag[] = "--help";

@@ -43,7 +43,7 @@ void validate(const TrainOptions& o) {
   if (!(o.agent.alpha_v > 0.0) || !std::isfinite(o.agent.alpha_v)) fail("--alpha-v must be a finite number > 0");
   if (!(o.agent.alpha_u > 0.0) || !std::isfinite(o.agent.alpha_u)) fail("--alpha-u must be a finite number > 0");
   if (!(o.coder.threshold > 0.0 && o.coder.threshold < 1.0)) fail("--threshold must be in (0, 1)");
-  if (o.coder.hash_bits < 1 || o.coder.hash_bits > kMaxTrainHashBits) fail("--hash-bits must be in [1, 26] (2^26 rows is 2.5 GiB)");
+  if (o.coder.hash_bits < 1 || o.coder.hash_bits > kMaxTrainHashBits) fail("--hash-bits must be in [1, 26] (2^26 rows of 32 bytes are 2 GiB)");
   if (!std::isfinite(o.coder.exponent)) fail("--exponent must be finite");
   if (o.checkpoint_every < 1) fail("--checkpoint-every must be at least 1");
   make_config(o.coder);  // subsets and the rest of the tile coder (throws with the reason)

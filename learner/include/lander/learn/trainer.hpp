@@ -33,7 +33,7 @@ inline constexpr int kMaxWorkers = 64;
 // A run keeps every episode's record in memory (40 bytes: 4 GB at the limit) and in episodes.csv
 // (about 100 bytes each); 10^8 episodes take about a day here.
 inline constexpr std::uint64_t kMaxEpisodes = 100'000'000;
-inline constexpr int kMaxTrainHashBits = 26;  // 2^26 rows is 2.5 GiB
+inline constexpr int kMaxTrainHashBits = 26;  // 2^26 rows of 32 bytes are 2 GiB
 inline constexpr std::uint64_t kSummaryWindow = 2000;
 
 // A run directory's files as inputs: lander wrote them, so they are regular files (a FIFO there
