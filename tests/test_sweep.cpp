@@ -782,7 +782,7 @@ TEST_CASE("a sweep and its report say when finished runs were trained by another
   local_sweep(dir, tmp.path);
   const std::vector<SweepRun> runs = sweep_runs(tiny());
   const std::string own = build_description();
-  CHECK(own == std::string(build_commit()) + ", " + build_compiler());
+  CHECK(own == std::string(build_commit()) + ", " + build_compiler() + ", " + math_library());
   CHECK(run_build(dir / runs[0].relative) == own);
   const std::string again = lander_cmd("sweep " + shell_quote((kTests / "sweep" / "tiny.json").string()) + " --out " +
                                        shell_quote(dir.string()));
@@ -877,7 +877,7 @@ TEST_CASE("a run resumed by another build keeps the earlier build in its config.
   // Run 0 as build 0123456789ab left it, stopped at 100 of its 200 episodes.
   leave_interrupted_run(run, runs[0].options, tmp.path);
   set_run_build(run, "0123456789ab");
-  const BuildId other_build{"0123456789ab", build_compiler()};
+  const BuildId other_build{"0123456789ab", build_compiler(), ""};
   const std::string other = other_build.description(), own = build_description();
   CHECK(run_builds(run) == std::vector<BuildId>{other_build});
 
@@ -898,7 +898,7 @@ TEST_CASE("a run resumed by another build keeps the earlier build in its config.
   CHECK(run_builds(run) == std::vector<BuildId>{other_build, this_build()});
   CHECK(run_build(run) == other + ", then " + own);
   CHECK(nlohmann::json::parse(read_text_file(run / "config.json"))["earlier_builds"] ==
-        nlohmann::json::array({{{"commit", "0123456789ab"}, {"compiler", build_compiler()}}}));
+        nlohmann::json::array({{{"commit", "0123456789ab"}, {"compiler", build_compiler()}, {"libm", ""}}}));
   r = sh(again, tmp.path);
   REQUIRE(r.status == 0);
   j = nlohmann::json::parse(r.out);
@@ -914,6 +914,44 @@ TEST_CASE("a run resumed by another build keeps the earlier build in its config.
   // A fresh start (--force) is this build's alone.
   REQUIRE(train_run(runs[0].options, runs[0].options.episodes, run, "--force", tmp.path).status == 0);
   CHECK(run_builds(run) == std::vector<BuildId>{this_build()});
+}
+
+TEST_CASE("a run resumed where the math library computes other bits says so, and records both") {
+  TempDir tmp("resume-libm");
+  const Experiment ex = tiny();
+  const std::vector<SweepRun> runs = sweep_runs(ex);
+  const fs::path run = tmp.path / "run";
+  leave_interrupted_run(run, runs[0].options, tmp.path);
+  // The same binary on a machine whose libm dispatch differs, as config.json would record it.
+  auto j = nlohmann::ordered_json::parse(read_text_file(run / "config.json"));
+  REQUIRE(j["build"]["libm"] == math_library());
+  j["build"]["libm"] = "glibc 2.36 #0000000000000000";
+  write_file_atomically(run / "config.json", j.dump(2) + "\n");
+  const Ran r = train_run(runs[0].options, 150, run, "--resume", tmp.path);
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  CHECK(r.err.find("lander: warning: " + run.string() + " was trained so far with the math library glibc 2.36 "
+                   "#0000000000000000; this machine's computes other bits (" + math_library() + ")") != std::string::npos);
+  const BuildId before{this_build().commit, this_build().compiler, "glibc 2.36 #0000000000000000"};
+  CHECK(run_builds(run) == std::vector<BuildId>{before, this_build()});
+}
+
+TEST_CASE("the math library's digest tells glibc's FMA variants from its SSE2 ones") {
+#if defined(__x86_64__) && defined(__GLIBC__)
+  if (!__builtin_cpu_supports("fma") || !__builtin_cpu_supports("avx2")) {
+    WARN("this CPU has no FMA/AVX2: glibc uses its SSE2 variants whatever the tunable says");
+    return;
+  }
+  // Masking FMA and AVX2 from glibc's dispatch, as on an older CPU, must change the digest that
+  // `lander --version` (and every run's config.json) shows.
+  TempDir tmp("libm-digest");
+  const Ran plain = sh(shell_quote(kLander) + " --version", tmp.path);
+  const Ran masked = sh("GLIBC_TUNABLES=glibc.cpu.hwcaps=-AVX2_Usable,-FMA_Usable,-AVX2,-FMA " + shell_quote(kLander) + " --version", tmp.path);
+  REQUIRE(plain.status == 0);
+  REQUIRE(masked.status == 0);
+  CHECK(plain.out.find(math_library()) != std::string::npos);
+  CHECK(masked.out != plain.out);
+#endif
 }
 
 TEST_CASE("a sweep is resumable: finished runs are skipped, half-written ones redone") {

@@ -1,5 +1,14 @@
 #include "lander/learn/build_info.hpp"
 
+#include <bit>
+#include <cinttypes>
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
+#if defined(__GLIBC__)
+#include <gnu/libc-version.h>
+#endif
+
 #define LANDER_STRINGIFY2(x) #x
 #define LANDER_STRINGIFY(x) LANDER_STRINGIFY2(x)
 
@@ -17,7 +26,49 @@ const char* build_compiler() {
 #endif
 }
 
-BuildId this_build() { return {build_commit(), build_compiler()}; }
+namespace {
+
+std::string compute_math_library() {
+  // The inputs cover the ranges the simulator and the learner use. glibc's FMA and SSE2 variants
+  // disagree on about 1 in 1,400 exp results and 1 in 2,000 erfc results there, so 8,192 inputs
+  // each tell them apart all but surely. volatile: the calls must happen here, at run time, not be
+  // folded by the compiler with its own math.
+  std::uint64_t state = 0x9e3779b97f4a7c15u, digest = 0xcbf29ce484222325u;
+  const auto mix = [&digest](double v) {
+    digest ^= std::bit_cast<std::uint64_t>(v);
+    digest *= 0x100000001b3u;
+  };
+  for (int i = 0; i < 8192; ++i) {
+    state ^= state << 13;
+    state ^= state >> 7;
+    state ^= state << 17;
+    volatile double u = static_cast<double>(state >> 11) * 0x1p-53;  // [0, 1)
+    const double x = u;
+    mix(std::sin(x * 20.0 - 10.0));
+    mix(std::cos(x * 20.0 - 10.0));
+    mix(std::exp(x * 60.0 - 30.0));
+    mix(std::log(x * 100.0 + 1e-3));
+    mix(std::log10(1.0 + x * 1e4));
+    mix(std::erfc(x * 20.0 - 10.0));
+  }
+#if defined(__GLIBC__)
+  const std::string name = std::string("glibc ") + gnu_get_libc_version();
+#else
+  const std::string name = "libm";
+#endif
+  char hex[24];
+  std::snprintf(hex, sizeof hex, "#%016" PRIx64, digest);
+  return name + " " + hex;
+}
+
+}  // namespace
+
+const std::string& math_library() {
+  static const std::string value = compute_math_library();
+  return value;
+}
+
+BuildId this_build() { return {build_commit(), build_compiler(), math_library()}; }
 
 std::string build_description() { return this_build().description(); }
 

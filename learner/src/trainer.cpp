@@ -77,9 +77,13 @@ std::uint64_t fingerprint(const TrainOptions& o) {
 }
 
 namespace {
-nlohmann::ordered_json build_json(const BuildId& b) { return {{"commit", b.commit}, {"compiler", b.compiler}}; }
+nlohmann::ordered_json build_json(const BuildId& b) {
+  return {{"commit", b.commit}, {"compiler", b.compiler}, {"libm", b.libm}};
+}
+// "libm" was added later: a config.json without it is read as a build that did not record it.
 BuildId build_from_json(const nlohmann::json& j) {
-  return {j.at("commit").get<std::string>(), j.at("compiler").get<std::string>()};
+  return {j.at("commit").get<std::string>(), j.at("compiler").get<std::string>(),
+          j.contains("libm") ? j.at("libm").get<std::string>() : std::string()};
 }
 }  // namespace
 
@@ -747,8 +751,18 @@ RunResult train_to_directory(const TrainOptions& options, const fs::path& dir, R
   if (!earlier_builds.empty() && earlier_builds.back() == this_build()) {
     earlier_builds.pop_back();  // the build written as "build" below
   } else if (!earlier_builds.empty()) {
-    std::fprintf(stderr, "lander: warning: %s was trained so far by %s; this build (%s) continues it\n", dir.c_str(),
-                 earlier_builds.back().description().c_str(), build_description().c_str());
+    const BuildId& last = earlier_builds.back();
+    const BuildId now = this_build();
+    if (last.commit == now.commit && last.compiler == now.compiler && !last.libm.empty()) {
+      // The same binary on another machine: its libm returns other bits (another CPU dispatch).
+      std::fprintf(stderr,
+                   "lander: warning: %s was trained so far with the math library %s; this machine's computes other "
+                   "bits (%s), so the run will not end as an uninterrupted one would\n",
+                   dir.c_str(), last.libm.c_str(), now.libm.c_str());
+    } else {
+      std::fprintf(stderr, "lander: warning: %s was trained so far by %s; this build (%s) continues it\n", dir.c_str(),
+                   last.description().c_str(), now.description().c_str());
+    }
   }
   if (mode == RunMode::resume) fs::remove(dir / "summary.json");  // no longer finished
   write_file_atomically(dir / "config.json", config_json(options, earlier_builds));

@@ -13,14 +13,26 @@ const char* build_commit();
 // The compiler and its version, e.g. "GCC 12.2.0" or "Clang 14.0.6".
 const char* build_compiler();
 
+// The math library as this process computes with it: its name and version, and a digest of the
+// bits it returns for sin, cos, exp, log, log10 and erfc over fixed inputs, e.g. "glibc 2.36
+// #9f1c0e5a2b7d4c83". The simulator and the learner call these, and glibc picks their
+// implementation at run time by CPU (FMA and AVX2 variants against SSE2 ones) with different
+// bits: the same binary and seed give another episode log on a CPU that selects another variant.
+// Computed once per process (about 50,000 calls).
+const std::string& math_library();
+
 // A build as a run directory's config.json records it. An empty commit is a build that recorded
-// nothing (a run trained before lander recorded its builds).
+// nothing (a run trained before lander recorded its builds); an empty libm, one that did not
+// record its math library.
 struct BuildId {
   std::string commit;
   std::string compiler;
-  // As `lander --version`, the sweep and the report print it: "57e7d65abcde, GCC 12.2.0", or "an
-  // unrecorded build".
-  std::string description() const { return commit.empty() ? "an unrecorded build" : commit + ", " + compiler; }
+  std::string libm;
+  // As `lander --version`, the sweep and the report print it: "57e7d65abcde, GCC 12.2.0, glibc
+  // 2.36 #9f1c0e5a2b7d4c83", or "an unrecorded build".
+  std::string description() const {
+    return commit.empty() ? "an unrecorded build" : commit + ", " + compiler + (libm.empty() ? "" : ", " + libm);
+  }
   bool operator==(const BuildId&) const = default;
 };
 
