@@ -26,6 +26,7 @@ add_library(lander_learn STATIC
   src/report.cpp
   src/stop_signals.cpp
   src/rescue.cpp
+  src/imitate.cpp
 )
 target_include_directories(lander_learn PUBLIC include)
 add_dependencies(lander_learn lander_build_id)

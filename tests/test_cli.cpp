@@ -173,6 +173,35 @@ TEST_CASE("lander rescue: a line per failed episode, then the summary with the l
   require_one_line_error(run_lander("rescue --policy " + q(dir.path / "missing.llpb"), dir), "missing.llpb");
 }
 
+TEST_CASE("lander imitate writes a valid blob that fly flies, with a line per round") {
+  const test::TempDir dir("cli-imitate");
+  const std::string blob = q(dir.path / "im.llpb");
+  const Ran r = run_lander("imitate --out " + blob + " --rounds 2 --episodes 20 --dtype i16", dir);
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  std::vector<nlohmann::json> lines;
+  std::istringstream in(r.out);
+  for (std::string line; std::getline(in, line);) lines.push_back(nlohmann::json::parse(line));
+  REQUIRE(lines.size() == 3);
+  const std::set<std::string> round = {"round", "beta", "landing_rate", "mean_return", "rms_thrust", "rms_rcs"};
+  CHECK(keys(lines[0]) == round);
+  CHECK(lines[1]["beta"] == 0.5);
+  CHECK(keys(lines[2]) == std::set<std::string>{"rounds", "episodes", "alpha", "dtype", "out"});
+  const Ran inspect = run_lander("inspect " + blob, dir);
+  REQUIRE(inspect.status == 0);
+  CHECK(last_json(inspect)["valid"] == true);
+  const Ran fly = run_lander("fly " + blob + " --episodes 5", dir);
+  REQUIRE(fly.status == 0);
+  CHECK(last_json(fly)["episodes"] == 5);
+  // The same options, the same blob.
+  REQUIRE(run_lander("imitate --out " + q(dir.path / "again.llpb") + " --rounds 2 --episodes 20 --dtype i16", dir).status == 0);
+  CHECK(learn::read_text_file(dir.path / "again.llpb") == learn::read_text_file(dir.path / "im.llpb"));
+
+  require_one_line_error(run_lander("imitate --out " + blob + " --alpha 0", dir), "--alpha");
+  require_one_line_error(run_lander("imitate --out " + blob + " --rounds 0", dir), "--rounds");
+  require_one_line_error(run_lander("imitate", dir), "--out");
+}
+
 TEST_CASE("train, export (f32, i16 with sigma, C++), inspect and fly a tiny run") {
   const test::TempDir dir("cli-pipeline");
   const fs::path run = dir.path / "run";

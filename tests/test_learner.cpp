@@ -10,6 +10,8 @@
 #include <random>
 
 #include "lander/learn/files.hpp"
+#include "lander/learn/imitate.hpp"
+#include "lander/sim/baseline.hpp"
 #include "lander/learn/trainer.hpp"
 
 using namespace lander;
@@ -787,4 +789,68 @@ TEST_CASE("a Hogwild agent alone learns what a one-worker agent learns") {
   INFO("decisions " << decisions << " worst return difference " << worst_return);
   CHECK(decisions > 300);
   CHECK(worst_return < 1e-6);
+}
+
+TEST_CASE("imitation fits the baseline's commands into the tile coder: the error falls, and it is deterministic") {
+  ImitateOptions o;
+  o.rounds = 3;
+  o.episodes = 100;
+  std::vector<ImitateRound> rounds;
+  const ParameterTable a = imitate_baseline(o, [&](const ImitateRound& r) { rounds.push_back(r); });
+  REQUIRE(rounds.size() == 3);
+  for (int r = 0; r < 3; ++r) {
+    CHECK(rounds[static_cast<std::size_t>(r)].round == r);
+    CHECK(rounds[static_cast<std::size_t>(r)].beta == std::ldexp(1.0, -r));
+    CHECK(rounds[static_cast<std::size_t>(r)].flown.episodes == 100);
+  }
+  // Round 0 flies the baseline itself: it lands what the baseline lands.
+  CHECK(rounds[0].flown.landing_rate >= 0.98);
+  // On the states of 20 other episodes the baseline flies, the greedy commands of the fitted table
+  // are far closer to the baseline's than those of the initial table.
+  const TileCoder coder(make_config(o.coder));
+  const std::vector<double> weights = coder.feature_weights();
+  const auto rms_error = [&](const ParameterTable& table) {
+    const sim::BaselineController baseline;
+    std::vector<std::uint32_t> idx(coder.active());
+    double sq = 0.0;
+    int n = 0;
+    learn::FlightOptions fo;
+    fo.episodes = 20;
+    fo.seed = 99;
+    learn::fly([&](const sim::Observation& w) {
+      const double sign = w[0] < 0.0 ? -1.0 : 1.0;
+      coder.encode({sign * w[0], w[1], sign * w[2], w[3], sign * w[4], sign * w[5]}, idx.data());
+      double mu = 0.0;
+      for (std::size_t j = 0; j < idx.size(); ++j) mu += static_cast<double>(table.data()[idx[j]].p[kThrustMu]) * weights[j];
+      const sim::Action b = baseline.step(w);
+      const double e = std::clamp(mu, 0.0, sim::constants::kThrustMax) - b.thrust;
+      sq += e * e;
+      ++n;
+      return b;
+    }, fo);
+    return std::sqrt(sq / n);
+  };
+  const ParameterTable initial(coder.layout().table_size, coder.weights().sum, AgentOptions{});
+  const double before = rms_error(initial), after = rms_error(a);
+  INFO("rms thrust error before " << before << ", after " << after);
+  CHECK(after < 0.5 * before);
+  // Only the two mu columns learn; the same options give the same table, bit for bit.
+  const ParameterTable b = imitate_baseline(o);
+  const auto init = ParameterTable::initial_row(TileCoder(make_config(o.coder)).weights().sum, AgentOptions{});
+  bool same = true, mu_moved = false, others_kept = true;
+  for (std::uint32_t i = 0; i < a.size(); ++i) {
+    same = same && std::memcmp(a.data()[i].p, b.data()[i].p, sizeof a.data()[i].p) == 0;
+    mu_moved = mu_moved || a.data()[i].p[kThrustMu] != static_cast<Weight>(init[kThrustMu]);
+    for (int p : {kCritic, kThrustS, kRcsS}) others_kept = others_kept && a.data()[i].p[p] == static_cast<Weight>(init[p]);
+  }
+  CHECK(same);
+  CHECK(mu_moved);
+  CHECK(others_kept);
+
+  ImitateOptions bad;
+  bad.alpha = 0.0;
+  CHECK_THROWS_WITH(validate(bad), Catch::Contains("--alpha"));
+  bad = {};
+  bad.rounds = 0;
+  CHECK_THROWS_WITH(validate(bad), Catch::Contains("--rounds"));
 }

@@ -154,5 +154,6 @@ void register_sweep(CLI::App& app);
 void register_report(CLI::App& app);
 void register_record(CLI::App& app);
 void register_rescue(CLI::App& app);
+void register_imitate(CLI::App& app);
 
 }  // namespace lander::cli

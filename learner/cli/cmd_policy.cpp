@@ -14,6 +14,7 @@
 #include "lander/learn/blob_writer.hpp"
 #include "lander/learn/files.hpp"
 #include "lander/learn/flight.hpp"
+#include "lander/learn/imitate.hpp"
 #include "lander/learn/json_line.hpp"
 #include "lander/learn/report.hpp"
 #include "lander/learn/rescue.hpp"
@@ -177,6 +178,51 @@ void register_export(CLI::App& app) {
     if (!a->out.empty()) j.add("out", a->out);
     if (!a->cpp.empty()) j.add("cpp", a->cpp);
     j.add("bytes", static_cast<std::uint64_t>(blob.size())).add("fingerprint", hex64(fw::config_fingerprint(config)));
+    std::printf("%s\n", j.str().c_str());
+  });
+}
+
+// `lander imitate`: the baseline's commands fitted into the paper's tile coder (DAgger), written as
+// a policy blob that `lander fly` flies greedy like an exported run.
+void register_imitate(CLI::App& app) {
+  struct Args {
+    std::string out, dtype = "f32", variant = "original";
+    learn::ImitateOptions options;
+  };
+  auto a = std::make_shared<Args>();
+  CLI::App* cmd = app.add_subcommand(
+      "imitate", "Fit the baseline controller's commands into the paper's tile coder (DAgger) and write the policy blob");
+  cmd->add_option("--out", a->out, "Blob file to write (.llpb)")->required()->check(given_value());
+  add_integer_option(*cmd, "--rounds", a->options.rounds, "DAgger rounds (round r flies the baseline's command with probability 2^-r)",
+                     1, learn::kMaxImitateRounds)->capture_default_str();
+  add_integer_option(*cmd, "--episodes", a->options.episodes, "Episodes per round", 1, learn::kMaxImitateEpisodes)
+      ->capture_default_str();
+  cmd->add_option("--alpha", a->options.alpha, "LMS step size in (0, 1]")->check(finite_in(1e-12, 1.0))->capture_default_str();
+  add_integer_option(*cmd, "--seed", a->options.seed, "Seed of the rounds' initial states and mixing draws")->capture_default_str();
+  cmd->add_option("--dtype", a->dtype, "Weight type: f32 or i16 (per-table scale)")
+      ->check(CLI::IsMember({"f32", "i16"}))->capture_default_str();
+  add_variant_option(*cmd, a->variant);
+  cmd->callback([a] {
+    a->options.variant = parse_variant_option(a->variant);
+    const learn::ParameterTable table = learn::imitate_baseline(a->options, [](const learn::ImitateRound& r) {
+      learn::JsonLine j;
+      j.add("round", r.round).add("beta", r.beta).add("landing_rate", r.flown.landing_rate).add("mean_return", r.flown.mean_return);
+      j.add("rms_thrust", r.rms_thrust).add("rms_rcs", r.rms_rcs);
+      std::printf("%s\n", j.str().c_str());
+      std::fflush(stdout);
+    });
+    learn::ExportOptions eo;
+    eo.dtype = a->dtype == "i16" ? learn::Dtype::i16 : learn::Dtype::f32;
+    const std::vector<std::uint8_t> blob = learn::make_blob(learn::make_config(a->options.coder), table, true, eo);
+    fw::PolicyView check;
+    const fw::BlobError e = fw::read_blob(blob.data(), blob.size(), check);
+    if (e != fw::BlobError::ok) throw std::runtime_error("imitate: the " + a->dtype + " blob would not be valid (" + fw::to_string(e) + ")");
+    learn::AtomicFile file(a->out);
+    file.write({reinterpret_cast<const char*>(blob.data()), blob.size()});
+    file.commit();
+    learn::JsonLine j;
+    j.add("rounds", a->options.rounds).add("episodes", a->options.episodes).add("alpha", a->options.alpha);
+    j.add("dtype", a->dtype).add("out", a->out);
     std::printf("%s\n", j.str().c_str());
   });
 }

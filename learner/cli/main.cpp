@@ -267,6 +267,7 @@ int main(int argc, char** argv) {
   register_report(app);
   register_record(app);
   register_rescue(app);
+  register_imitate(app);
   // `lander help [COMMAND]` is `lander [COMMAND] --help`.
   std::vector<char*> args(argv, argv + argc);
   static char help_flag[] = "--help";
