@@ -371,6 +371,9 @@ TEST_CASE("config.json integers must be JSON integers in range", "[reliability]"
   }
   CHECK(options_from_config_json(with("workers", "2")).workers == 2);
   CHECK(options_from_config_json(with("seed", "18446744073709551615")).seed == 18446744073709551615ULL);
+  // critic_v0 has no flag, but a hand-edited config.json sets it: 1e300 overflowed the f32 table.
+  CHECK_THROWS_WITH(options_from_config_json(with("critic_v0", "1e300")), Catch::Contains("critic_v0"));
+  CHECK(options_from_config_json(with("critic_v0", "-3.5")).agent.critic_v0 == -3.5);
 }
 
 TEST_CASE("episodes.csv rows: non-finite or malformed values are refused, naming the row", "[reliability]") {

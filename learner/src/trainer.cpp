@@ -46,6 +46,8 @@ void validate(const TrainOptions& o) {
   if (o.coder.hash_bits < 1 || o.coder.hash_bits > kMaxTrainHashBits) fail("--hash-bits must be in [1, 26] (2^26 rows of 32 bytes are 2 GiB)");
   if (!std::isfinite(o.coder.exponent)) fail("--exponent must be finite");
   if (o.checkpoint_every < 1) fail("--checkpoint-every must be at least 1");
+  // No flag sets it, but a config.json does: a v0 beyond f32's range would start the run at inf.
+  if (!(std::abs(o.agent.critic_v0) <= 1e6)) fail("critic_v0 must be a finite number in [-1e6, 1e6]");
   make_config(o.coder);  // subsets and the rest of the tile coder (throws with the reason)
 }
 

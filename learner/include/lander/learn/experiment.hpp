@@ -87,8 +87,9 @@ std::vector<SweepRun> sweep_runs(const Experiment& experiment);
 
 // The `lander train` command of one run, without the mode flag: the runner adds --resume when the run
 // has a checkpoint and --force when it has neither checkpoint nor summary (a finished run is skipped).
-// Every option is spelled out (no reliance on a version's defaults); each number is written so that
-// `lander train` parses back exactly this value.
+// Every option `lander train` has is spelled out (no reliance on a version's defaults); each number is
+// written so that `lander train` parses back exactly this value. gamma and critic_v0 have no flag,
+// and no experiment file sets them: they stay at SPEC 4's 1 and 1.
 std::vector<std::string> train_command(const std::string& lander, const TrainOptions& options,
                                        const std::filesystem::path& out);
 // POSIX shell quoting (single quotes) of one word and of a whole command.
