@@ -127,6 +127,8 @@ struct PlainAccess {
 //   the instructions of a one-worker decision that way; 1.16x this way).
 // - elsewhere, and under ThreadSanitizer (so that it checks the same pattern of accesses): relaxed
 //   std::atomic_ref loads of each weight and 8-byte atomic stores of the pairs (p[0..1], p[2..3]).
+//   Every access is atomic, but 4-byte loads of bytes that 8-byte stores write are mixed-size
+//   atomics: GCC, Clang and TSan treat them as atomic; the C++ standard does not define them.
 // The run counts beside p[4] are never in a wide access.
 #if defined(__x86_64__) && defined(__SSE2__) && !defined(__SANITIZE_THREAD__)
 #if defined(__has_feature)
