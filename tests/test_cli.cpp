@@ -200,6 +200,8 @@ TEST_CASE("lander imitate writes a valid blob that fly flies, with a line per ro
   require_one_line_error(run_lander("imitate --out " + blob + " --alpha 0", dir), "--alpha");
   require_one_line_error(run_lander("imitate --out " + blob + " --rounds 0", dir), "--rounds");
   require_one_line_error(run_lander("imitate", dir), "--out");
+  // An output that cannot be written is refused before the rounds, which can take hours.
+  require_one_line_error(run_lander("imitate --out " + q(dir.path / "no" / "such" / "dir.llpb"), dir), "No such file or directory");
 }
 
 TEST_CASE("train, export (f32, i16 with sigma, C++), inspect and fly a tiny run") {

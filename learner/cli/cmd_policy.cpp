@@ -204,6 +204,9 @@ void register_imitate(CLI::App& app) {
   add_variant_option(*cmd, a->variant);
   cmd->callback([a] {
     a->options.variant = parse_variant_option(a->variant);
+    learn::validate(a->options);
+    // Opened first: an output that cannot be written fails now, not after the rounds.
+    learn::AtomicFile file(a->out);
     const learn::ParameterTable table = learn::imitate_baseline(a->options, [](const learn::ImitateRound& r) {
       learn::JsonLine j;
       j.add("round", r.round).add("beta", r.beta).add("landing_rate", r.flown.landing_rate).add("mean_return", r.flown.mean_return);
@@ -217,7 +220,6 @@ void register_imitate(CLI::App& app) {
     fw::PolicyView check;
     const fw::BlobError e = fw::read_blob(blob.data(), blob.size(), check);
     if (e != fw::BlobError::ok) throw std::runtime_error("imitate: the " + a->dtype + " blob would not be valid (" + fw::to_string(e) + ")");
-    learn::AtomicFile file(a->out);
     file.write({reinterpret_cast<const char*>(blob.data()), blob.size()});
     file.commit();
     learn::JsonLine j;
