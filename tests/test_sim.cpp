@@ -200,3 +200,186 @@ TEST_CASE("a touch on the cabin is a crash") {
   CHECK(l.collided(5));
   CHECK(l.crashed());
 }
+
+namespace {
+// SPEC 1.3 transcribed directly (one sim step from a given state), to check the simulator's step
+// rule by rule: the predicted poses of both passes, the lever arm at the start-of-step rotation, the
+// iteration counts and restitution schedule, Gauss-Seidel application, flags and body-frame impulses.
+struct RefBody {
+  Vec2 x, v;
+  double theta = 0, omega = 0;
+  std::array<Vec2, kColliders> impulse;
+  std::array<bool, kColliders> collided{}, contacted{};
+  double breakage = 0;
+};
+
+bool ref_impulses(RefBody& b, double e, const Vec2& xp, double thp, double s0, double c0, bool collision) {
+  if (xp.y() > bounding_radius()) return false;
+  const double ps = std::sin(thp), pc = std::cos(thp);
+  std::array<double, kColliders> h;
+  std::vector<int> order;
+  for (int i = 0; i < kColliders; ++i) {
+    const Vec2& p = colliders()[static_cast<std::size_t>(i)].position;
+    h[static_cast<std::size_t>(i)] = xp.y() + ps * p.x() + pc * p.y();
+    order.push_back(i);
+  }
+  std::stable_sort(order.begin(), order.end(), [&](int a, int c) { return h[static_cast<std::size_t>(a)] < h[static_cast<std::size_t>(c)]; });
+  bool processed = false;
+  for (int i : order) {
+    if (h[static_cast<std::size_t>(i)] > 0.0) break;
+    const Vec2& p = colliders()[static_cast<std::size_t>(i)].position;
+    const Vec2 u = b.v + b.omega * Vec2(-s0 * p.x() - c0 * p.y(), c0 * p.x() - s0 * p.y());
+    if (u.y() > 0.0) continue;
+    const Vec2 r(pc * p.x() - ps * p.y(), ps * p.x() + pc * p.y());
+    const Vec2 t(r.y(), -r.x());
+    const Mat2 k = Mat2::Identity() / kMass + (t * t.transpose()) / kInertia;
+    const double bx = -u.x(), by = -(1.0 + e) * u.y(), det = k(0, 0) * k(1, 1) - k(0, 1) * k(1, 0);
+    Vec2 j((k(1, 1) * bx - k(0, 1) * by) / det, (k(0, 0) * by - k(1, 0) * bx) / det);  // K J = b
+    if (std::abs(j.x()) > kStaticFriction * j.y()) {
+      const double f = u.x() > 0.0 ? -kKineticFriction : kKineticFriction;
+      const double jy = -(1.0 + e) * u.y() / (f * k(1, 0) + k(1, 1));
+      j = Vec2(f * jy, jy);
+    }
+    b.v += j / kMass;
+    b.omega += (r.x() * j.y() - r.y() * j.x()) / kInertia;
+    (collision ? b.collided : b.contacted)[static_cast<std::size_t>(i)] = true;
+    b.impulse[static_cast<std::size_t>(i)] += Vec2(pc * j.x() + ps * j.y(), -ps * j.x() + pc * j.y());
+    processed = true;
+  }
+  return processed;
+}
+
+RefBody ref_step(const Pose& s, double thrust, double rcs) {
+  RefBody b;
+  b.x = Vec2(s.x, s.y);
+  b.v = Vec2(s.vx, s.vy);
+  b.theta = s.theta;
+  b.omega = s.omega;
+  b.impulse.fill(Vec2::Zero());
+  const double s0 = std::sin(s.theta), c0 = std::cos(s.theta);
+  const Vec2 dv = Vec2(-thrust * s0, thrust * c0 - kGravity) * kDt;
+  const double dw = rcs * kDt;
+  for (int it = 0; it < 5; ++it) {
+    if (!ref_impulses(b, 0.2, b.x + kDt * (b.v + dv), b.theta + kDt * (b.omega + dw), s0, c0, true)) break;
+  }
+  b.v += dv;
+  b.omega += dw;
+  for (int k = 0; k < 10; ++k) {
+    if (!ref_impulses(b, (k - 9) / 10.0, b.x + kDt * b.v, b.theta + kDt * b.omega, s0, c0, false)) break;
+  }
+  b.x += kDt * b.v;
+  b.theta += kDt * b.omega;
+  for (int i = 0; i < kColliders; ++i) {
+    const auto ui = static_cast<std::size_t>(i);
+    b.breakage = std::max(b.breakage, (colliders()[ui].strength * b.impulse[ui]).norm());
+  }
+  return b;
+}
+}  // namespace
+
+TEST_CASE("each sim step of tilted, spinning touchdowns agrees with SPEC 1.3 transcribed") {
+  lander::fw::Rng rng(31);
+  int compared_contacts = 0;
+  for (int trial = 0; trial < 200; ++trial) {
+    Lander l;
+    const Pose p{rng.uniform(-5.0, 5.0), rng.uniform(3.0, 6.0), rng.uniform(-3.0, 3.0), rng.uniform(-4.0, -0.5),
+                 rng.uniform(-0.6, 0.6), rng.uniform(-1.0, 1.0)};
+    l.initialise(p);
+    for (int i = 0; i < 40; ++i) {
+      const Pose before = l.pose();
+      const double thrust = rng.uniform(0.0, 0.8 * kGravity), rcs = rng.uniform(-kRcsMax, kRcsMax);
+      const double b0 = l.breakage();
+      l.step(thrust, rcs);
+      const RefBody ref = ref_step(before, thrust, rcs);
+      INFO("trial " << trial << " step " << i);
+      REQUIRE_THAT(l.velocity().x(), WithinAbs(ref.v.x(), 1e-9));
+      REQUIRE_THAT(l.velocity().y(), WithinAbs(ref.v.y(), 1e-9));
+      REQUIRE_THAT(l.omega(), WithinAbs(ref.omega, 1e-9));
+      REQUIRE_THAT(l.position().x(), WithinAbs(ref.x.x(), 1e-9));
+      REQUIRE_THAT(l.position().y(), WithinAbs(ref.x.y(), 1e-9));
+      REQUIRE_THAT(l.theta(), WithinAbs(ref.theta, 1e-9));
+      bool any = false;
+      for (int c = 0; c < kColliders; ++c) {
+        REQUIRE(l.collided(c) == ref.collided[static_cast<std::size_t>(c)]);
+        REQUIRE(l.contacted(c) == ref.contacted[static_cast<std::size_t>(c)]);
+        REQUIRE_THAT(l.impulse(c).x(), WithinAbs(ref.impulse[static_cast<std::size_t>(c)].x(), 1e-6));
+        REQUIRE_THAT(l.impulse(c).y(), WithinAbs(ref.impulse[static_cast<std::size_t>(c)].y(), 1e-6));
+        any = any || ref.collided[static_cast<std::size_t>(c)] || ref.contacted[static_cast<std::size_t>(c)];
+      }
+      REQUIRE_THAT(l.breakage(), WithinAbs(std::max(b0, ref.breakage), 1e-12));
+      compared_contacts += any;
+    }
+  }
+  CHECK(compared_contacts > 1500);
+}
+
+TEST_CASE("a touchdown's flags: the collision pass sets 'collided', the contact pass 'contacted'") {
+  // A level 2.5 m/s touchdown in the initialisation step: the collision pass (restitution 0.2)
+  // leaves the feet separating, so the contact pass processes nothing in that step.
+  Lander l;
+  l.initialise(Pose{0.0, 0.0, 0.0, -2.5, 0.0, 0.0});
+  CHECK(l.collided(kLeftFoot));
+  CHECK(l.collided(kRightFoot));
+  CHECK(!l.contacted(kLeftFoot));
+  CHECK(!l.contacted(kRightFoot));
+  for (int c = 2; c < kColliders; ++c) CHECK(!l.collided(c));
+}
+
+TEST_CASE("flags and impulses are cleared every step: none remain once the lander lifts off") {
+  Lander l;
+  l.initialise(Pose{0.0, 0.0, 0.0, -1.0, 0.0, 0.0});
+  for (int i = 0; i < 10; ++i) l.step(0.0, 0.0);
+  REQUIRE(l.feet_in_contact());
+  for (int i = 0; i < 20; ++i) l.step(kThrustMax, 0.0);  // 4.08 > g: it climbs away
+  REQUIRE(l.position().y() > rest_height(0.0) + 0.5);
+  for (int c = 0; c < kColliders; ++c) {
+    CHECK(!l.collided(c));
+    CHECK(!l.contacted(c));
+    CHECK(l.impulse(c) == Vec2::Zero());
+  }
+}
+
+TEST_CASE("a collider at rest on the ground (u_y = 0) is processed, not skipped as separating") {
+  // Initialised at rest on the ground: in the collision pass the predicted pose (with this step's
+  // gravity) is below ground while the contact-point velocity is exactly 0, so the feet are processed
+  // (with a zero impulse) and flagged.
+  Lander l;
+  l.initialise(Pose{0.3, 0.0, 0.0, 0.0, 0.0, 0.0});
+  CHECK(l.collided(kLeftFoot));
+  CHECK(l.collided(kRightFoot));
+}
+
+TEST_CASE("initialise() resets the breakage and the crash latch of a reused lander") {
+  Lander l;
+  l.initialise(Pose{0.0, 0.0, 0, -0.3, M_PI, 0});  // upside down: a crash
+  REQUIRE(l.crashed());
+  REQUIRE(l.breakage() > 1.0);
+  l.initialise(Pose{0.0, 50.0, 0, 0, 0, 0});  // in free flight: nothing touches
+  CHECK(!l.crashed());
+  CHECK(l.breakage() == 0.0);
+}
+
+TEST_CASE("every collider's strength matrix follows SPEC 1.2: legs 0-3 by side, cabin 4-7 the identity") {
+  for (int i = 0; i < kColliders; ++i) {
+    const Mat2& s = colliders()[static_cast<std::size_t>(i)].strength;
+    INFO("collider " << i);
+    if (i < 4) {
+      const double d = i % 2 == 0 ? M_PI / 6 : 5 * M_PI / 6;  // left points 0, 2; right points 1, 3
+      CHECK_THAT(s(0, 0), WithinAbs(std::cos(d) / 3.0e4, 1e-15));
+      CHECK_THAT(s(0, 1), WithinAbs(std::sin(d) / 3.0e4, 1e-15));
+      CHECK_THAT(s(1, 0), WithinAbs(-std::sin(d) / 1.2e4, 1e-15));
+      CHECK_THAT(s(1, 1), WithinAbs(std::cos(d) / 1.2e4, 1e-15));
+    } else {
+      CHECK(s == Mat2::Identity());
+    }
+  }
+}
+
+TEST_CASE("a negative thrust command is clipped to 0, not applied downward") {
+  Lander l;
+  l.initialise(Pose{0.0, 50.0, 0, 0, 0, 0});
+  const double vy = l.velocity().y();
+  l.step(-3.0, 0.0);
+  CHECK(l.applied_thrust() == 0.0);
+  CHECK_THAT(l.velocity().y(), WithinAbs(vy - kGravity * kDt, 1e-15));
+}
