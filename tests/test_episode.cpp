@@ -242,3 +242,127 @@ TEST_CASE("the RCS sign fixed at a decision is held even when x changes sign dur
   }
   CHECK(crossed);
 }
+
+TEST_CASE("mirroring is for x < 0 strictly: at x = 0 exactly nothing is negated") {
+  // vx = 0, theta = 0 and no thrust keep x at exactly 0 through the initialisation step and the
+  // first interval, while omega turns the lander.
+  Episode ep(Variant::original, Frame::agent);
+  const Observation seen = ep.reset(Pose{0.0, 15.0, 0.0, 0.0, 0.0, 0.3});
+  REQUIRE(ep.lander().position().x() == 0.0);
+  CHECK(seen[0] == 0.0);
+  CHECK(!std::signbit(seen[0]));
+  CHECK(seen[4] == ep.lander().theta());  // not -theta
+  CHECK(seen[4] > 0.0);
+  CHECK(seen[5] == 0.3);
+  ep.hold(Action{0.0, 0.1});
+  ep.tick();
+  CHECK(ep.lander().applied_rcs() == 0.1);  // the RCS command is not negated either
+}
+
+TEST_CASE("the out-of-bounds test is |x| > 100 m: on both sides, and strictly greater") {
+  SECTION("exactly 100 m is not out of bounds") {
+    for (double x : {100.0, -100.0}) {
+      Episode ep(Variant::original, Frame::world);
+      ep.reset(Pose{x, 50.0, 0.0, 0.0, 0.0, 0.0});  // vx = 0, theta = 0: x stays exactly at +-100
+      const StepResult r = ep.step(Action{kGravity, 0.0});
+      REQUIRE(r.info.x == x);
+      CHECK(!r.done());
+      CHECK(!ep.lander().crashed());
+    }
+  }
+  SECTION("beyond -100 m is a crash, charged |x| / W") {
+    Episode ep(Variant::original, Frame::world);
+    ep.reset(Pose{-99.0, 30.0, -5.0, 0.0, 0.0, 0.0});
+    const StepResult r = ep.step(Action{kGravity, 0.0});
+    REQUIRE(r.terminated);
+    CHECK(r.info.crashed);
+    CHECK(r.info.x < -100.0);
+    CHECK_THAT(r.reward, WithinAbs(-0.01 * kGravity / kThrustMax + r.info.x / kWidth, 1e-12));
+  }
+}
+
+TEST_CASE("landed needs the speed |v| < 0.1, horizontal included: a sliding lander has not landed") {
+  // On the ground, both feet in contact, sliding sideways at 1.5 m/s: kinetic friction (0.9 g) slows
+  // it, but after 0.5 s it still slides at well over 0.1 m/s while |vy| is tiny.
+  for (Variant v : {Variant::original, Variant::strict}) {
+    Episode ep(v, Frame::world);
+    ep.reset(Pose{0.0, 0.0, 1.5, 0.0, 0.0, 0.0});
+    const StepResult r = ep.step(Action{0.0, 0.0});
+    REQUIRE(ep.lander().feet_in_contact());
+    REQUIRE(std::abs(ep.lander().velocity().y()) < kLandedSpeed);
+    REQUIRE(ep.lander().velocity().x() > 0.2);
+    CHECK(!r.terminated);
+    CHECK(!r.info.landed);
+    // It stops within the next two intervals and then lands.
+    StepResult r2 = ep.step(Action{0.0, 0.0});
+    if (!r2.done()) r2 = ep.step(Action{0.0, 0.0});
+    CHECK(r2.info.landed);
+  }
+}
+
+TEST_CASE("a landing left of the target is charged |x| / W too") {
+  for (Variant v : {Variant::original, Variant::strict}) {
+    Episode ep(v, Frame::world);
+    ep.reset(Pose{-2.0 * kWidth, 0.0, 0, 0, 0.0, 0});
+    const StepResult r = ep.step(Action{0.0, 0.0});
+    REQUIRE(r.info.landed);
+    REQUIRE(r.info.x < 0.0);
+    const double impact = v == Variant::strict ? std::log10(1.0 + r.info.impact) : 0.0;
+    CHECK_THAT(r.reward, WithinAbs(1.0 - std::abs(r.info.x) / kWidth - impact, 1e-12));
+    CHECK(r.reward < -0.9);
+  }
+}
+
+TEST_CASE("the impact penalty: the initialisation step counts toward decision 1, and breakage resets at each decision") {
+  // A 1.5 m/s touchdown in the initialisation step, sliding at 3 m/s so it has not landed at
+  // decision 1 (the impact's friction and then kinetic friction slow it); decision 2 only sees the
+  // small impulses of sliding on.
+  Episode ep(Variant::strict, Frame::world);
+  ep.reset(Pose{0.0, 0.0, 3.0, -1.5, 0.0, 0.0});
+  const double at_initialisation = ep.lander().breakage();
+  REQUIRE(at_initialisation > 0.5);
+  const StepResult r1 = ep.step(Action{0.0, 0.0});
+  REQUIRE(!r1.done());
+  CHECK(r1.info.impact == at_initialisation);  // the peak was the initialisation step's
+  CHECK_THAT(r1.reward, WithinAbs(-std::log10(1.0 + r1.info.impact), 1e-12));
+  CHECK(ep.lander().breakage() == 0.0);  // reset after being charged
+  const StepResult r2 = ep.step(Action{0.0, 0.0});
+  CHECK(r2.info.impact < 0.1);
+}
+
+TEST_CASE("original: breakage is not reset on the landing decision") {
+  Episode ep(Variant::original, Frame::world);
+  ep.reset(Pose{3.0, 0.0, 0.0, -2.0, 0.0, 0.0});
+  const StepResult r = ep.step(Action{0.0, 0.0});
+  REQUIRE(r.info.landed);
+  CHECK(r.info.impact > 0.5);
+  CHECK(ep.lander().breakage() == r.info.impact);  // not charged, not reset
+  Episode strict(Variant::strict, Frame::world);
+  strict.reset(Pose{3.0, 0.0, 0.0, -2.0, 0.0, 0.0});
+  REQUIRE(strict.step(Action{0.0, 0.0}).info.landed);
+  CHECK(strict.lander().breakage() == 0.0);  // charged, then reset
+}
+
+TEST_CASE("a reused episode starts afresh: no crash, impact or hold carries over") {
+  Episode ep(Variant::original, Frame::world);
+  ep.reset(Pose{0.0, 0.0, 0.0, -2.0, 0.0, 0.0});  // an original-variant landing keeps its breakage
+  REQUIRE(ep.step(Action{0.0, 0.0}).info.landed);
+  REQUIRE(ep.lander().breakage() > 0.5);
+  ep.reset(Pose{0.0, 50.0, 0.0, 0.0, 0.0, 0.0});
+  const StepResult r = ep.step(Action{1.0, 0.0});
+  CHECK(!r.done());
+  CHECK(r.info.impact == 0.0);
+  CHECK_THAT(r.reward, WithinAbs(-0.01 * 1.0 / kThrustMax, 1e-15));
+  // The hold is cleared at each decision: a tick without hold() runs with no command.
+  ep.tick();
+  CHECK(ep.lander().applied_thrust() == 0.0);
+  CHECK(ep.lander().applied_rcs() == 0.0);
+  // A crash that then settles (an original-variant landing) leaves the latch set; reset clears it.
+  Episode hard(Variant::original, Frame::world);
+  hard.reset(Pose{2.0, 0.0, 0.0, -3.2, 0.0, 0.0});
+  REQUIRE(hard.step(Action{0.0, 0.0}).info.landed);
+  REQUIRE(hard.lander().crashed());
+  hard.reset(Pose{0.0, 50.0, 0.0, 0.0, 0.0, 0.0});
+  CHECK(!hard.lander().crashed());
+  CHECK(!hard.step(Action{1.0, 0.0}).done());
+}
