@@ -323,3 +323,77 @@ TEST_CASE("ring buffer: newest first, the oldest drops when full") {
   CHECK(one.size() == 1);
   CHECK(one[0] == 2);
 }
+
+TEST_CASE("saturated states' tiles match a hand computation: the clamp bounds lie strictly inside, lo exactly 0") {
+  // 1-subset families only (features 0..23): tiling k of variable v has raw index
+  // block_v + k T_v + tile, block = 0, 14, 24, 60, 96, 128 (the tile counts of the earlier tilings).
+  const learn::TileCoder coder(fw::kPaperConfig);
+  const int T[] = {7, 5, 9, 9, 4, 7};
+  const std::uint64_t block[] = {0, 14, 24, 60, 96, 128};
+  auto check_one_variable_tiles = [&](const fw::Observation& o, const std::vector<std::vector<int>>& tile) {
+    const auto idx = encode(coder, o);
+    std::size_t feature = 0;
+    for (int v = 0; v < 6; ++v) {
+      for (std::size_t k = 0; k < tile[static_cast<std::size_t>(v)].size(); ++k, ++feature) {
+        const std::uint64_t raw = block[v] + k * static_cast<std::uint64_t>(T[v]) + static_cast<std::uint64_t>(tile[static_cast<std::size_t>(v)][k]);
+        INFO("variable " << v << " tiling " << k);
+        CHECK(idx[feature] == (raw * 2654435761ULL) % (1ULL << 20));
+      }
+    }
+    CHECK(feature == 24);
+  };
+  // Far above every bound: c = hi = w * base - 1e-8, so q is just below base (x: 5.999999998) and
+  // every tiling sits on the last in-range tile (clamping at exactly w * base would put tiling 0 on
+  // tile `base`, used by no in-range state). theta = 0.4 is never clamped: q = 0.2546.
+  check_one_variable_tiles({1e3, 1e3, 100.0, 100.0, 0.4, 5.0},
+                           {{5, 5}, {3, 3}, {3, 3, 3, 3}, {3, 3, 3, 3}, {0, 0, 0, 3, 3, 3, 3, 3}, {2, 2, 2, 2}});
+  // Far below: x and y clamp to exactly 0 (q = 0: tiling 0 on tile 0, the others on -1 mod T);
+  // vx, vy, omega to -(w * base - 1e-8): q just above -base, so tiling 0 on -base and the rest on
+  // -base - 1, mod T. theta = -0.4: q = -0.2546, m = -1, j = 5.
+  check_one_variable_tiles({-1e3, -1e3, -100.0, -100.0, -0.4, -5.0},
+                           {{0, 6}, {0, 4}, {5, 4, 4, 4}, {5, 4, 4, 4}, {3, 3, 3, 3, 3, 3, 2, 2}, {4, 3, 3, 3}});
+}
+
+TEST_CASE("the table is hashed only when it is smaller than the raw count: equal sizes stay unhashed") {
+  // One offset per variable and 16 + 16 + 8 + 8 + 8 + 8 = 64 = 2^6 raw features.
+  fw::TileCoderConfig c = fw::kPaperConfig;
+  const std::int32_t tiles[] = {16, 16, 8, 8, 8, 8};
+  for (int v = 0; v < 6; ++v) {
+    c.variables[static_cast<std::size_t>(v)].tiles = tiles[v];
+    c.variables[static_cast<std::size_t>(v)].offsets = 1;
+  }
+  c.subset_sizes = fw::subset_bits({1});
+  c.hash_bits = 6;
+  const learn::TileCoder equal(c);
+  REQUIRE(equal.layout().raw_total == 64);
+  CHECK(!equal.layout().hashed);
+  CHECK(equal.layout().table_size == 64);
+  // Unhashed: the indices are the raw ones, block + tile.
+  const auto idx = encode(equal, {12.3, 7.1, -1.3, 0.7, 0.4, -0.2});
+  const std::vector<std::uint32_t> expected = {0 + 2, 16 + 1, 32 + (-1 + 8), 40 + 0, 48 + 0, 56 + (-1 + 8)};
+  CHECK(idx == expected);
+  c.hash_bits = 5;  // one bit fewer: hashed into 32 rows
+  const learn::TileCoder smaller(c);
+  CHECK(smaller.layout().hashed);
+  CHECK(smaller.layout().table_size == 32);
+  const auto hashed = encode(smaller, {12.3, 7.1, -1.3, 0.7, 0.4, -0.2});
+  for (std::size_t i = 0; i < 6; ++i) CHECK(hashed[i] == (expected[i] * 2654435761ULL) % 32);
+}
+
+TEST_CASE("a wrapping variable exactly 2^30 tile widths from 0 is still reduced; one ulp beyond is out of range") {
+  const learn::TileCoder coder(fw::kPaperConfig);
+  const double w = fw::kPaperConfig.variables[fw::kTheta].width;
+  fw::Observation o{12.0, 10.0, 0.5, -0.5, 0x1.0p30 * w, 0.05};  // q = 2^30 exactly: tile 2^30 mod 4 = 0
+  fw::Observation zero = o;
+  zero[fw::kTheta] = 0.0;
+  std::uint8_t status = 0xFF;
+  const auto at = encode(coder, o, &status);
+  CHECK(status == fw::kEncodeOk);
+  CHECK(at == encode(coder, zero));
+  o[fw::kTheta] = std::nextafter(o[fw::kTheta], INFINITY);
+  encode(coder, o, &status);
+  CHECK(status == fw::kEncodeOutOfRange);
+  o[fw::kTheta] = -0x1.0p30 * w;
+  encode(coder, o, &status);
+  CHECK(status == fw::kEncodeOk);
+}
