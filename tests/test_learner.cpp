@@ -854,3 +854,57 @@ TEST_CASE("imitation fits the baseline's commands into the tile coder: the error
   bad.rounds = 0;
   CHECK_THROWS_WITH(validate(bad), Catch::Contains("--rounds"));
 }
+
+TEST_CASE("mu is clamped to [a_min - 3 sigma, a_max + 3 sigma], sigma(s) unchanged, for both actors") {
+  for (const ActorBounds& b : {thrust_bounds(), rcs_bounds()}) {
+    for (double s : {-3.0, 0.0, 2.5}) {
+      const double sigma = b.sigma(s);
+      CHECK(actor_state(b, 1e3, s).mu == b.a_max + 3.0 * sigma);
+      CHECK(actor_state(b, -1e3, s).mu == b.a_min - 3.0 * sigma);
+      for (double inside : {b.a_max + 2.9 * sigma, b.a_min - 2.9 * sigma, 0.5 * (b.a_min + b.a_max)}) {
+        CHECK(actor_state(b, inside, s).mu == inside);
+      }
+      CHECK(actor_state(b, 1e3, s).sigma == sigma);
+      // Not differentiated: at the clamped mu the formulas still give a nonzero mu gradient.
+      CHECK(actor_gradient(b, actor_state(b, 1e3, s), b.a_max, true).dlog_dmu != 0.0);
+    }
+  }
+}
+
+TEST_CASE("a truncated normal with no mass on the range gets g_mu = g_sigma = 0, so Var = sigma^2") {
+  // mu 10^5 sigmas above the range: Z = Phi(beta) - Phi(alpha) is 0 and both quotients 0/0.
+  const fw::TruncatedNormal<LibmMath> tn(1e3, 0.01, 0.0, 1.0, true);
+  CHECK(tn.g_sigma == 0.0);
+  CHECK(tn.g_mu == 0.0);
+  CHECK(tn.variance() == 0.01 * 0.01);
+  const fw::TruncatedNormal<LibmMath> below(-1e3, 0.01, 0.0, 1.0, true);
+  CHECK(below.g_sigma == 0.0);
+  CHECK(below.g_mu == 0.0);
+}
+
+TEST_CASE("gamma discounts V(s') in the TD error, not only the trace") {
+  // (gamma, lambda) = (1, 0.5) and (0.5, 1) give the same trace decay 0.5 (capacity 5) and the same
+  // first episode (the weights start equal); only delta's gamma V(s') tells them apart.
+  for (int hash_bits : {14, 20}) {  // the queue scheme, and the deferred writes of a large table
+    auto table_after_one_episode = [hash_bits](double gamma, double lambda) {
+      fw::TileCoderConfig c = fw::kPaperConfig;
+      c.hash_bits = hash_bits;
+      c.gamma = gamma;
+      c.lambda = lambda;
+      const TileCoder coder(c);
+      REQUIRE(coder.layout().trace_capacity == 5);
+      const AgentOptions opt;
+      ParameterTable table(coder.layout().table_size, coder.weights().sum, opt);
+      Agent<PlainAccess> agent(coder, table.data(), opt, 21);
+      REQUIRE(agent.scheme() == (hash_bits == 14 ? Agent<PlainAccess>::Scheme::queue : Agent<PlainAccess>::Scheme::deferred));
+      sim::Episode env;
+      const EpisodeRecord rec = agent.run_episode(env);
+      REQUIRE(rec.decisions > 1);  // at least one non-terminal update, where V(s') counts
+      return std::vector<ParamRow>(table.data(), table.data() + table.size());
+    };
+    const auto a = table_after_one_episode(1.0, 0.5);
+    const auto b = table_after_one_episode(0.5, 1.0);
+    INFO("hash bits " << hash_bits);
+    CHECK(std::memcmp(a.data(), b.data(), a.size() * sizeof(ParamRow)) != 0);
+  }
+}
