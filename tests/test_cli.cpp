@@ -51,6 +51,14 @@ nlohmann::json last_json(const Ran& r) {
   return nlohmann::json::parse(out.substr(out.rfind('\n') == std::string::npos ? 0 : out.rfind('\n') + 1));
 }
 
+// Every stdout line as JSON, for commands that print one line per item and then a summary.
+std::vector<nlohmann::json> json_lines(const Ran& r) {
+  std::vector<nlohmann::json> lines;
+  std::istringstream in(r.out);
+  for (std::string line; std::getline(in, line);) lines.push_back(nlohmann::json::parse(line));
+  return lines;
+}
+
 std::set<std::string> keys(const nlohmann::json& j) {
   std::set<std::string> k;
   for (const auto& item : j.items()) k.insert(item.key());
@@ -138,9 +146,7 @@ TEST_CASE("lander rescue: a line per failed episode, then the summary with the l
   const Ran r = run_lander("rescue --samples 200 --grid-depth 1", dir);
   INFO(r.err);
   REQUIRE(r.status == 0);
-  std::vector<nlohmann::json> lines;
-  std::istringstream in(r.out);
-  for (std::string line; std::getline(in, line);) lines.push_back(nlohmann::json::parse(line));
+  const std::vector<nlohmann::json> lines = json_lines(r);
   REQUIRE(lines.size() == 2);
   const std::set<std::string> failure = {"episode", "outcome", "x", "y", "theta", "rescued", "sequences", "rescue_return"};
   CHECK(keys(lines[0]) == failure);
@@ -167,7 +173,7 @@ TEST_CASE("lander rescue: a line per failed episode, then the summary with the l
   CHECK(ps["controller"] == (kGolden / "policy_h15.llpb").string());
   CHECK(ps["failures"] == 1);
   CHECK(ps["unsaved"] == 1);
-  CHECK(nlohmann::json::parse(p.out.substr(0, p.out.find('\n')))["episode"] == 84);
+  CHECK(json_lines(p).front()["episode"] == 84);
 
   require_one_line_error(run_lander("rescue --grid-levels 1", dir), "--grid-levels");
   require_one_line_error(run_lander("rescue --policy " + q(dir.path / "missing.llpb"), dir), "missing.llpb");
@@ -179,9 +185,7 @@ TEST_CASE("lander imitate writes a valid blob that fly flies, with a line per ro
   const Ran r = run_lander("imitate --out " + blob + " --rounds 2 --episodes 20 --dtype i16", dir);
   INFO(r.err);
   REQUIRE(r.status == 0);
-  std::vector<nlohmann::json> lines;
-  std::istringstream in(r.out);
-  for (std::string line; std::getline(in, line);) lines.push_back(nlohmann::json::parse(line));
+  const std::vector<nlohmann::json> lines = json_lines(r);
   REQUIRE(lines.size() == 3);
   const std::set<std::string> round = {"round", "beta", "landing_rate", "mean_return", "rms_thrust", "rms_rcs"};
   CHECK(keys(lines[0]) == round);
