@@ -251,7 +251,9 @@ int main(int argc, char** argv) {
   lander::learn::StopSignals::install_early();
   CLI::App app{"lander: learn to land the Apollo lunar module, and fly the learned policy as firmware"};
   app.require_subcommand(1, 1);
-  app.set_version_flag("--version", std::string(LANDER_VERSION) + " (" + lander::learn::build_description() + ")");
+  // A callback: the description's math-library digest (about 50,000 libm calls) is computed only
+  // when --version asks for it, not at every start.
+  app.set_version_flag("--version", [] { return std::string(LANDER_VERSION) + " (" + lander::learn::build_description() + ")"; });
   register_drop(app);
   register_sim(app);
   register_tiles(app);
