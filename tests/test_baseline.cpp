@@ -326,6 +326,10 @@ TEST_CASE("the rescue search lands a savable episode, and finds nothing for a la
   CHECK_FALSE(lost.landed);
   CHECK(lost.sequences == 81 + 2000);
   CHECK(std::isinf(lost.landing_return));
+  // It reports the pose it started from: the episode's, after initialisation.
+  CHECK(lost.start.x == start.lander().position().x());
+  CHECK(lost.start.y == start.lander().position().y());
+  CHECK(lost.start.theta == start.lander().theta());
 
   // The baseline alone (grid depth 0) is the first sequence: it lands what the baseline lands.
   learn::RescueOptions baseline_only;

@@ -351,14 +351,12 @@ void register_rescue(CLI::App& app) {
         ++landed;
         continue;
       }
-      sim::Episode start(a->search.variant, sim::Frame::world);
-      start.reset(episode_seed);
       const learn::RescueResult r = learn::search_rescue(episode_seed, a->search);
       (r.landed ? rescued : unsaved) += 1;
       sequences += r.sequences;
       learn::JsonLine j;
       j.add("episode", i).add("outcome", sim::to_string(flown.outcome));
-      j.add("x", start.lander().position().x()).add("y", start.lander().position().y()).add("theta", start.lander().theta());
+      j.add("x", r.start.x).add("y", r.start.y).add("theta", r.start.theta);
       j.add("rescued", r.landed).add("sequences", r.sequences).add("rescue_return", r.landing_return);
       std::printf("%s\n", j.str().c_str());
     }

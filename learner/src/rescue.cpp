@@ -89,6 +89,7 @@ RescueResult search_rescue(std::uint64_t episode_seed, const RescueOptions& opti
   RescueSearch s{options, sim::BaselineController(), {}};
   sim::Episode start(options.variant, sim::Frame::world);
   const sim::Observation obs = start.reset(episode_seed);
+  s.result.start = start.lander().pose();
   if (s.grid(start, obs, 0.0, 0)) return s.result;
   fw::Rng rng(fw::derive_seed(options.seed, episode_seed));
   for (std::uint64_t i = 0; i < options.samples; ++i) {

@@ -30,6 +30,7 @@ inline constexpr int kMaxRescueHorizon = 1200;
 inline constexpr std::uint64_t kMaxRescueSamples = 100'000'000;
 
 struct RescueResult {
+  sim::Pose start;               // the world pose the search starts from, after initialisation
   bool landed = false;           // a sequence landed the episode
   std::uint64_t sequences = 0;   // sequences flown (up to and including the one that landed)
   double landing_return = -std::numeric_limits<double>::infinity();  // that flight's return
