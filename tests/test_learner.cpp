@@ -808,22 +808,16 @@ TEST_CASE("imitation fits the baseline's commands into the tile coder: the error
   // On the states of 20 other episodes the baseline flies, the greedy commands of the fitted table
   // are far closer to the baseline's than those of the initial table.
   const TileCoder coder(make_config(o.coder));
-  const std::vector<double> weights = coder.feature_weights();
   const auto rms_error = [&](const ParameterTable& table) {
     const sim::BaselineController baseline;
-    std::vector<std::uint32_t> idx(coder.active());
     double sq = 0.0;
     int n = 0;
     learn::FlightOptions fo;
     fo.episodes = 20;
     fo.seed = 99;
     learn::fly([&](const sim::Observation& w) {
-      const double sign = w[0] < 0.0 ? -1.0 : 1.0;
-      coder.encode({sign * w[0], w[1], sign * w[2], w[3], sign * w[4], sign * w[5]}, idx.data());
-      double mu = 0.0;
-      for (std::size_t j = 0; j < idx.size(); ++j) mu += static_cast<double>(table.data()[idx[j]].p[kThrustMu]) * weights[j];
       const sim::Action b = baseline.step(w);
-      const double e = std::clamp(mu, 0.0, sim::constants::kThrustMax) - b.thrust;
+      const double e = greedy_action(coder, table.data(), w).thrust - b.thrust;
       sq += e * e;
       ++n;
       return b;

@@ -818,21 +818,26 @@ EpisodeRecord Agent<Access>::run_queue(sim::Episode& env) {
 template class Agent<PlainAccess>;
 template class Agent<SharedAccess>;
 
-sim::Action greedy_action(const TileCoder& coder, const ParamRow* table, const sim::Observation& world) {
+MuOutputs mu_outputs(const TileCoder& coder, const ParamRow* table, const sim::Observation& world, std::uint32_t* indices) {
   const bool mirrored = world[fw::kX] < 0.0;
   sim::Observation obs = world;
   if (mirrored) {
     for (int v : {fw::kX, fw::kVx, fw::kTheta, fw::kOmega}) obs[static_cast<std::size_t>(v)] = -obs[static_cast<std::size_t>(v)];
   }
-  std::vector<std::uint32_t> idx(coder.active());
-  coder.encode(obs, idx.data());
-  const auto mu = fw::linear_outputs<2>(coder.layout(), coder.weights(), idx.data(), [table](std::uint32_t h) {
+  coder.encode(obs, indices);
+  const auto mu = fw::linear_outputs<2>(coder.layout(), coder.weights(), indices, [table](std::uint32_t h) {
     return std::array<double, 2>{table[h].p[kThrustMu], table[h].p[kRcsMu]};
   });
+  return {mu[0], mu[1], mirrored ? -1.0 : 1.0};
+}
+
+sim::Action greedy_action(const TileCoder& coder, const ParamRow* table, const sim::Observation& world) {
+  std::vector<std::uint32_t> idx(coder.active());
+  const MuOutputs mu = mu_outputs(coder, table, world, idx.data());
   const ActorBounds t = thrust_bounds(), r = rcs_bounds();
-  const double thrust = std::clamp(mu[0], t.a_min, t.a_max);
-  const double rcs = std::clamp(mu[1], r.a_min, r.a_max);
-  return {thrust, mirrored ? -rcs : rcs};
+  const double thrust = std::clamp(mu.thrust, t.a_min, t.a_max);
+  const double rcs = std::clamp(mu.rcs, r.a_min, r.a_max);
+  return {thrust, mu.sign < 0.0 ? -rcs : rcs};
 }
 
 }  // namespace lander::learn

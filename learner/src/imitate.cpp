@@ -31,11 +31,6 @@ ParameterTable imitate_baseline(const ImitateOptions& options, const std::functi
   const ActorBounds thrust = thrust_bounds(), rcs = rcs_bounds();
   const sim::BaselineController baseline;
   ParamRow* rows = table.data();
-  const auto output = [&](int param) {
-    double sum = 0.0;
-    for (std::size_t j = 0; j < indices.size(); ++j) sum += static_cast<double>(rows[indices[j]].p[param]) * weights[j];
-    return sum;
-  };
 
   for (int round = 0; round < options.rounds; ++round) {
     ImitateRound report;
@@ -45,21 +40,19 @@ ParameterTable imitate_baseline(const ImitateOptions& options, const std::functi
     double sq_thrust = 0.0, sq_rcs = 0.0;
     std::uint64_t decisions = 0;
     const Controller mixture = [&](const sim::Observation& world) {
-      // The agent frame, as the learner and the firmware controller see it (SPEC 2).
-      const double sign = world[fw::kX] < 0.0 ? -1.0 : 1.0;
-      const sim::Observation seen{sign * world[0], world[1], sign * world[2], world[3], sign * world[4], sign * world[5]};
-      coder.encode(seen, indices.data());
-      const double mu_thrust = output(kThrustMu), mu_rcs = output(kRcsMu);
+      // In the agent frame, as the learner and the firmware controller see it (SPEC 2), and summed
+      // as they sum: the greedy commands are the blob's, bit for bit.
+      const MuOutputs mu = mu_outputs(coder, rows, world, indices.data());
       const sim::Action target_world = baseline.step(world);
       const double target_thrust = std::clamp(target_world.thrust, thrust.a_min, thrust.a_max);
-      const double target_rcs = std::clamp(sign * target_world.rcs, rcs.a_min, rcs.a_max);
-      const double greedy_thrust = std::clamp(mu_thrust, thrust.a_min, thrust.a_max);
-      const double greedy_rcs = std::clamp(mu_rcs, rcs.a_min, rcs.a_max);
+      const double target_rcs = std::clamp(mu.sign * target_world.rcs, rcs.a_min, rcs.a_max);
+      const double greedy_thrust = std::clamp(mu.thrust, thrust.a_min, thrust.a_max);
+      const double greedy_rcs = std::clamp(mu.rcs, rcs.a_min, rcs.a_max);
       sq_thrust += (target_thrust - greedy_thrust) * (target_thrust - greedy_thrust);
       sq_rcs += (target_rcs - greedy_rcs) * (target_rcs - greedy_rcs);
       ++decisions;
-      const double step_thrust = options.alpha * (target_thrust - mu_thrust);
-      const double step_rcs = options.alpha * (target_rcs - mu_rcs);
+      const double step_thrust = options.alpha * (target_thrust - mu.thrust);
+      const double step_rcs = options.alpha * (target_rcs - mu.rcs);
       for (std::size_t j = 0; j < indices.size(); ++j) {  // repeated indices accumulate (SPEC 3)
         ParamRow& row = rows[indices[j]];
         row.p[kThrustMu] = static_cast<Weight>(row.p[kThrustMu] + step_thrust * weights[j]);
@@ -68,7 +61,7 @@ ParameterTable imitate_baseline(const ImitateOptions& options, const std::functi
       const bool baseline_flies = mixing.uniform_open() < report.beta;
       const double fly_thrust = baseline_flies ? target_thrust : greedy_thrust;
       const double fly_rcs = baseline_flies ? target_rcs : greedy_rcs;
-      return sim::Action{fly_thrust, sign * fly_rcs};
+      return sim::Action{fly_thrust, mu.sign * fly_rcs};
     };
     FlightOptions flights;
     flights.episodes = options.episodes;

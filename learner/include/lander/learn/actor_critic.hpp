@@ -532,8 +532,17 @@ class Agent {
 extern template class Agent<PlainAccess>;
 extern template class Agent<SharedAccess>;
 
-// The learned policy's greedy action at a world observation: mirror, encode, clamp(mu) to the
-// action bounds, un-mirror RCS. The frozen controller must reproduce this bit for bit.
+// The two mu outputs at a world observation as the greedy policy reads them: the observation
+// mirrored to x >= 0 when x < 0 (SPEC 2; sign is then -1, the factor that un-mirrors RCS), encoded
+// into `indices` (coder.active() entries), the outputs summed in the project's one order
+// (fw::linear_outputs). Not clamped.
+struct MuOutputs {
+  double thrust, rcs, sign;
+};
+MuOutputs mu_outputs(const TileCoder& coder, const ParamRow* table, const sim::Observation& world, std::uint32_t* indices);
+
+// The learned policy's greedy action at a world observation: mu_outputs, clamp(mu) to the action
+// bounds, un-mirror RCS. The frozen controller must reproduce this bit for bit.
 sim::Action greedy_action(const TileCoder& coder, const ParamRow* table, const sim::Observation& world);
 
 }  // namespace lander::learn
