@@ -750,11 +750,11 @@ RunResult train_to_directory(const TrainOptions& options, const fs::path& dir, R
   // A run continued by another build is a run of both: config.json keeps the earlier ones.
   std::vector<BuildId> earlier_builds;
   if (resume) earlier_builds = run_builds(dir);
-  if (!earlier_builds.empty() && earlier_builds.back() == this_build()) {
+  const BuildId now = this_build();
+  if (!earlier_builds.empty() && earlier_builds.back() == now) {
     earlier_builds.pop_back();  // the build written as "build" below
   } else if (!earlier_builds.empty()) {
     const BuildId& last = earlier_builds.back();
-    const BuildId now = this_build();
     if (last.commit == now.commit && last.compiler == now.compiler && !last.libm.empty()) {
       // The same binary on another machine: its libm returns other bits (another CPU dispatch).
       std::fprintf(stderr,
