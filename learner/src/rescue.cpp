@@ -31,10 +31,12 @@ struct RescueSearch {
     result.landing_return = ret;
     return true;
   }
-  static sim::Action grid_action(int index, int levels) {
-    const double t = static_cast<double>(index / levels) / (levels - 1);
-    const double r = static_cast<double>(index % levels) / (levels - 1);
+  // The command at shares t, r in [0, 1] of the thrust and RCS ranges.
+  static sim::Action command_at(double t, double r) {
     return {t * sim::constants::kThrustMax, (2.0 * r - 1.0) * sim::constants::kRcsMax};
+  }
+  static sim::Action grid_action(int index, int levels) {
+    return command_at(static_cast<double>(index / levels) / (levels - 1), static_cast<double>(index % levels) / (levels - 1));
   }
   // Depth-first over the grid, each prefix flown once (the episode is copied at every branch).
   bool grid(const sim::Episode& ep, const sim::Observation& obs, double ret, int depth) {
@@ -61,7 +63,7 @@ struct RescueSearch {
         u = u < 0.5 ? 0.0 : 1.0;
         v = v < 0.5 ? 0.0 : 1.0;
       }
-      const sim::StepResult r = ep.step({u * sim::constants::kThrustMax, (2.0 * v - 1.0) * sim::constants::kRcsMax});
+      const sim::StepResult r = ep.step(command_at(u, v));
       ret += r.reward;
       obs = r.observation;
     }
