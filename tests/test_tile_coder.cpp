@@ -324,6 +324,22 @@ TEST_CASE("ring buffer: newest first, the oldest drops when full") {
   CHECK(one[0] == 2);
 }
 
+TEST_CASE("ring buffer: an index outside the entries reads the newest one, never past the storage") {
+  fw::RingBuffer<int, 4> q;
+  CHECK(&q[0] == &q[3]);  // empty: every index maps to the head slot
+  for (int i = 0; i < 6; ++i) q.push(i);  // full, head wrapped: entries 5, 4, 3, 2
+  for (std::uint32_t k : {4u, 5u, 7u, 100u, 0xFFFFFFFFu}) {
+    CHECK(&q[k] == &q[0]);
+    CHECK(q[k] == 5);
+  }
+  fw::RingIndex index(4);
+  index.commit_push();
+  index.commit_push();  // two entries, head at slot 2
+  CHECK(index.slot(1) == 1);
+  for (std::uint32_t k : {2u, 3u, 4u, 0x80000000u}) CHECK(index.slot(k) == index.slot(0));
+  for (std::uint32_t k = 0; k < 64; ++k) CHECK(index.slot(k) < index.capacity());
+}
+
 TEST_CASE("saturated states' tiles match a hand computation: the clamp bounds lie strictly inside, lo exactly 0") {
   // 1-subset families only (features 0..23): tiling k of variable v has raw index
   // block_v + k T_v + tile, block = 0, 14, 24, 60, 96, 128 (the tile counts of the earlier tilings).

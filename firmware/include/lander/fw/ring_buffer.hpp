@@ -17,8 +17,10 @@ class RingIndex {
   constexpr bool full() const { return size_ == capacity_; }
   constexpr void clear() { size_ = 0; }
 
-  // Slot of the k-th newest entry, k < size().
+  // Slot of the k-th newest entry, k < size(). A k outside that (a caller's bug) gives the newest
+  // entry's slot: every result indexes the storage, whatever k.
   constexpr std::uint32_t slot(std::uint32_t k) const {
+    k = k < size_ ? k : 0;
     return head_ >= k ? head_ - k : head_ + capacity_ - k;
   }
   // Slot the next push writes: the oldest entry's slot when full (it drops out).
@@ -61,7 +63,7 @@ class RingBuffer {
   constexpr T& next() { return items_[index_.next_slot()]; }
   constexpr void commit_push() { index_.commit_push(); }
 
-  // k = 0 is the newest entry; k < size().
+  // k = 0 is the newest entry; k < size() (any other k reads the newest entry, never past the storage).
   constexpr T& operator[](std::uint32_t k) { return items_[index_.slot(k)]; }
   constexpr const T& operator[](std::uint32_t k) const { return items_[index_.slot(k)]; }
 
