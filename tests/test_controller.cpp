@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <type_traits>
 #include <vector>
 
 #include "lander/fw/controller.hpp"
@@ -431,6 +432,23 @@ TEST_CASE("a non-finite fallback given to the controller is replaced, loaded or 
   CHECK(fault.status == fw::kControlNonFinite);
   CHECK(fault.thrust == fw::kInitialFallback.thrust);
   CHECK(fault.rcs == fw::kInitialFallback.rcs);
+}
+
+TEST_CASE("a controller's workspace is sized by its type; controllers cannot be copied") {
+  using Small = fw::Controller<SmallConfig>;
+  static_assert(sizeof(Small::Workspace) == sizeof(std::uint32_t) * Small::kActive);
+  static_assert(sizeof(fw::AdoptingController::Workspace) == sizeof(std::uint32_t) * fw::kMaxAdoptedActive);
+  // A raw pointer, or another configuration's workspace, does not make a controller.
+  static_assert(!std::is_constructible_v<Small, std::uint32_t*>);
+  static_assert(!std::is_constructible_v<Small, fw::Controller<fw::PaperConfig>::Workspace&>);
+  static_assert(!std::is_constructible_v<fw::AdoptingController, Small::Workspace&>);
+  static_assert(std::is_constructible_v<Small, Small::Workspace&>);
+  // A copy would share its original's workspace.
+  static_assert(!std::is_copy_constructible_v<Small> && !std::is_copy_assignable_v<Small>);
+  static_assert(!std::is_copy_constructible_v<fw::AdoptingController>);
+  static Small::Workspace ws;
+  Small ctrl(ws);
+  CHECK(ctrl.step({3, 4, 0.5, -1, 0.1, 0}).status == fw::kControlNotLoaded);
 }
 
 TEST_CASE("uniform_open never returns 0 or 1, at the generator's two extreme outputs") {

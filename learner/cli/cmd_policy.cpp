@@ -36,8 +36,8 @@ std::string hex64(std::uint64_t v) {
 // A blob file loaded into a controller that adopts the blob's own configuration.
 struct LoadedPolicy {
   std::vector<std::uint8_t> bytes;
-  std::vector<std::uint32_t> indices = std::vector<std::uint32_t>(fw::kMaxAdoptedActive);
-  fw::AdoptingController controller{indices.data()};
+  std::unique_ptr<fw::AdoptingController::Workspace> workspace = std::make_unique<fw::AdoptingController::Workspace>();
+  fw::AdoptingController controller{*workspace};
 
   explicit LoadedPolicy(const std::string& path, bool stochastic = false, std::uint64_t seed = 0)
       : bytes(read_policy_file(path)) {

@@ -63,7 +63,7 @@ void check_view(const fw::PolicyView& v, const std::uint8_t* data, std::size_t s
   }
 }
 
-std::uint32_t g_indices[fw::kMaxAdoptedActive];  // the adopting controller's workspace
+fw::AdoptingController::Workspace g_workspace;  // the adopting controller's
 
 template <class Ctrl>
 void fly(Ctrl& ctrl, const std::uint8_t* data, std::size_t size, const std::uint32_t* indices, bool sampled) {
@@ -83,7 +83,7 @@ void try_blob(const std::uint8_t* data, std::size_t size) {
   FUZZ_CHECK(e <= fw::BlobError::scale_out_of_range);  // not_loaded is the controller's alone
   if (e != fw::BlobError::ok) return;
   check_view(view, data, size);
-  fw::AdoptingController adopting(g_indices);
+  fw::AdoptingController adopting(g_workspace);
   const fw::BlobError adopted = adopting.load(data, size);
   // The adopting controller flies every configuration it has room for; mu tables of two types
   // are refused, as is more than kMaxAdoptedActive features.
@@ -91,7 +91,7 @@ void try_blob(const std::uint8_t* data, std::size_t size) {
     FUZZ_CHECK(adopted == fw::BlobError::config_mismatch || adopted == fw::BlobError::bad_table);
     return;
   }
-  fly(adopting, data, size, g_indices, true);
+  fly(adopting, data, size, g_workspace.indices, true);
   // The firmware controller of the seeds' configuration (its compile-time layout).
   if (fw::same_config(view.config, fuzz::SmallConfig::value)) {
     static fw::Controller<fuzz::SmallConfig>::Workspace ws;

@@ -80,11 +80,18 @@ class BasicController {
   static constexpr std::uint32_t kCapacity = LayoutSource::kCapacity;
   enum class Mode : std::uint8_t { greedy, stochastic };
 
-  // `indices` is memory the controller works in (kCapacity entries), given by the caller: static
-  // storage on a target.
+  // The memory the controller works in, given by the caller (static storage on a target). Its type
+  // carries the capacity, so a buffer too short for the layout does not compile.
+  struct Workspace {
+    std::uint32_t indices[kCapacity];
+  };
+
   // A non-finite fallback is replaced by kInitialFallback: no path may return a non-finite command.
-  explicit BasicController(std::uint32_t* indices, Command fallback = kInitialFallback)
-      : indices_(indices), fallback_(finite_or_initial(fallback)), last_(fallback_) {}
+  explicit BasicController(Workspace& workspace, Command fallback = kInitialFallback)
+      : indices_(workspace.indices), fallback_(finite_or_initial(fallback)), last_(fallback_) {}
+  // A copy would share the workspace and the blob binding with its original: not allowed.
+  BasicController(const BasicController&) = delete;
+  BasicController& operator=(const BasicController&) = delete;
 
   // Validates the blob and binds to it (the bytes must outlive the controller). Stochastic mode needs
   // the sigma tables. On error the controller stays unloaded and step() returns the fallback.
@@ -221,13 +228,12 @@ class Controller : public BasicController<StaticLayout<Config>> {
   static constexpr const Layout& kLayout = StaticLayout<Config>::kLayout;
   static constexpr std::uint64_t kFingerprint = StaticLayout<Config>::kFingerprint;
   static constexpr std::uint32_t kActive = kLayout.active;
-  struct Workspace {
-    std::uint32_t indices[kActive];
-  };
-  explicit Controller(Workspace& workspace, Command fallback = kInitialFallback) : Base(workspace.indices, fallback) {}
+  using Workspace = typename Base::Workspace;  // kActive indices
+  using Base::Base;
 };
 
-// Host tools: flies a blob of any configuration (the caller provides kMaxAdoptedActive indices).
+// Host tools: flies a blob of any configuration (its Workspace holds kMaxAdoptedActive indices,
+// 40,500 bytes).
 using AdoptingController = BasicController<AdoptedLayout>;
 
 // The 2 Hz / 20 Hz schedule: called on every 20 Hz tick, it runs the controller on every Divider-th

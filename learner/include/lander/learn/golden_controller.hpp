@@ -2,6 +2,7 @@
 // controller under its own flags (-O0 and -O2 must agree bit for bit). `lander golden controller`
 // prints it for tests/golden/policy_h15.llpb.
 #pragma once
+#include <memory>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -16,8 +17,8 @@ namespace lander::learn {
 // std::invalid_argument "not a valid policy: REASON" for a blob the controller refuses (a text in
 // place of the golden lines would be written into the golden file as if it were one).
 inline std::string golden_controller(const std::vector<std::uint8_t>& blob) {
-  std::vector<std::uint32_t> indices(fw::kMaxAdoptedActive);
-  fw::AdoptingController ctrl(indices.data());
+  const auto workspace = std::make_unique<fw::AdoptingController::Workspace>();
+  fw::AdoptingController ctrl(*workspace);
   const fw::BlobError e = ctrl.load(blob.data(), blob.size());
   if (e != fw::BlobError::ok) throw std::invalid_argument(std::string("not a valid policy: ") + fw::to_string(e));
   std::string text = "# lander golden controller: episode decisions outcome | FNV-1a of every command's bits\n";
