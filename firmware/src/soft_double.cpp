@@ -66,7 +66,8 @@ LANDER_HELPER u32 lander_soft_double_flags(u64 a, u64 b) noexcept {
   return o - ((o >> 1) & o & 1);
 }
 // They preserve every core register but ip and lr (RTABI): the operands stay in r0-r3 for the
-// caller. The helper above uses no floating-point register (integer code only).
+// caller. The helper above uses no floating-point register (integer code only, without calls:
+// the target test target_soft_double_flags_integer_only checks the linked function).
 asm(R"(
   .syntax unified
   .thumb

@@ -114,6 +114,20 @@ target_include_directories(target_arith PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/gene
 # Every soft-float helper of lander_fw (src/soft_double.cpp) takes one instruction count whatever
 # its operands: one JSON line of the counts.
 lander_target_test(target_soft_double_timing LIBGCC_DOUBLE pil/soft_double_timing.cpp)
+# The flag-setting comparisons' assembly saves only core registers around lander_soft_double_flags:
+# the linked function must be integer code without calls (this image links it).
+add_test(NAME target_soft_double_flags_integer_only COMMAND ${CMAKE_COMMAND} -DOBJDUMP=${CMAKE_OBJDUMP}
+  -DELF=$<TARGET_FILE:target_soft_double_timing> -DFUNCTION=lander_soft_double_flags
+  -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/check_integer_only.cmake)
+# And that check must fail on what it is there to find (cmake/testdata/disassembly_DATA.txt).
+foreach(data vfp call)
+  add_test(NAME target_integer_only_check_finds_${data} COMMAND ${CMAKE_COMMAND}
+    -DOBJDUMP=${CMAKE_CURRENT_SOURCE_DIR}/cmake/testdata/fake_objdump.sh
+    -DELF=${CMAKE_CURRENT_SOURCE_DIR}/cmake/testdata/disassembly_${data}.txt -DFUNCTION=lander_soft_double_flags
+    -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/check_integer_only.cmake)
+endforeach()
+set_tests_properties(target_integer_only_check_finds_vfp PROPERTIES PASS_REGULAR_EXPRESSION "\n +vmov r0, s0\n")
+set_tests_properties(target_integer_only_check_finds_call PROPERTIES PASS_REGULAR_EXPRESSION "\n +bl 30c0 <memcpy>\n")
 
 # Instruction count and stack of one encode call (paper configuration): one JSON line.
 lander_target_test(target_encode_timing pil/encode_timing.cpp ${LANDER_GOLDEN_HEADER})

@@ -1,0 +1,45 @@
+# Fails unless FUNCTION in ELF is integer code only: no floating-point or SIMD instruction (a
+# mnemonic starting with v) and no call or branch out of it, whose callee this check would not see.
+# The flag-returning comparison helpers of src/soft_double.cpp call lander_soft_double_flags from
+# assembly that saves only core registers, so the function must leave every FPU register as it was.
+#   cmake -DOBJDUMP=arm-none-eabi-objdump -DELF=image.elf -DFUNCTION=name -P check_integer_only.cmake
+if(NOT OBJDUMP OR NOT ELF OR NOT FUNCTION)
+  message(FATAL_ERROR "usage: cmake -DOBJDUMP=objdump -DELF=image.elf -DFUNCTION=name -P check_integer_only.cmake")
+endif()
+execute_process(COMMAND "${OBJDUMP}" -d "--disassemble=${FUNCTION}" "${ELF}" OUTPUT_VARIABLE out RESULT_VARIABLE rc)
+if(NOT rc EQUAL 0)
+  message(FATAL_ERROR "${OBJDUMP} failed on ${ELF}")
+endif()
+string(REPLACE "\n" ";" lines "${out}")
+set(count 0)
+set(bad "")
+foreach(line IN LISTS lines)
+  # "    30b8:	b530      	push	{r4, r5, lr}": address, encoding, mnemonic, operands (tabs).
+  if(NOT line MATCHES "^ +[0-9a-f]+:\t[0-9a-f ]+\t([^\t]+)\t?(.*)$")
+    continue()
+  endif()
+  set(mnemonic "${CMAKE_MATCH_1}")
+  set(operands "${CMAKE_MATCH_2}")
+  string(STRIP "${mnemonic}" mnemonic)
+  if(mnemonic MATCHES "^\\.")  # a literal pool word, not an instruction
+    continue()
+  endif()
+  math(EXPR count "${count} + 1")
+  if(mnemonic MATCHES "^v")
+    list(APPEND bad "${mnemonic} ${operands}")
+  elseif(mnemonic MATCHES "^(bl|blx)(\\.[nw])?$")
+    list(APPEND bad "${mnemonic} ${operands}")
+  elseif(mnemonic MATCHES "^b" AND operands MATCHES "<([^+>]+)" AND NOT CMAKE_MATCH_1 STREQUAL FUNCTION)
+    list(APPEND bad "${mnemonic} ${operands}")
+  endif()
+endforeach()
+if(count EQUAL 0)
+  message(FATAL_ERROR "${ELF}: no instructions of ${FUNCTION} found")
+endif()
+if(bad)
+  # Indented lines: CMake prints them as they are, unwrapped.
+  list(JOIN bad "\n  " found)
+  message(FATAL_ERROR "${FUNCTION} is not integer-only code without calls, in ${ELF}:\n  ${found}")
+endif()
+get_filename_component(name "${ELF}" NAME)
+message("${name}: ${FUNCTION}: ${count} instructions, no FPU instruction, no call")
