@@ -249,7 +249,12 @@ TEST_CASE("each blob error value") {
   fw::Controller<SmallConfig> small(sws);
   CHECK(small.load(good.data(), good.size(), fw::Controller<SmallConfig>::Mode::stochastic) == BlobError::missing_table);
   CHECK(small.load(good.data(), good.size()) == BlobError::ok);
-  for (int e = 0; e <= static_cast<int>(BlobError::not_loaded); ++e) CHECK(std::strlen(fw::to_string(static_cast<BlobError>(e))) > 1);
+  for (int e = 0; e <= static_cast<int>(BlobError::fused_multiply_add); ++e) {
+    CHECK(std::strlen(fw::to_string(static_cast<BlobError>(e))) > 1);
+    CHECK(std::string(fw::to_string(static_cast<BlobError>(e))) != "unknown error");
+  }
+  // This build rounds a * b + c twice (-ffp-contract=off); tests/unsafe_math checks the refusal.
+  CHECK(fw::math::multiply_add_unfused());
 }
 
 TEST_CASE("the controller refuses weight tables of mixed element types, which the reader accepts") {

@@ -22,6 +22,8 @@ const char* to_string(BlobError e) {
     case BlobError::non_finite_weight: return "non-finite weight";
     case BlobError::scale_out_of_range: return "table scale out of range";
     case BlobError::not_loaded: return "no policy loaded";
+    case BlobError::fused_multiply_add:
+      return "the controller was compiled with fused multiply-adds: build it with -ffp-contract=off";
   }
   return "unknown error";
 }

@@ -129,6 +129,16 @@ endforeach()
 set_tests_properties(target_integer_only_check_finds_vfp PROPERTIES PASS_REGULAR_EXPRESSION "\n +vmov r0, s0\n")
 set_tests_properties(target_integer_only_check_finds_call PROPERTIES PASS_REGULAR_EXPRESSION "\n +bl 30c0 <memcpy>\n")
 
+# The controller's contraction check, compiled with -ffp-contract=fast (after the toolchain's off):
+# the M7 fuses double multiply-adds, the M4F (software doubles) cannot.
+lander_target_test(target_contraction_probe pil/contraction_probe.cpp)
+set_source_files_properties(pil/contraction_probe.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=fast)
+if(LANDER_TARGET_CPU STREQUAL "cortex-m7")
+  target_compile_definitions(target_contraction_probe PRIVATE LANDER_EXPECT_UNFUSED=0)
+else()
+  target_compile_definitions(target_contraction_probe PRIVATE LANDER_EXPECT_UNFUSED=1)
+endif()
+
 # Instruction count and stack of one encode call (paper configuration): one JSON line.
 lander_target_test(target_encode_timing pil/encode_timing.cpp ${LANDER_GOLDEN_HEADER})
 target_include_directories(target_encode_timing PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)

@@ -45,6 +45,7 @@ struct LoadedPolicy {
         bytes.data(), bytes.size(), stochastic ? fw::AdoptingController::Mode::stochastic : fw::AdoptingController::Mode::greedy,
         seed);
     if (e == fw::BlobError::ok) return;
+    if (e == fw::BlobError::fused_multiply_add) throw std::runtime_error(std::string("this lander cannot fly a policy: ") + fw::to_string(e));
     // A valid greedy-only blob asked to sample: say what to do rather than name the missing table.
     fw::PolicyView view;
     if (stochastic && fw::read_blob(bytes.data(), bytes.size(), view) == fw::BlobError::ok && !view.has_sigma()) {

@@ -41,6 +41,7 @@ enum class BlobError : std::uint8_t {
   non_finite_weight,    // a NaN or infinite f32 weight
   scale_out_of_range,   // an i16 table's scale not finite and in (0, 1e6], or an f32 table's not 1
   not_loaded,           // (controller) step() before a successful load
+  fused_multiply_add,   // (controller) compiled with floating-point contraction: not the learner's bits
 };
 const char* to_string(BlobError e);
 

@@ -97,6 +97,8 @@ class BasicController {
   // the sigma tables. On error the controller stays unloaded and step() returns the fallback.
   BlobError load(const std::uint8_t* blob, std::size_t size, Mode mode = Mode::greedy, std::uint64_t seed = 0) {
     loaded_ = false;
+    // Fused multiply-adds would give other commands than the learner's, silently: refuse to fly.
+    if (!math::multiply_add_unfused()) return BlobError::fused_multiply_add;
     PolicyView view;
     const BlobError e = read_blob(blob, size, view);
     if (e != BlobError::ok) return e;

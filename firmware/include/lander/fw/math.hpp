@@ -46,6 +46,15 @@ constexpr double abs(double x) {  // the sign bit cleared: no branch
   return std::bit_cast<double>(std::bit_cast<std::uint64_t>(x) & 0x7FFFFFFFFFFFFFFFULL);
 }
 
+// True when the code this is inlined into rounds a * b + c as two operations, as the learner does;
+// false when it contracts them into a fused multiply-add (-ffp-contract=fast, or clang's "on", on a
+// machine with one), which no macro shows. Operands behind volatile, so the compiler cannot fold it.
+[[gnu::always_inline]] inline bool multiply_add_unfused() {
+  volatile double a = 1.0 + 0x1p-30, b = 1.0 - 0x1p-30, c = -1.0;
+  const double x = a, y = b, z = c;
+  return x * y + z == 0.0;  // the product 1 - 2^-60 rounds to 1; fused, the sum is -2^-60
+}
+
 // 2^k as a double for k in [-1022, 1023].
 constexpr double pow2i(int k) {
   return std::bit_cast<double>(static_cast<std::uint64_t>(k + 1023) << 52);
