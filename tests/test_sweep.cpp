@@ -441,6 +441,14 @@ TEST_CASE("Welch's t-test reproduces a published example") {
   const Welch huge = welch_t_test(std::vector<double>{-1e155, 1e155}, std::vector<double>{0, 1});
   CHECK(std::isnan(huge.t));
   CHECK(std::isnan(huge.p));
+  // Spreads of 1e-100: the variances' squares (1e-400) underflow, and the degrees of freedom once
+  // came out 0/0. The test is scale-free: it must equal the one on the same values times 1e100.
+  const Welch tiny = welch_t_test(std::vector<double>{0, 1e-100, 2e-100}, std::vector<double>{1e-100, 2e-100, 3e-100});
+  const Welch unit = welch_t_test(std::vector<double>{0, 1, 2}, std::vector<double>{1, 2, 3});
+  CHECK(unit.dof == Approx(4.0).epsilon(1e-12));
+  CHECK(tiny.dof == Approx(unit.dof).epsilon(1e-12));
+  CHECK(tiny.t == Approx(unit.t).epsilon(1e-12));
+  CHECK(tiny.p == Approx(unit.p).epsilon(1e-12));
 }
 
 // ---------------------------------------------------------------------------------------------

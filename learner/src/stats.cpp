@@ -120,8 +120,10 @@ Welch welch_t_test(std::span<const double> a, std::span<const double> b) {
     return w;
   }
   w.t = w.difference / std::sqrt(q);
-  w.dof = q * q /
-          (qa * qa / static_cast<double>(a.size() - 1) + qb * qb / static_cast<double>(b.size() - 1));
+  // Welch-Satterthwaite q^2 / (qa^2/(na-1) + qb^2/(nb-1)), in the shares qa/q and qb/q (one of them
+  // at least 1/2), so that squares of spreads below 1e-154 cannot underflow to 0/0.
+  const double sa = qa / q, sb = qb / q;
+  w.dof = 1.0 / (sa * sa / static_cast<double>(a.size() - 1) + sb * sb / static_cast<double>(b.size() - 1));
   w.p = student_t_two_sided_p(w.t, w.dof);
   return w;
 }
