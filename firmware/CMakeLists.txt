@@ -12,6 +12,10 @@ target_include_directories(lander_fw PUBLIC include)
 # errors and sanitizer compile flags stay on lander's own code. (A static library's private
 # sanitizer link options still reach the executable, which needs their runtime: CMP0099.)
 target_link_libraries(lander_fw PUBLIC lander_fw_flags PRIVATE lander_flags lander_embedded_flags)
+# The firmware's own sources (firmware.cpp includes every header) are held to what embedded teams
+# commonly require beyond -Wall -Wextra: no implicit narrowing or sign change, no shadowing, and no
+# float silently promoted to double (a software routine on the Cortex-M4F).
+target_compile_options(lander_fw PRIVATE -Wconversion -Wsign-conversion -Wshadow -Wdouble-promotion)
 # On Arm, every double operation on a core without a double-precision FPU goes through lander's
 # straight-line, correctly rounded helpers (src/soft_double.cpp, lander/fw/soft_double.hpp) in
 # place of libgcc's, and so do the C library's floor and sqrt; users' images too. The GNU names are

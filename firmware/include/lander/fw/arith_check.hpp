@@ -156,13 +156,13 @@ inline void digests(const Ops& ops, std::uint64_t out[kGroups]) {
         const std::uint64_t q = odd_in(rng, 1ULL << (qbits - 1), (1ULL << qbits) - 1);
         const int bbits = 1 + static_cast<int>((r >> 10) % static_cast<std::uint64_t>(53 - qbits));
         const std::uint64_t b = odd_in(rng, 1ULL << (bbits - 1), (1ULL << bbits) - 1);
-        const std::uint64_t a = q * b;
+        const std::uint64_t dividend = q * b;
         const int scale = static_cast<int>((r >> 20) % 200) - 100;
         const std::uint64_t sign = (r >> 40) & 1;
         const double y = from_integer((r >> 41) & 1, b, -scale / 2);
-        d.add(ops.div(from_integer(sign, a, scale), y));
-        d.add(ops.div(from_integer(sign, a + 1, scale), y));
-        if (a > 1) d.add(ops.div(from_integer(sign, a - 1, scale), y));
+        d.add(ops.div(from_integer(sign, dividend, scale), y));
+        d.add(ops.div(from_integer(sign, dividend + 1, scale), y));
+        if (dividend > 1) d.add(ops.div(from_integer(sign, dividend - 1, scale), y));
       }
     }
     out[g] = d.h;

@@ -152,7 +152,7 @@ struct BigUint {
   }
   constexpr int bit_length() const {
     if (size == 0) return 0;
-    return kLimbBits * (size - 1) + std::bit_width(limb[static_cast<std::size_t>(size - 1)]);
+    return kLimbBits * (size - 1) + static_cast<int>(std::bit_width(limb[static_cast<std::size_t>(size - 1)]));
   }
   constexpr bool bit(int i) const {
     const int l = i / kLimbBits;
@@ -169,7 +169,7 @@ constexpr bool power_at_most(Dyadic a, std::int32_t power, Dyadic b) {
   // Compare p * 2^(a.exponent*power) with b.mantissa * 2^b.exponent: shift both to integers.
   const std::int64_t shift = static_cast<std::int64_t>(a.exponent) * power - b.exponent;
   // lhs = p * 2^shift, rhs = b.mantissa (if shift >= 0); else lhs = p, rhs = b.mantissa * 2^-shift.
-  const int b_bits = std::bit_width(b.mantissa);
+  const int b_bits = static_cast<int>(std::bit_width(b.mantissa));
   const std::int64_t lhs_bits = p.bit_length() + (shift > 0 ? shift : 0);
   const std::int64_t rhs_bits = b_bits + (shift < 0 ? -shift : 0);
   if (lhs_bits != rhs_bits) return lhs_bits < rhs_bits;
