@@ -467,6 +467,38 @@ TEST_CASE("train_to_directory: fresh, refuse to overwrite, resume, and its files
   std::filesystem::remove_all(dir);
 }
 
+TEST_CASE("train_to_directory: a run whose files are hard links of another's leaves that run as it was") {
+  // `lander sweep --reuse` takes finished runs by hard links; the log is the one file written in place.
+  namespace fs = std::filesystem;
+  const auto source = temp_dir("linked-source");
+  const auto taken = temp_dir("linked-taken");
+  TrainOptions o = small_options(200);
+  o.checkpoint_every = 100;
+  train_to_directory(o, source, RunMode::fresh, true);
+  const std::string source_log = read_text_file(source / "episodes.csv");
+  auto link_run = [&] {
+    fs::remove_all(taken);
+    fs::create_directories(taken);
+    for (const auto& entry : fs::directory_iterator(source)) {
+      if (entry.is_regular_file()) fs::create_hard_link(entry.path(), taken / entry.path().filename());
+    }
+    REQUIRE(fs::hard_link_count(source / "episodes.csv") == 2);
+  };
+  link_run();
+  TrainOptions more = o;
+  more.episodes = 300;
+  CHECK(train_to_directory(more, taken, RunMode::resume, true).summary.episodes == 300);
+  CHECK(read_text_file(source / "episodes.csv") == source_log);
+  CHECK(parse_episodes_csv(read_text_file(taken / "episodes.csv"), 300).size() == 300);
+  CHECK(fs::hard_link_count(source / "episodes.csv") == 1);
+  link_run();
+  train_to_directory(o, taken, RunMode::force, true);  // trained again from the start
+  CHECK(read_text_file(source / "episodes.csv") == source_log);
+  CHECK(read_text_file(taken / "episodes.csv") == source_log);  // the same seed: the same episodes
+  fs::remove_all(source);
+  fs::remove_all(taken);
+}
+
 TEST_CASE("train_to_directory: a failed resume changes nothing, a busy directory is refused") {
   const auto dir = temp_dir("keep");
   TrainOptions o = small_options(60);

@@ -1,5 +1,6 @@
 #include "lander/learn/trainer.hpp"
 
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -542,12 +543,19 @@ namespace {
 
 class EpisodeLog {
  public:
+  // A log with other hard links (a run taken by `lander sweep --reuse`, or copied with cp -l) is
+  // another run's log too: it is never truncated or appended in place, but replaced by a file of
+  // this run's own, so that the other run keeps its episodes.
   EpisodeLog(const fs::path& path, std::uint64_t keep_bytes, bool fresh) : path_(path) {
+    struct stat st {};
+    const bool shared = ::stat(path.c_str(), &st) == 0 && st.st_nlink > 1;
     if (fresh) {
+      if (shared && ::unlink(path.c_str()) != 0) throw_io_error("cannot replace", path);
       file_ = std::fopen(path.c_str(), "wb");
       if (!file_) throw_io_error("cannot create", path);
       write(kEpisodesHeader);
     } else {
+      if (shared) write_file_atomically(path, read_prefix(path, keep_bytes));
       if (::truncate(path.c_str(), static_cast<off_t>(keep_bytes)) != 0) throw_io_error("cannot truncate", path);
       file_ = std::fopen(path.c_str(), "ab");
       if (!file_) throw_io_error("cannot open", path);
@@ -558,6 +566,15 @@ class EpisodeLog {
   }
   void write(const std::string& text) {
     if (std::fwrite(text.data(), 1, text.size(), file_) != text.size()) throw_io_error("cannot write", path_);
+  }
+  static std::string read_prefix(const fs::path& path, std::uint64_t bytes) {
+    std::FILE* in = std::fopen(path.c_str(), "rb");
+    if (!in) throw_io_error("cannot open", path);
+    std::string text(bytes, '\0');
+    const std::size_t got = std::fread(text.data(), 1, text.size(), in);
+    std::fclose(in);
+    if (got != text.size()) throw_io_error("cannot read", path);
+    return text;
   }
   // Makes everything written so far durable; returns the file's size.
   std::uint64_t sync() {
