@@ -565,14 +565,32 @@ exit ${FAKE_STATUS:-0}
   std::string csv = learn::kEpisodesHeader;
   for (std::uint64_t e = 1; e <= 20; ++e) csv += learn::episode_row(e, learn::EpisodeRecord{});
   learn::write_file_atomically(run / "episodes.csv", csv);
-  learn::write_file_atomically(run / "summary.json", "{}\n");
+  learn::write_file_atomically(run / "summary.json", "{\"episodes\":20}\n");
   const Ran rep = test::sh(with_fake + learn::shell_quote(LANDER_EXE) + " report " + q(sweep) + " --window 5 --late 5", dir.path);
   INFO(rep.err);
   REQUIRE(rep.status == 0);
   CHECK(rep.out.find("fake gnuplot") == std::string::npos);
   CHECK(rep.out.find('\n') == rep.out.size() - 1);
+  const fs::path figure = sweep / "report" / "cumulative.png";
+  CHECK(fs::exists(figure));
+  // Without gnuplot the earlier report stays as it was, its tables beside its figures: the figures
+  // are drawn before the tables are replaced.
+  const std::string table = learn::read_text_file(sweep / "report" / "table.md");
+  learn::write_file_atomically(sweep / "report" / "table.md", "earlier\n");
   require_one_line_error(test::sh(in_dir + "PATH=" + q(none) + " " + learn::shell_quote(LANDER_EXE) + " report " + q(sweep), dir.path),
                          "cannot run 'gnuplot' (is gnuplot installed? --no-figures skips the figures)");
+  CHECK(fs::exists(figure));
+  CHECK(learn::read_text_file(sweep / "report" / "table.md") == "earlier\n");
+  // So with --no-figures, which says so.
+  REQUIRE(test::sh(with_fake + learn::shell_quote(LANDER_EXE) + " report " + q(sweep) + " --window 5 --late 5", dir.path).status == 0);
+  REQUIRE(fs::exists(figure));
+  const Ran plain = test::sh(in_dir + learn::shell_quote(LANDER_EXE) + " report " + q(sweep) + " --window 5 --late 5 --no-figures", dir.path);
+  CHECK(plain.status == 0);
+  CHECK(plain.err ==
+        "lander report: removed the earlier report's figures, which --no-figures does not draw again: cumulative.png, "
+        "cumulative.svg, cumulative.gp, landing.png, landing.svg, landing.gp, returns.png, returns.svg, returns.gp\n");
+  CHECK(!fs::exists(figure));
+  CHECK(learn::read_text_file(sweep / "report" / "table.md") == table);
 }
 
 TEST_CASE("outputs follow symbolic links, and a FIFO or device is written in place, never replaced") {

@@ -20,6 +20,7 @@
 #include <random>
 #include <sstream>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include "lander/learn/build_info.hpp"
@@ -115,7 +116,7 @@ void write_finished_run(const fs::path& run, const std::vector<double>& returns)
     csv += episode_row(e + 1, r);
   }
   write_file_atomically(run / "episodes.csv", csv);
-  write_file_atomically(run / "summary.json", "{}\n");
+  write_file_atomically(run / "summary.json", "{\"episodes\":" + std::to_string(returns.size()) + "}\n");
 }
 
 // Every file of a directory and its bytes.
@@ -476,7 +477,7 @@ TEST_CASE("the report's statistics on synthetic runs with known means and varian
       csv += episode_row(e, r);
     }
     write_file_atomically(run / "episodes.csv", csv);
-    if (finished) write_file_atomically(run / "summary.json", "{}\n");
+    if (finished) write_file_atomically(run / "summary.json", "{\"episodes\":" + std::to_string(E) + "}\n");
   };
   for (std::size_t i = 0; i < ca.size(); ++i) write_run("a", 10 + i, ca[i], 0, true);
   for (std::size_t i = 0; i < cb.size(); ++i) write_run("b", i + 1, cb[i], i < 2 ? 1 : 2, true);
@@ -866,6 +867,72 @@ TEST_CASE("a report leaves out runs its experiment did not make, and refuses a r
   // The experiment's variants are as before: the same seeds and the same statistics.
   for (std::size_t i = 0; i < clean["variants"].size(); ++i) CHECK(mixed["variants"][i] == clean["variants"][i]);
   CHECK(mixed["variants"].size() == clean["variants"].size() + 1);
+  fs::remove_all(v0 / "seed-77");
+  fs::remove_all(v0 / "seed-78");
+  fs::remove_all(dir / "runs" / "stray");
+
+  // A finished run whose log lost rows, whole or in part, would cut every run to its length: it is
+  // named and left out, and the others keep their episodes. So are a seed-0S copy and a run whose
+  // config.json cannot be read.
+  const fs::path first = dir / runs[0].relative;
+  const std::string first_name = "runs/" + name + "/" + first.filename().string();
+  const std::string log = read_text_file(first / "episodes.csv");
+  const std::string summary_episodes = std::to_string(clean["episodes"].get<std::uint64_t>());
+  const auto left_out = [&](const nlohmann::json& j) {
+    CHECK(j["episodes"] == clean["episodes"]);
+    CHECK(j["variants"][0]["n"].get<int>() == clean["variants"][0]["n"].get<int>() - 1);
+  };
+  std::size_t eleventh = 0;
+  for (int i = 0; i < 11; ++i) eleventh = log.find('\n', eleventh) + 1;
+  write_file_atomically(first / "episodes.csv", log.substr(0, eleventh));
+  auto [cut, cut_err] = report(shell_quote(dir.string()));
+  const std::string fix = ": left out (remove its directory, and the sweep trains it again)";
+  CHECK(cut["warnings"] == nlohmann::json({first_name + ": its episodes.csv holds 10 episodes, its summary.json " +
+                                           summary_episodes + fix}));
+  left_out(cut);
+  write_file_atomically(first / "episodes.csv", log.substr(0, log.size() - 5));
+  std::tie(cut, cut_err) = report(shell_quote(dir.string()));
+  CHECK(cut["warnings"] == nlohmann::json({first_name + ": its episodes.csv ends in a partial row, though the run is finished" + fix}));
+  left_out(cut);
+  // Given as a run directory, the damaged run is refused.
+  const Ran alone = sh(lander_cmd("report " + shell_quote(first.string()) + " --no-figures"), tmp.path);
+  CHECK(alone.status == 1);
+  CHECK(alone.err.find("its episodes.csv ends in a partial row, though the run is finished") != std::string::npos);
+  write_file_atomically(first / "episodes.csv", log);
+  const std::string zero_name = "seed-0" + first.filename().string().substr(5);
+  fs::copy(first, v0 / zero_name, fs::copy_options::recursive);
+  const auto [zero, zero_err] = report(shell_quote(dir.string()));
+  CHECK(zero["warnings"] == nlohmann::json({"runs/" + name + "/" + zero_name +
+                                            " is no run's name (seed-S, S in decimal without leading zeros): left out"}));
+  CHECK(zero["variants"] == clean["variants"]);
+  fs::remove_all(v0 / zero_name);
+  const std::string config = read_text_file(first / "config.json");
+  write_file_atomically(first / "config.json", "{");
+  const auto [unreadable, unreadable_err] = report(shell_quote(dir.string()));
+  REQUIRE(unreadable["warnings"].size() == 1);
+  CHECK(unreadable["warnings"][0].get<std::string>().rfind(first_name + ": its config.json cannot be read (", 0) == 0);
+  left_out(unreadable);
+  write_file_atomically(first / "config.json", config);
+
+  // Runs experiment.json declares that have not started are counted, a variant without any named.
+  fs::remove_all(dir / other->relative);
+  const Ran part = sh(lander_cmd("report " + shell_quote(dir.string()) + " --no-figures"), tmp.path);
+  REQUIRE(part.status == 0);
+  const auto partial = nlohmann::json::parse(read_text_file(dir / "report" / "report.json"));
+  CHECK(partial["declared_runs_not_started"] == 1);
+  CHECK(nlohmann::json::parse(part.out)["not_started"] == 1);
+  CHECK(partial["warnings"] == nlohmann::json({"1 runs that experiment.json declares have not started"}));
+  fs::remove_all((dir / other->relative).parent_path());
+  const auto [gone, gone_err] = report(shell_quote(dir.string()));
+  const std::string other_name = (dir / other->relative).parent_path().filename().string();
+  CHECK(gone["declared_runs_not_started"] == runs.size() / 2);
+  CHECK(gone["warnings"][0] == "variant '" + other_name + "' of experiment.json has no runs yet: left out");
+  // An experiment.json that cannot be read is refused, as the sweep refuses it.
+  write_file_atomically(dir / "experiment.json", "garbage");
+  const Ran bad = sh(lander_cmd("report " + shell_quote(dir.string()) + " --no-figures"), tmp.path);
+  CHECK(bad.status != 0);
+  CHECK(bad.err.find("experiment.json: ") != std::string::npos);
+
   // Run directories: the same run twice (by two spellings) compares it with itself, so it is refused.
   const std::string run = shell_quote((dir / runs[0].relative).string());
   const std::string again = shell_quote((dir / runs[0].relative / ".").string());
@@ -1127,6 +1194,22 @@ TEST_CASE("a sweep directory holding another experiment is refused, even with ot
   CHECK_FALSE(fs::exists(dir / "sweep.sbatch"));
 }
 
+TEST_CASE("a sweep's trainers hold its sweep.lock: one left running by a killed sweep keeps the directory busy") {
+  TempDir tmp("held");
+  const fs::path dir = tmp.path / "sweep", marker = tmp.path / "held.txt", fake = tmp.path / "fake-lander";
+  fs::create_directories(dir);
+  // A stand-in trainer that notes whether one of its descriptors is the sweep's lock.
+  write_file_atomically(fake, "#!/bin/sh\nfor f in /proc/$$/fd/*; do\n  [ \"$(readlink \"$f\")\" = " +
+                                  shell_quote((dir / "sweep.lock").string()) + " ] && echo held >> " +
+                                  shell_quote(marker.string()) + "\ndone\nexit 1\n");
+  fs::permissions(fake, fs::perms::owner_all);
+  const Ran r = sh(lander_cmd("sweep " + shell_quote((kTests / "sweep" / "tiny.json").string()) + " --out " +
+                              shell_quote(dir.string()) + " --quiet --jobs 2 --lander " + shell_quote(fake.string())),
+                   tmp.path);
+  CHECK(r.status == 1);  // the stand-in fails every run
+  CHECK(file(marker) == "held\nheld\nheld\nheld\n");
+}
+
 TEST_CASE("a sweep refused because another runs in its directory leaves that sweep's files alone") {
   TempDir tmp("busy");
   const fs::path dir = tmp.path / "sweep";
@@ -1144,7 +1227,7 @@ TEST_CASE("a sweep refused because another runs in its directory leaves that swe
       INFO("sweep tiny.json" << extra);
       r = sh(base + extra, tmp.path);
       CHECK(r.status == 1);
-      CHECK(r.err.find("another `lander sweep` is running in") != std::string::npos);
+      CHECK(r.err.find("another `lander sweep`, or a `lander train` it started, is running in") != std::string::npos);
       CHECK(std::count(r.err.begin(), r.err.end(), '\n') == 1);
       // The running sweep's resolved experiment and commands are still its own (they said seeds 1-5).
       CHECK(file(dir / "experiment.json") == saved);

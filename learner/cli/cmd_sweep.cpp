@@ -196,7 +196,13 @@ void register_report(CLI::App& app) {
       throw UsageError(e.what());
     }
     for (const std::string& w : r.warnings) std::fprintf(stderr, "lander report: warning: %s\n", w.c_str());
-    learn::write_report(r, report_dir, *opt);
+    const std::vector<fs::path> removed = learn::write_report(r, report_dir, *opt);
+    if (!removed.empty()) {
+      std::string names;
+      for (const fs::path& f : removed) names += (names.empty() ? "" : ", ") + learn::printable(f.filename().string());
+      std::fprintf(stderr, "lander report: removed the earlier report's figures, which --no-figures does not draw again: %s\n",
+                   names.c_str());
+    }
     std::printf("%s\n", learn::report_summary_json(r, report_dir).c_str());
   });
 }

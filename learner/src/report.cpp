@@ -31,6 +31,7 @@ namespace {
 struct RunLog {
   std::vector<double> returns;
   std::vector<std::uint8_t> landed;
+  bool partial_row = false;  // the text ends in a row without its newline
 };
 
 // Streams the two columns the report needs out of an episode log (the trainer's format).
@@ -44,7 +45,10 @@ RunLog read_episodes(const fs::path& path) {
   while (pos < text.size()) {
     ++line;
     std::size_t end = text.find('\n', pos);
-    if (end == std::string::npos) break;  // a row cut short by a crash is not an episode
+    if (end == std::string::npos) {  // a row cut short by a crash is not an episode
+      log.partial_row = true;
+      break;
+    }
     const std::string_view row(text.data() + pos, end - pos);
     pos = end + 1;
     auto bad = [&](const char* what) {
@@ -60,8 +64,10 @@ RunLog read_episodes(const fs::path& path) {
   return log;
 }
 
+// "seed-S", S in decimal as the sweep writes it: "seed-02" is not seed 2's run.
 bool parse_seed_dir(const std::string& name, std::uint64_t& seed) {
   if (name.rfind("seed-", 0) != 0 || name.size() == 5) return false;
+  if (name[5] == '0' && name.size() > 6) return false;
   const char* b = name.data() + 5;
   const char* e = name.data() + name.size();
   const auto r = std::from_chars(b, e, seed);
@@ -247,18 +253,52 @@ void check_options(const ReportOptions& options) {
   if (options.window < 1 || options.late < 1) throw std::invalid_argument("--window and --late must be at least 1");
 }
 
-// One finished (or, for run directories, still running) run's log joins its variant.
-void append_run(Report& rep, ReportVariant& v, std::uint64_t seed, const fs::path& run, std::uint64_t& shortest,
-                std::uint64_t& longest) {
+// The lengths of the runs used, and the shortest one, which the report's length is.
+struct RunLengths {
+  std::uint64_t shortest = UINT64_MAX, longest = 0;
+  fs::path shortest_run;
+  void add(const fs::path& run, std::uint64_t episodes) {
+    if (episodes < shortest) {
+      shortest = episodes;
+      shortest_run = run;
+    }
+    longest = std::max(longest, episodes);
+  }
+};
+
+// Empty when a finished run's log is whole: every row complete, and as many episodes as its
+// summary.json says it finished (the trainer writes the log, then the summary). Otherwise the
+// defect, which would cut every run of the report to this one's length.
+std::string finished_log_defect(const fs::path& run, const RunLog& log) {
+  std::uint64_t finished = 0;
+  try {
+    finished = nlohmann::json::parse(read_text_file(run / "summary.json", kSummaryInput)).at("episodes").get<std::uint64_t>();
+  } catch (const std::exception& e) {
+    return std::string("its summary.json cannot be read (") + e.what() + ")";
+  }
+  if (log.partial_row) return "its episodes.csv ends in a partial row, though the run is finished";
+  if (log.returns.size() != finished) {
+    return "its episodes.csv holds " + std::to_string(log.returns.size()) + " episodes, its summary.json " +
+           std::to_string(finished);
+  }
+  return "";
+}
+
+// One finished (or, for run directories, still running) run's log joins its variant. A finished
+// run whose log is not whole does not: the defect is returned (empty when the run joined).
+std::string append_run(Report& rep, ReportVariant& v, std::uint64_t seed, const fs::path& run, RunLengths& lengths) {
   RunLog log = read_episodes(run / "episodes.csv");
   if (log.returns.empty()) throw std::runtime_error((run / "episodes.csv").string() + ": no episodes");
-  shortest = std::min<std::uint64_t>(shortest, log.returns.size());
-  longest = std::max<std::uint64_t>(longest, log.returns.size());
+  if (fs::exists(run / "summary.json")) {
+    if (std::string defect = finished_log_defect(run, log); !defect.empty()) return defect;
+  }
+  lengths.add(run, log.returns.size());
   v.seeds.push_back(seed);
   v.logs.push_back(run / "episodes.csv");
   v.returns.push_back(std::move(log.returns));
   v.landed.push_back(std::move(log.landed));
   ++rep.builds[run_build(run)];
+  return "";
 }
 
 // Runs of different builds need not compute the same thing (a learner change): say so.
@@ -271,12 +311,13 @@ void warn_of_builds(Report& rep) {
 }
 
 // Runs of different lengths are compared over the episodes they all have.
-void use_common_length(Report& rep, std::uint64_t shortest, std::uint64_t longest) {
-  if (shortest != longest) {
-    rep.warnings.push_back("runs have " + std::to_string(shortest) + " to " + std::to_string(longest) +
-                           " episodes: the report uses the first " + std::to_string(shortest) + " of each");
+void use_common_length(Report& rep, const RunLengths& lengths) {
+  if (lengths.shortest != lengths.longest) {
+    rep.warnings.push_back("runs have " + std::to_string(lengths.shortest) + " to " + std::to_string(lengths.longest) +
+                           " episodes: the report uses the first " + std::to_string(lengths.shortest) +
+                           " of each (the shortest: " + printable_path(lengths.shortest_run) + ")");
   }
-  rep.episodes = shortest;
+  rep.episodes = lengths.shortest;
 }
 
 }  // namespace
@@ -288,17 +329,22 @@ Report build_report(const fs::path& dir, const ReportOptions& options) {
   if (rep.title.empty()) rep.title = fs::absolute(dir).parent_path().filename().string();
   std::vector<std::pair<std::string, std::string>> order;  // name, label from experiment.json
   std::map<std::string, TrainOptions> declared;             // name, the options its runs must have
+  std::map<std::string, std::vector<std::uint64_t>> declared_seeds;
   const fs::path ex_file = dir / "experiment.json";
   if (fs::exists(ex_file)) {
+    // Refused, not ignored, as `lander sweep` refuses it: without it, runs of another variant or
+    // seed that it would leave out would be averaged in.
+    Experiment ex;
     try {
-      const Experiment ex = parse_experiment(read_text_file(ex_file, kSweepExperimentInput));
-      rep.title = ex.title.empty() ? ex.name : ex.title;
-      for (const ExperimentVariant& v : ex.variants) {
-        order.emplace_back(v.name, v.label);
-        declared[v.name] = v.options;
-      }
+      ex = parse_experiment(read_text_file(ex_file, kSweepExperimentInput));
     } catch (const std::exception& e) {
-      rep.warnings.push_back(ex_file.string() + " ignored: " + e.what());
+      throw std::runtime_error(printable_path(ex_file) + ": " + e.what());
+    }
+    rep.title = ex.title.empty() ? ex.name : ex.title;
+    for (const ExperimentVariant& v : ex.variants) {
+      order.emplace_back(v.name, v.label);
+      declared[v.name] = v.options;
+      declared_seeds[v.name] = v.seeds;
     }
   }
   const fs::path runs = dir / "runs";
@@ -311,7 +357,12 @@ Report build_report(const fs::path& dir, const ReportOptions& options) {
   // The experiment's order first, then any other variant found on disk.
   std::vector<std::pair<std::string, std::string>> variants;
   for (const auto& [n, l] : order) {
-    if (std::find(names.begin(), names.end(), n) != names.end()) variants.emplace_back(n, l);
+    if (std::find(names.begin(), names.end(), n) != names.end()) {
+      variants.emplace_back(n, l);
+    } else {
+      rep.not_started += declared_seeds[n].size();
+      rep.warnings.push_back("variant '" + printable(n) + "' of experiment.json has no runs yet: left out");
+    }
   }
   for (const std::string& n : names) {
     if (std::none_of(variants.begin(), variants.end(), [&](const auto& v) { return v.first == n; })) {
@@ -321,17 +372,26 @@ Report build_report(const fs::path& dir, const ReportOptions& options) {
       }
     }
   }
-  std::uint64_t shortest = UINT64_MAX, longest = 0;
+  RunLengths lengths;
   for (const auto& [name, label] : variants) {
     ReportVariant v;
     v.name = name;
     v.label = label;
+    const std::string where = "runs/" + printable(name) + "/";
     std::vector<std::uint64_t> seeds;
     for (const auto& entry : fs::directory_iterator(runs / name)) {
       std::uint64_t seed = 0;
-      if (entry.is_directory() && parse_seed_dir(entry.path().filename().string(), seed)) seeds.push_back(seed);
+      const std::string file = entry.path().filename().string();
+      if (entry.is_directory() && parse_seed_dir(file, seed)) {
+        seeds.push_back(seed);
+      } else if (entry.is_directory() && file.rfind("seed-", 0) == 0) {
+        rep.warnings.push_back(where + printable(file) + " is no run's name (seed-S, S in decimal without leading zeros): left out");
+      }
     }
     std::sort(seeds.begin(), seeds.end());
+    if (const auto it = declared_seeds.find(name); it != declared_seeds.end()) {
+      for (std::uint64_t s : it->second) rep.not_started += !std::binary_search(seeds.begin(), seeds.end(), s);
+    }
     for (std::uint64_t seed : seeds) {
       const fs::path run = runs / name / ("seed-" + std::to_string(seed));
       if (!fs::exists(run / "summary.json")) {
@@ -343,21 +403,28 @@ Report build_report(const fs::path& dir, const ReportOptions& options) {
       // (A run without config.json, such as a log written by other tools, cannot be told; it stays.)
       if (const auto it = declared.find(name); it != declared.end() && fs::exists(run / "config.json")) {
         TrainOptions wanted = it->second, saved;
-        bool same = false;
+        std::string unreadable;
         try {
           saved = load_run_options(run);
           wanted.seed = saved.seed;
-          same = saved.seed == seed && fingerprint(saved) == fingerprint(wanted);
-        } catch (const std::exception&) {
+        } catch (const std::exception& e) {
+          unreadable = e.what();
         }
-        if (!same) {
-          rep.warnings.push_back("runs/" + printable(name) + "/seed-" + std::to_string(seed) +
-                                 " was not trained with variant '" + printable(name) +
-                                 "' of experiment.json (its config.json differs): left out");
+        if (!unreadable.empty()) {
+          rep.warnings.push_back(where + "seed-" + std::to_string(seed) + ": its config.json cannot be read (" +
+                                 unreadable + "): left out");
+          continue;
+        }
+        if (saved.seed != seed || fingerprint(saved) != fingerprint(wanted)) {
+          rep.warnings.push_back(where + "seed-" + std::to_string(seed) + " was not trained with variant '" +
+                                 printable(name) + "' of experiment.json (its config.json differs): left out");
           continue;
         }
       }
-      append_run(rep, v, seed, run, shortest, longest);
+      if (const std::string defect = append_run(rep, v, seed, run, lengths); !defect.empty()) {
+        rep.warnings.push_back(where + "seed-" + std::to_string(seed) + ": " + defect +
+                               ": left out (remove its directory, and the sweep trains it again)");
+      }
     }
     if (v.seeds.empty()) {
       rep.warnings.push_back("variant '" + name + "' has no finished run: left out");
@@ -372,8 +439,11 @@ Report build_report(const fs::path& dir, const ReportOptions& options) {
   if (rep.unfinished > 0) {
     rep.warnings.push_back(std::to_string(rep.unfinished) + " unfinished runs (no summary.json) left out");
   }
+  if (rep.not_started > 0) {
+    rep.warnings.push_back(std::to_string(rep.not_started) + " runs that experiment.json declares have not started");
+  }
   warn_of_builds(rep);
-  use_common_length(rep, shortest, longest);
+  use_common_length(rep, lengths);
   return rep;
 }
 
@@ -416,7 +486,7 @@ Report build_run_report(const std::vector<fs::path>& dirs, const ReportOptions& 
   const std::vector<std::string> labels = run_labels(dirs);
   Report rep;
   rep.title = dirs.size() == 1 ? labels[0] : std::to_string(dirs.size()) + " runs";
-  std::uint64_t shortest = UINT64_MAX, longest = 0;
+  RunLengths lengths;
   for (std::size_t i = 0; i < dirs.size(); ++i) {
     const fs::path& dir = dirs[i];
     if (!is_run_directory(dir)) throw std::invalid_argument(neither(dir));
@@ -441,7 +511,9 @@ Report build_run_report(const std::vector<fs::path>& dirs, const ReportOptions& 
     } catch (const std::invalid_argument& e) {
       throw std::runtime_error((dir / "config.json").string() + ": " + e.what());
     }
-    append_run(rep, v, seed, dir, shortest, longest);
+    if (const std::string defect = append_run(rep, v, seed, dir, lengths); !defect.empty()) {
+      throw std::runtime_error("run '" + printable_path(dir) + "': " + defect);
+    }
     if (!fs::exists(dir / "summary.json")) {
       rep.warnings.push_back("run '" + dir.string() + "' is unfinished (no summary.json): its " +
                              std::to_string(v.returns.back().size()) + " episodes so far");
@@ -449,7 +521,7 @@ Report build_run_report(const std::vector<fs::path>& dirs, const ReportOptions& 
     rep.variants.push_back(std::move(v));
   }
   warn_of_builds(rep);
-  use_common_length(rep, shortest, longest);
+  use_common_length(rep, lengths);
   return rep;
 }
 
@@ -463,6 +535,7 @@ std::string report_json(const Report& rep, const ReportOptions& options) {
   j["se"] = "standard deviation over runs (ddof 0) / sqrt(n)";
   j["welch"] = "two-sided Welch t-test, ddof 1 variances, Welch-Satterthwaite dof";
   j["unfinished_runs_left_out"] = rep.unfinished;
+  j["declared_runs_not_started"] = rep.not_started;
   std::map<std::string, std::vector<std::vector<double>>> values;  // stat -> [variant] -> runs
   nlohmann::ordered_json vars = nlohmann::ordered_json::array();
   for (const ReportVariant& v : rep.variants) {
@@ -551,7 +624,7 @@ std::string table_md(const Report& rep, const std::string& json_text, std::uint6
 }
 }  // namespace
 
-void write_report(const Report& rep, const fs::path& out, const ReportOptions& options) {
+std::vector<fs::path> write_report(const Report& rep, const fs::path& out, const ReportOptions& options) {
   // Everything is computed before the first file is written: a statistic that overflows stops the
   // report with an earlier one in `out` whole, rather than half rewritten with nulls.
   const std::uint64_t E = rep.episodes;
@@ -621,19 +694,32 @@ void write_report(const Report& rep, const fs::path& out, const ReportOptions& o
   }
 
   fs::create_directories(out);
+  // The figures first, each picture renamed into place whole, then the tables: gnuplot missing or
+  // failing (a full disk) leaves the earlier report's tables beside its figures, not new tables
+  // beside old figures. With --no-figures the earlier figures would be stale: they are removed.
+  std::vector<fs::path> removed;
+  for (int i = 0; i < 3; ++i) {
+    const fs::path gp = out / (figs[i][0] + ".gp");
+    const std::vector<fs::path> pictures = {out / (figs[i][0] + ".png"), out / (figs[i][0] + ".svg")};
+    if (!options.figures) {
+      for (const fs::path& old : {pictures[0], pictures[1], gp}) {
+        std::error_code ec;
+        if (!fs::is_regular_file(fs::symlink_status(old, ec))) continue;
+        if (fs::remove(old, ec)) removed.push_back(old);
+        if (ec) throw std::runtime_error("cannot remove the earlier figure '" + printable_path(old) + "': " + ec.message());
+      }
+      continue;
+    }
+    const GnuplotRun run{options.gnuplot, "is gnuplot installed? --no-figures skips the figures", gp.string(), ""};
+    draw_pictures(run, pictures, [&](const std::vector<std::string>& outputs) { return script(i, outputs[0], outputs[1]); });
+    write_file_atomically(gp, scripts[i]);
+  }
   write_file_atomically(out / "curves.csv", curves);
   write_file_atomically(out / "landing.csv", landing);
   write_file_atomically(out / "returns.csv", returns);
   write_file_atomically(out / "report.json", json_text);
   write_file_atomically(out / "table.md", md);
-  if (!options.figures) return;
-  for (int i = 0; i < 3; ++i) {
-    const fs::path gp = out / (figs[i][0] + ".gp");
-    write_file_atomically(gp, scripts[i]);
-    const GnuplotRun run{options.gnuplot, "is gnuplot installed? --no-figures skips the figures", gp.string(), ""};
-    draw_pictures(run, {out / (figs[i][0] + ".png"), out / (figs[i][0] + ".svg")},
-                  [&](const std::vector<std::string>& outputs) { return script(i, outputs[0], outputs[1]); });
-  }
+  return removed;
 }
 
 // A double-quoted gnuplot string, in which \\ and \" stand for \ and ", and a backquote, which would
@@ -823,6 +909,7 @@ std::string report_summary_json(const Report& rep, const fs::path& out) {
       .add("runs", static_cast<std::uint64_t>(runs))
       .add("episodes", rep.episodes)
       .add("unfinished", static_cast<std::uint64_t>(rep.unfinished))
+      .add("not_started", static_cast<std::uint64_t>(rep.not_started))
       .add("warnings", static_cast<std::uint64_t>(rep.warnings.size()));
   return j.str();
 }

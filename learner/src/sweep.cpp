@@ -34,7 +34,9 @@ namespace {
 
 fs::path absolute_dir(const fs::path& dir) { return fs::absolute(dir).lexically_normal(); }
 
-std::string busy_message(const fs::path& dir) { return "another `lander sweep` is running in '" + dir.string() + "'"; }
+std::string busy_message(const fs::path& dir) {
+  return "another `lander sweep`, or a `lander train` it started, is running in '" + dir.string() + "'";
+}
 
 fs::path log_path(const fs::path& dir, const Experiment& ex, const SweepRun& r) {
   return dir / "logs" / ex.variants[r.variant].name / ("seed-" + std::to_string(r.seed) + ".log");
@@ -78,9 +80,13 @@ std::string last_line(const fs::path& path) {
   return line.size() > 200 ? line.substr(0, 200) + "..." : line;
 }
 
-pid_t spawn(const std::vector<std::string>& argv, const fs::path& log) {
+// Starts a trainer writing to `log`. It inherits `held_lock` (sweep.lock): a trainer left running
+// by a sweep killed outright still holds the directory, so a new sweep is refused as busy rather
+// than counting that run, which is going well, as failed.
+pid_t spawn(const std::vector<std::string>& argv, const fs::path& log, int held_lock) {
   posix_spawn_file_actions_t fa;
   posix_spawn_file_actions_init(&fa);
+  posix_spawn_file_actions_adddup2(&fa, held_lock, held_lock);  // the same number: clears close-on-exec
   posix_spawn_file_actions_addopen(&fa, 0, "/dev/null", O_RDONLY, 0);
   posix_spawn_file_actions_addopen(&fa, 1, log.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
   posix_spawn_file_actions_adddup2(&fa, 1, 2);
@@ -332,7 +338,7 @@ SweepResult run_sweep(const Experiment& ex, const fs::path& dir_in, const SweepO
       todo.pop_front();
       std::vector<std::string> argv = train_command(opt.lander, p.run->options, dir / p.run->relative);
       argv.emplace_back(p.state == RunState::resumable ? "--resume" : "--force");
-      const pid_t pid = spawn(argv, log_path(dir, ex, *p.run));
+      const pid_t pid = spawn(argv, log_path(dir, ex, *p.run), lock.fd());
       running[pid] = {p.run, Clock::now()};
       ++(p.state == RunState::resumable ? result.resumed : result.started);
     }
@@ -367,8 +373,9 @@ SweepResult run_sweep(const Experiment& ex, const fs::path& dir_in, const SweepO
     } else {
       const std::string code = WIFEXITED(status) ? "exit status " + std::to_string(WEXITSTATUS(status))
                                                  : "signal " + std::to_string(WTERMSIG(status));
+      const std::string last = last_line(log);
       std::fprintf(stderr, "lander sweep: [%zu/%zu] %s: FAILED (%s): %s (log: %s)\n", done, to_run,
-                   describe(ex, r).c_str(), code.c_str(), last_line(log).c_str(), log.c_str());
+                   describe(ex, r).c_str(), code.c_str(), last.empty() ? "its log is empty" : last.c_str(), log.c_str());
     }
   }
   result.seconds = std::chrono::duration<double>(Clock::now() - t0).count();

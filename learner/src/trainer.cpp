@@ -753,7 +753,7 @@ RunResult train_to_directory(const TrainOptions& options, const fs::path& dir, R
       RunResult result;
       result.summary = trainer.summary(0.0, 0);
       try {
-        const auto saved = nlohmann::json::parse(read_text_file(summary_path, InputKind{"a run's summary.json", 1 << 20, true}));
+        const auto saved = nlohmann::json::parse(read_text_file(summary_path, kSummaryInput));
         result.summary.seconds = saved.at("seconds").get<double>();
         result.summary.decisions_per_second = saved.at("decisions_per_second").get<double>();
       } catch (const std::exception&) {

@@ -173,6 +173,8 @@ class ExclusiveLock {
   ~ExclusiveLock();
   ExclusiveLock(const ExclusiveLock&) = delete;
   ExclusiveLock& operator=(const ExclusiveLock&) = delete;
+  // The locked descriptor (close-on-exec): a child given it holds the lock until it exits too.
+  int fd() const { return fd_; }
 
  private:
   int fd_ = -1;

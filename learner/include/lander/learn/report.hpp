@@ -41,6 +41,7 @@ struct Report {
   std::uint64_t episodes = 0;  // common to every run used
   std::vector<ReportVariant> variants;
   std::size_t unfinished = 0;  // run directories without summary.json, left out
+  std::size_t not_started = 0;  // runs experiment.json declares that have no directory yet
   // How many of the runs used each build history trained (run_build(): one build, or "A, then B"
   // for a run B resumed); more than one entry is a warning.
   std::map<std::string, std::size_t> builds;
@@ -62,8 +63,11 @@ Report build_run_report(const std::vector<std::filesystem::path>& run_dirs, cons
 // is computed first: a statistic that is not finite (returns so large that a sum or a variance
 // overflows) throws std::runtime_error naming it, or the run and episode, before any file is
 // written, so an earlier report in `out` stays whole. Also throws std::runtime_error, e.g. when
-// gnuplot fails.
-void write_report(const Report& report, const std::filesystem::path& out, const ReportOptions& options);
+// gnuplot fails: the figures are drawn before the tables are written, so that a failure leaves the
+// earlier report's tables. With options.figures off, an earlier report's figures in `out` are
+// removed (they would not match the new tables); returns those removed.
+std::vector<std::filesystem::path> write_report(const Report& report, const std::filesystem::path& out,
+                                                const ReportOptions& options);
 // report.json's text. Throws std::runtime_error for a statistic that is not finite.
 std::string report_json(const Report& report, const ReportOptions& options);
 // One line for stdout: where the report is and what it covers.

@@ -39,6 +39,7 @@ inline constexpr std::uint64_t kSummaryWindow = 2000;
 // A run directory's files as inputs: lander wrote them, so they are regular files (a FIFO there
 // would hang a resume); config.json is well under a KiB, the others are bounded by what they hold.
 inline constexpr InputKind kConfigInput{"a run's config.json", 1 << 20, true};
+inline constexpr InputKind kSummaryInput{"a run's summary.json", 1 << 20, true};
 inline constexpr InputKind kCheckpointInput{"a run's checkpoint", ~std::uint64_t{0}, true};
 inline constexpr InputKind kEpisodeLogInput{"a run's episodes.csv", ~std::uint64_t{0}, true};
 
