@@ -67,6 +67,7 @@ struct Start {
   rlim_t fsize_limit = 0;       // RLIMIT_FSIZE: writes beyond it fail with EFBIG, as on a full disk
   rlim_t memory_limit = 0;      // RLIMIT_AS: an unbounded read ends in std::bad_alloc, not in a machine out of memory
   bool sigint_ignored = false;  // as a shell script's `&` starts a command
+  bool sighup_ignored = false;  // as nohup starts a command
 };
 
 // Starts LANDER_EXE with `args`, stdout and stderr to files. Only async-signal-safe calls between
@@ -90,6 +91,7 @@ pid_t spawn(const std::vector<std::string>& args, const fs::path& log, const Sta
       if (::setrlimit(RLIMIT_AS, &rl) != 0) ::_exit(126);
     }
     if (start.sigint_ignored) ::signal(SIGINT, SIG_IGN);
+    if (start.sighup_ignored) ::signal(SIGHUP, SIG_IGN);
     const int fo = ::open(out.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
     const int fe = ::open(err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
     if (fo < 0 || fe < 0) ::_exit(126);
@@ -262,7 +264,7 @@ TEST_CASE("SIGKILL at random moments: every resume continues the run, the result
   CHECK(!fs::exists(dir / "checkpoint.tmp"));
 }
 
-TEST_CASE("SIGINT and SIGTERM: a checkpoint, exit 130, and the resumed run equals an uninterrupted one", "[crash]") {
+TEST_CASE("SIGINT, SIGTERM and SIGHUP: a checkpoint, exit 130, and the resumed run equals an uninterrupted one", "[crash]") {
   const Scratch scratch("term");
   const fs::path ref = scratch / "ref", dir = scratch / "run";
   constexpr std::uint64_t kEpisodes = 2000;
@@ -270,10 +272,11 @@ TEST_CASE("SIGINT and SIGTERM: a checkpoint, exit 130, and the resumed run equal
   REQUIRE(run(train_args(ref, kEpisodes, 14, 100), scratch.log("ref")).code == 0);
   const double reference_seconds = seconds_since(t0);
   int stopped = 0;
-  for (const int sig : {SIGTERM, SIGINT}) {
+  // SIGHUP: the terminal or ssh session the run was started from closed.
+  for (const int sig : {SIGTERM, SIGINT, SIGHUP}) {
     const std::vector<std::string> args = fs::exists(dir / "config.json") ? resume_args(dir) : train_args(dir, kEpisodes, 14, 100);
     const pid_t pid = spawn(args, scratch.log(std::string("signal") + std::to_string(sig)));
-    std::this_thread::sleep_for(std::chrono::duration<double>(0.3 * reference_seconds));
+    std::this_thread::sleep_for(std::chrono::duration<double>(0.25 * reference_seconds));
     ::kill(pid, sig);
     const int code = wait_exit(pid);
     if (code == 0) break;  // finished before the signal
@@ -290,12 +293,12 @@ TEST_CASE("SIGINT and SIGTERM: a checkpoint, exit 130, and the resumed run equal
   CHECK(read_bytes(dir / "checkpoint") == read_bytes(ref / "checkpoint"));
 }
 
-TEST_CASE("SIGINT or SIGTERM ending fly or replay leaves no temporary, and the earlier output as it was", "[crash]") {
+TEST_CASE("SIGINT, SIGTERM or SIGHUP ending fly or replay leaves no temporary, and the earlier output as it was", "[crash]") {
   const Scratch scratch("outputs-on-signal");
   const std::string policy = (fs::path(LANDER_GOLDEN_DIR) / "policy_h15.llpb").string();
   const fs::path trace = scratch / "trace.csv", tmp = scratch / "trace.csv.tmp";
   std::ofstream(trace) << "the earlier trace\n";
-  for (const int sig : {SIGINT, SIGTERM}) {
+  for (const int sig : {SIGINT, SIGTERM, SIGHUP}) {
     INFO("signal " << sig);
     const pid_t pid = spawn({"fly", policy, "--episodes", "100000000", "--trace", trace.string()}, scratch.log("fly"));
     const auto deadline = Clock::now() + std::chrono::seconds(30);
@@ -588,6 +591,25 @@ TEST_CASE("a resume refuses an episode log row that does not parse, an infinite 
   learn::write_file_atomically(dir / "episodes.csv", csv);
   CHECK(run(more, scratch.log("resumed")).code == 0);
   CHECK(read_bytes(dir / "summary.json").find("null") == std::string::npos);
+}
+
+TEST_CASE("a train started under nohup (SIGHUP ignored) trains on through a SIGHUP", "[crash]") {
+  const Scratch scratch("nohup");
+  const fs::path dir = scratch / "run";
+  const pid_t pid = spawn(train_args(dir, 100000, 14, 100), scratch.log("train"), {.sighup_ignored = true});
+  const auto deadline = Clock::now() + std::chrono::seconds(30);
+  while (!catches(pid, SIGTERM)) {  // the handlers are in place
+    int status = 0;
+    REQUIRE(::waitpid(pid, &status, WNOHANG) == 0);
+    REQUIRE(Clock::now() < deadline);
+  }
+  CHECK_FALSE(catches(pid, SIGHUP));
+  ::kill(pid, SIGHUP);
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  int status = 0;
+  CHECK(::waitpid(pid, &status, WNOHANG) == 0);  // still training
+  ::kill(pid, SIGTERM);
+  CHECK(wait_exit(pid) == 130);
 }
 
 TEST_CASE("SIGINT is never lost: a train started with SIGINT ignored catches it before it touches its run", "[crash]") {

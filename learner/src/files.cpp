@@ -99,6 +99,7 @@ SignalsHeld::SignalsHeld() {
   sigemptyset(&held);
   sigaddset(&held, SIGINT);
   sigaddset(&held, SIGTERM);
+  sigaddset(&held, SIGHUP);
   ::pthread_sigmask(SIG_BLOCK, &held, &previous_);
 }
 

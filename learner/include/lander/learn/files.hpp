@@ -78,7 +78,7 @@ void remove_temporaries_on_signal();
 // The child process (gnuplot) that a signal ending lander must end first; 0: none.
 void kill_child_on_signal(int pid);
 
-// SIGINT and SIGTERM held back for a scope, so that a file is created and registered with
+// SIGINT, SIGTERM and SIGHUP held back for a scope, so that a file is created and registered with
 // RemovedOnSignal (or a child started and registered) before a signal can end the process.
 class SignalsHeld {
  public:
