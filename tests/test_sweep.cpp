@@ -652,6 +652,13 @@ TEST_CASE("lander report of run directories: one run, several side by side, one 
   CHECK(j["variants"][1]["label"] == "b,2");
   CHECK(j["variants"][1]["final_cumulative_return"]["mean"].get<double>() == Approx(b_total).epsilon(1e-12));
   CHECK(read_text_file(both / "curves.csv").find("\nrun-2,100,1,") != std::string::npos);
+  // One run a side: the difference of the means, but no test, and no spread ("—", not "± 0.0").
+  REQUIRE(j["tests"].size() == 3);
+  CHECK(j["tests"][0]["difference"].is_number());
+  CHECK(j["tests"][0]["t"].is_null());
+  const std::string table = read_text_file(both / "table.md");
+  CHECK(table.find(" | — | ") != std::string::npos);
+  CHECK(table.find("± 0.0") == std::string::npos);
 
   // Runs whose directories share a name are told apart by their parents: x/s1 and y/s1.
   for (const char* parent : {"x", "y"}) {

@@ -602,10 +602,13 @@ std::string table_md(const Report& rep, const std::string& json_text, std::uint6
     const auto& c = v["final_cumulative_return"];
     const auto& r = v["late_mean_return"];
     const auto& l = v["late_landing_rate"];
+    // One run has no spread to give: "—", where 0 would read as certainty.
+    const bool one = v["n"].get<std::size_t>() < 2;
+    const auto se = [one](const char* f, double x) { return one ? std::string("—") : fmt(f, x); };
     md += "| " + v["label"].get<std::string>() + " | " + std::to_string(v["n"].get<std::size_t>()) + " | " +
-          fmt("%.1f", c["mean"].get<double>()) + " | " + fmt("%.1f", 2 * c["se"].get<double>()) + " | " +
-          fmt("%.4f", r["mean"].get<double>()) + " ± " + fmt("%.4f", r["se"].get<double>()) + " | " +
-          fmt("%.1f", 100 * l["mean"].get<double>()) + " ± " + fmt("%.1f", 100 * l["se"].get<double>()) + " % |\n";
+          fmt("%.1f", c["mean"].get<double>()) + " | " + se("%.1f", 2 * c["se"].get<double>()) + " | " +
+          fmt("%.4f", r["mean"].get<double>()) + " ± " + se("%.4f", r["se"].get<double>()) + " | " +
+          fmt("%.2f", 100 * l["mean"].get<double>()) + " ± " + se("%.2f", 100 * l["se"].get<double>()) + " % |\n";
   }
   if (rep.variants.size() > 1) {
     md += "\nWelch's t-test (two-sided):\n\n| statistic | a | b | a − b | t | dof | p |\n|---|---|---|---:|---:|---:|---:|\n";

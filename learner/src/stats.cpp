@@ -94,8 +94,10 @@ double student_t_two_sided_p(double t, double dof) {
 
 Welch welch_t_test(std::span<const double> a, std::span<const double> b) {
   Welch w;
+  // The difference of the means needs one value a side; the test needs two (a variance).
+  w.difference = a.empty() || b.empty() ? kNaN : mean_se(a).mean - mean_se(b).mean;
   if (a.size() < 2 || b.size() < 2) {
-    w.difference = w.t = w.dof = w.p = kNaN;
+    w.t = w.dof = w.p = kNaN;
     return w;
   }
   const double ma = mean_se(a).mean, mb = mean_se(b).mean;
