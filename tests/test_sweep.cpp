@@ -885,9 +885,10 @@ TEST_CASE("a report leaves out runs its experiment did not make, and refuses a r
   const std::string first_name = "runs/" + name + "/" + first.filename().string();
   const std::string log = read_text_file(first / "episodes.csv");
   const std::string summary_episodes = std::to_string(clean["episodes"].get<std::uint64_t>());
-  const auto left_out = [&](const nlohmann::json& j) {
-    CHECK(j["episodes"] == clean["episodes"]);
-    CHECK(j["variants"][0]["n"].get<int>() == clean["variants"][0]["n"].get<int>() - 1);
+  const nlohmann::json& all = clean;  // a structured binding, which clang 14's lambdas cannot capture
+  const auto left_out = [&all](const nlohmann::json& j) {
+    CHECK(j["episodes"] == all["episodes"]);
+    CHECK(j["variants"][0]["n"].get<int>() == all["variants"][0]["n"].get<int>() - 1);
   };
   std::size_t eleventh = 0;
   for (int i = 0; i < 11; ++i) eleventh = log.find('\n', eleventh) + 1;
