@@ -489,3 +489,345 @@ TEST_CASE("the schedule runs the controller on every 10th tick and holds its com
   }
   CHECK(counting.calls == 10);
 }
+
+// Mutation testing (MUTATION-FW-REPORT.md) found reader rules that neither the tests above nor the
+// corruption matrices reach: a matrix flips one bit of a good blob, and these need an edit no bit
+// flip makes (a size, a bound or a scale exactly at its rule's edge, bytes where the writer puts none).
+
+namespace {
+
+// Inserts n zero bytes at `at` (inside the payload or just before the CRC): the total and payload
+// sizes grow by n, every table at or beyond `at` moves up by n; the CRC is resealed.
+std::vector<std::uint8_t> insert_zeros(std::vector<std::uint8_t> b, std::uint32_t at, std::uint32_t n) {
+  using namespace fw::blob_layout;
+  const auto u32 = [&b](std::size_t i) {
+    std::uint32_t v;
+    std::memcpy(&v, b.data() + i, 4);
+    return v;
+  };
+  for (std::uint32_t i = 0; i < u32(kTableCount); ++i) {
+    const std::size_t e = fw::kBlobHeaderBytes + i * fw::kBlobDirectoryEntryBytes + kEntryOffset;
+    if (u32(e) >= at) poke<std::uint32_t>(b, e, u32(e) + n);
+  }
+  poke<std::uint32_t>(b, kTotalBytes, u32(kTotalBytes) + n);
+  poke<std::uint32_t>(b, kPayloadBytes, u32(kPayloadBytes) + n);
+  b.insert(b.begin() + at, n, std::uint8_t{0});
+  reseal(b);
+  return b;
+}
+
+std::uint32_t entry_u32(const std::vector<std::uint8_t>& b, std::uint32_t entry, std::uint32_t field) {
+  std::uint32_t v;
+  std::memcpy(&v, b.data() + fw::kBlobHeaderBytes + entry * fw::kBlobDirectoryEntryBytes + field, 4);
+  return v;
+}
+
+}  // namespace
+
+TEST_CASE("blob sizes at the header's edge: fewer than 384 bytes are truncated, a total below 388 bad_size") {
+  using namespace fw::blob_layout;
+  const TileCoder coder(small_config());
+  const auto good = make_blob(small_config(), random_table(coder, 3), true, {Dtype::f32, false});
+  // 383 bytes that declare 383: short of the header, whatever the header says.
+  std::vector<std::uint8_t> b(good.begin(), good.begin() + fw::kBlobHeaderBytes - 1);
+  poke<std::uint32_t>(b, kTotalBytes, static_cast<std::uint32_t>(b.size()));
+  CHECK(check(b) == BlobError::truncated);
+  // 384 to 387 bytes declaring exactly their size, with a CRC that matches (inside the header):
+  // no room for a header and a CRC, refused by size before anything behind the CRC is read.
+  for (std::uint32_t n = fw::kBlobHeaderBytes; n < fw::kBlobHeaderBytes + 4; ++n) {
+    INFO("size " << n);
+    b.assign(good.begin(), good.begin() + n);
+    poke<std::uint32_t>(b, kTotalBytes, n);
+    reseal(b);
+    CHECK(check(b) == BlobError::bad_size);
+  }
+}
+
+TEST_CASE("bounds exactly at their rules' edges are refused") {
+  using namespace fw::blob_layout;
+  const TileCoder coder(small_config());
+  const auto good = make_blob(small_config(), random_table(coder, 3), true, {Dtype::f32, false});
+  const auto with = [&good](std::uint32_t at, double v) {
+    auto b = good;
+    poke<double>(b, at, v);
+    reseal(b);
+    return check(b);
+  };
+  const double inf = std::numeric_limits<double>::infinity();
+  CHECK(with(kThrustBounds + 8, thrust_bounds().a_min) == BlobError::bad_bounds);       // a_max = a_min
+  CHECK(with(kThrustBounds + 16, 0.0) == BlobError::bad_bounds);                         // sigma_min = 0
+  CHECK(with(kThrustBounds + 24, thrust_bounds().sigma_min) == BlobError::bad_bounds);  // sigma_max = sigma_min
+  CHECK(with(kThrustBounds + 24, inf) == BlobError::bad_bounds);                         // sigma_max infinite
+  CHECK(with(kThrustBounds, -inf) == BlobError::bad_bounds);                             // a_min infinite
+  CHECK(with(kThrustBounds + 8, inf) == BlobError::bad_bounds);                          // a_max infinite
+  // An infinite RCS range is symmetric, and still not finite.
+  auto b = good;
+  poke<double>(b, kRcsBounds, -inf);
+  poke<double>(b, kRcsBounds + 8, inf);
+  reseal(b);
+  CHECK(check(b) == BlobError::bad_bounds);
+}
+
+TEST_CASE("a table count of 1, a missing sigma table and a non-finite last weight are refused") {
+  using namespace fw::blob_layout;
+  const TileCoder coder(small_config());
+  const ParameterTable table = random_table(coder, 3);
+  const auto good = make_blob(small_config(), table, true, {Dtype::f32, false});
+  auto b = good;
+  poke<std::uint32_t>(b, kTableCount, 1);
+  reseal(b);
+  CHECK(check(b) == BlobError::bad_table);  // the count itself, before the directory is read
+  // Four tables, the last (rcs_s) removed cleanly: count 3, its entry and its bytes zero (where
+  // zeros are allowed). Valid but for the lone thrust_s.
+  const auto four = make_blob(small_config(), table, true, {Dtype::f32, true});
+  REQUIRE(check(four) == BlobError::ok);
+  b = four;
+  REQUIRE(std::string(reinterpret_cast<const char*>(&b[fw::kBlobHeaderBytes + 3 * fw::kBlobDirectoryEntryBytes])) == "rcs_s");
+  const std::uint32_t at = entry_u32(b, 3, kEntryOffset), bytes = entry_u32(b, 3, kEntryBytes);
+  std::fill_n(b.begin() + at, bytes, std::uint8_t{0});
+  std::fill_n(b.begin() + fw::kBlobHeaderBytes + 3 * fw::kBlobDirectoryEntryBytes, fw::kBlobDirectoryEntryBytes,
+              std::uint8_t{0});
+  poke<std::uint32_t>(b, kTableCount, 3);
+  reseal(b);
+  CHECK(check(b) == BlobError::missing_table);
+  // Every weight is checked, the last one of each table too.
+  for (std::uint32_t id : {0u, 1u}) {
+    b = good;
+    const std::uint32_t last = entry_u32(b, id, kEntryOffset) + entry_u32(b, id, kEntryBytes) - 4;
+    poke<float>(b, last, std::numeric_limits<float>::infinity());
+    reseal(b);
+    CHECK(check(b) == BlobError::non_finite_weight);
+  }
+}
+
+TEST_CASE("zero bytes between or after the tables are allowed; any other byte there, or after the payload, is not") {
+  using namespace fw::blob_layout;
+  const TileCoder coder(small_config());
+  const auto good = make_blob(small_config(), random_table(coder, 3), true, {Dtype::f32, false});
+  const std::uint32_t second = entry_u32(good, 1, kEntryOffset);
+  REQUIRE(second > entry_u32(good, 0, kEntryOffset));
+  // 64 zero bytes between the two tables (the second one moved up), or after the last one.
+  for (const std::uint32_t at : {second, static_cast<std::uint32_t>(good.size() - 4)}) {
+    INFO("padding at " << at);
+    auto b = insert_zeros(good, at, 64);
+    REQUIRE(check(b) == BlobError::ok);
+    b[at + 17] = 1;
+    reseal(b);
+    CHECK(check(b) == BlobError::bad_size);
+  }
+  // 64 zero bytes after the payload, before the CRC (the payload size left as it was): the payload
+  // must end at the CRC.
+  auto b = insert_zeros(good, static_cast<std::uint32_t>(good.size() - 4), 64);
+  std::uint32_t payload_bytes;
+  std::memcpy(&payload_bytes, b.data() + kPayloadBytes, 4);
+  poke<std::uint32_t>(b, kPayloadBytes, payload_bytes - 64);
+  reseal(b);
+  CHECK(check(b) == BlobError::bad_size);
+}
+
+TEST_CASE("an i16 scale of exactly 1e6 is valid, a zero scale is not") {
+  const TileCoder coder(small_config());
+  auto q = make_blob(small_config(), random_table(coder, 3), true, {Dtype::i16, false});
+  poke<double>(q, fw::kBlobHeaderBytes + fw::blob_layout::kEntryScale, fw::kBlobMaxScale);
+  reseal(q);
+  CHECK(check(q) == BlobError::ok);
+  poke<double>(q, fw::kBlobHeaderBytes + fw::blob_layout::kEntryScale, 0.0);
+  reseal(q);
+  CHECK(check(q) == BlobError::scale_out_of_range);
+}
+
+TEST_CASE("a blob that fails validation leaves nothing in the view, even what an earlier read put there") {
+  const TileCoder coder(small_config());
+  const auto good = make_blob(small_config(), random_table(coder, 3), true, {Dtype::f32, true});
+  auto bad = good;
+  // The last check (a weight) fails, after everything else was filled in.
+  poke<float>(bad, entry_u32(bad, 3, fw::blob_layout::kEntryOffset) + 40, std::numeric_limits<float>::quiet_NaN());
+  reseal(bad);
+  fw::PolicyView v;
+  REQUIRE(fw::read_blob(good.data(), good.size(), v) == BlobError::ok);
+  REQUIRE(fw::read_blob(bad.data(), bad.size(), v) == BlobError::non_finite_weight);
+  CHECK(v.fingerprint == 0);
+  CHECK(v.table_entries == 0);
+  CHECK(v.flags == 0);
+  for (std::uint32_t id = 0; id < fw::kBlobMaxTables; ++id) {
+    CHECK(!v.present[id]);
+    CHECK(v.tables[id].data == nullptr);
+  }
+}
+
+TEST_CASE("entries per table must be the configuration's table size, even with table lengths to match") {
+  // Half the rows, consistently: 128 entries a table, each table 512 bytes (the rest of its place
+  // zero, which is allowed padding). The encoder's indices run to 255: reading them would leave
+  // the tables.
+  using namespace fw::blob_layout;
+  const TileCoder coder(small_config());
+  REQUIRE(coder.layout().table_size == 256);
+  auto b = make_blob(small_config(), random_table(coder, 3), true, {Dtype::f32, false});
+  poke<std::uint32_t>(b, kTableEntries, 128);
+  for (std::uint32_t id : {0u, 1u}) {
+    const std::uint32_t at = entry_u32(b, id, kEntryOffset);
+    poke<std::uint32_t>(b, fw::kBlobHeaderBytes + id * fw::kBlobDirectoryEntryBytes + kEntryBytes, 512);
+    std::fill_n(b.begin() + at + 512, 512, std::uint8_t{0});
+  }
+  reseal(b);
+  CHECK(check(b) == BlobError::bad_table);
+}
+
+TEST_CASE("a null blob is truncated, whatever size comes with it") {
+  fw::PolicyView v;
+  CHECK(fw::read_blob(nullptr, 1u << 20, v) == BlobError::truncated);
+}
+
+TEST_CASE("a failed load leaves the controller unloaded, even one that was flying") {
+  const TileCoder coder(small_config());
+  const auto good = make_blob(small_config(), random_table(coder, 8), true, {Dtype::f32, false});
+  auto corrupt = good;
+  corrupt[corrupt.size() / 2] ^= 1;
+  static fw::Controller<SmallConfig>::Workspace ws;
+  fw::Controller<SmallConfig> ctrl(ws);
+  const fw::Observation o{3, 4, 0.5, -1, 0.1, 0};
+  for (int refusal = 0; refusal < 2; ++refusal) {
+    INFO("refusal " << refusal);
+    REQUIRE(ctrl.load(good.data(), good.size()) == BlobError::ok);
+    REQUIRE(ctrl.step(o).status == fw::kControlOk);
+    // A refused blob, or a mode the blob cannot fly: the old binding must not survive it.
+    const BlobError e = refusal == 0 ? ctrl.load(corrupt.data(), corrupt.size())
+                                     : ctrl.load(good.data(), good.size(), fw::Controller<SmallConfig>::Mode::stochastic);
+    CHECK(e != BlobError::ok);
+    CHECK(!ctrl.loaded());
+    const fw::Command c = ctrl.step(o);
+    CHECK(c.status == fw::kControlNotLoaded);
+    CHECK(c.thrust == fw::kInitialFallback.thrust);
+    CHECK(c.rcs == fw::kInitialFallback.rcs);
+  }
+}
+
+TEST_CASE("a fallback with one non-finite component is replaced whole") {
+  for (const fw::Command bad : {fw::Command{1.0, INFINITY, fw::kControlOk}, fw::Command{NAN, 0.1, fw::kControlOk}}) {
+    static fw::Controller<SmallConfig>::Workspace ws;
+    fw::Controller<SmallConfig> ctrl(ws, bad);
+    const fw::Command c = ctrl.step({3, 4, 0.5, -1, 0.1, 0});
+    CHECK(c.status == fw::kControlNotLoaded);
+    CHECK(c.thrust == fw::kInitialFallback.thrust);
+    CHECK(c.rcs == fw::kInitialFallback.rcs);
+  }
+}
+
+TEST_CASE("a stochastic step is the policy's draw: sigma from s, mu clamped, the load's seed, truncated or not") {
+  // The draw from its definition (SPEC 4), computed here from the learner's pieces: the outputs of
+  // every table as a dense sum over the active features of the mirrored state, sigma = the
+  // learner's sigma(s), mu clamped to 3 sigma beyond the bounds, one truncated-normal draw each
+  // (thrust, then RCS) from the generator seeded as load() was, clipped, RCS un-mirrored. Within
+  // 1e-9, not bit for bit: libm's exp and another summation order.
+  const TileCoder coder(small_config());
+  const std::vector<double> weight = coder.feature_weights();
+  const ParameterTable random = random_table(coder, 21);
+  ParameterTable extreme = random_table(coder, 22);  // mu = +-24, far beyond both ranges' 3 sigma
+  for (std::uint32_t i = 0; i < extreme.size(); ++i) {
+    extreme.data()[i].p[kThrustMu] = 1.0f;
+    extreme.data()[i].p[kRcsMu] = -1.0f;
+  }
+  constexpr std::uint64_t kSeed = 4242;
+  for (const ParameterTable* table : std::initializer_list<const ParameterTable*>{&random, &extreme}) {
+    for (const bool truncated : {true, false}) {
+      INFO((table == &random ? "random" : "extreme") << " weights, truncated " << truncated);
+      const auto blob = make_blob(small_config(), *table, truncated, {Dtype::f32, true});
+      static fw::Controller<SmallConfig>::Workspace ws;
+      fw::Controller<SmallConfig> ctrl(ws);
+      REQUIRE(ctrl.load(blob.data(), blob.size(), fw::Controller<SmallConfig>::Mode::stochastic, kSeed) == BlobError::ok);
+      fw::Rng draws(kSeed), states(9);
+      const auto draw = [&](const ActorBounds& b, double mu_linear, double s_linear) {
+        const double sigma = b.sigma(s_linear);
+        const double mu = std::clamp(mu_linear, b.a_min - 3.0 * sigma, b.a_max + 3.0 * sigma);
+        const double a = fw::TruncatedNormal<fw::math::Portable>(mu, sigma, b.a_min, b.a_max, truncated)
+                             .sample(draws.uniform_open());
+        return std::clamp(a, b.a_min, b.a_max);
+      };
+      std::vector<std::uint32_t> idx(coder.active());
+      for (int i = 0; i < 200; ++i) {
+        const fw::Observation o = random_state(states);
+        const double sign = o[fw::kX] < 0.0 ? -1.0 : 1.0;
+        const fw::Observation m{sign * o[0], o[1], sign * o[2], o[3], sign * o[4], sign * o[5]};
+        REQUIRE(coder.encode(m, idx.data()) == fw::kEncodeOk);
+        double out[kParamCount] = {};
+        for (std::uint32_t j = 0; j < coder.active(); ++j) {
+          for (int p = 0; p < kParamCount; ++p) out[p] += weight[j] * static_cast<double>(table->data()[idx[j]].p[p]);
+        }
+        const double thrust = draw(thrust_bounds(), out[kThrustMu], out[kThrustS]);
+        const double rcs = sign * draw(rcs_bounds(), out[kRcsMu], out[kRcsS]);
+        const fw::Command c = ctrl.step(o);
+        INFO("step " << i);
+        REQUIRE(c.status == fw::kControlOk);
+        REQUIRE_THAT(c.thrust, Catch::Matchers::WithinAbs(thrust, 1e-9));
+        REQUIRE_THAT(c.rcs, Catch::Matchers::WithinAbs(rcs, 1e-9));
+      }
+    }
+  }
+}
+
+TEST_CASE("an adopting controller flies a blob whose layout fills its workspace exactly") {
+  // Every subset size of the paper's variables: prod(offsets + 1) = 10,125 = kMaxAdoptedActive.
+  fw::TileCoderConfig c = small_config();
+  c.subset_sizes = fw::subset_bits({0, 1, 2, 3, 4, 5, 6});
+  const TileCoder coder(c);
+  REQUIRE(coder.active() == fw::kMaxAdoptedActive);
+  const ParameterTable table = random_table(coder, 5);
+  const auto blob = make_blob(c, table, true, {Dtype::f32, false});
+  static fw::AdoptingController::Workspace ws;
+  fw::AdoptingController ctrl(ws);
+  REQUIRE(ctrl.load(blob.data(), blob.size()) == BlobError::ok);
+  fw::Rng rng(3);
+  for (int i = 0; i < 50; ++i) {
+    const fw::Observation o = random_state(rng);
+    const sim::Action expected = greedy_action(coder, table.data(), o);
+    const fw::Command got = ctrl.step(o);
+    REQUIRE(got.status == fw::kControlOk);
+    REQUIRE(got.thrust == expected.thrust);
+    REQUIRE(got.rcs == expected.rcs);
+  }
+}
+
+TEST_CASE("the schedule's reset makes the next tick a decision tick again") {
+  struct Counting {
+    int calls = 0;
+    fw::Command step(const fw::Observation&) { return {static_cast<double>(++calls), 0.0, 0}; }
+  } counting;
+  fw::Schedule<Counting> schedule(counting);
+  for (int tick = 0; tick < 3; ++tick) schedule.tick({});
+  CHECK(!schedule.decision_due());
+  schedule.reset();
+  CHECK(schedule.ticks() == 0);
+  CHECK(schedule.decision_due());
+  CHECK(schedule.tick({}).thrust == 2.0);
+  CHECK(counting.calls == 2);
+}
+
+TEST_CASE("each i16 table is read at its own scale") {
+  // RCS weights in +-0.007, centred (so the RCS output stays inside its bounds, unclamped), thrust's
+  // up to 0.5: the two tables' scales differ about seventyfold, so reading one table at the other's
+  // scale leaves the quantisation bound (with near-equal scales, as above, it would not).
+  const TileCoder coder(small_config());
+  ParameterTable table = random_table(coder, 6, false);
+  for (std::uint32_t i = 0; i < table.size(); ++i) table.data()[i].p[kRcsMu] = (table.data()[i].p[kRcsMu] - 0.15f) * 0.02f;
+  const auto f = make_blob(small_config(), table, true, {Dtype::f32, false});
+  const auto q = make_blob(small_config(), table, true, {Dtype::i16, false});
+  static fw::Controller<SmallConfig>::Workspace w1, w2;
+  fw::Controller<SmallConfig> cf(w1), cq(w2);
+  REQUIRE(cf.load(f.data(), f.size()) == BlobError::ok);
+  REQUIRE(cq.load(q.data(), q.size()) == BlobError::ok);
+  fw::PolicyView v;
+  REQUIRE(fw::read_blob(q.data(), q.size(), v) == BlobError::ok);
+  REQUIRE(v.tables[fw::kThrustMu].scale > 20 * v.tables[fw::kRcsMu].scale);
+  const double bound_t = 0.5 * v.tables[fw::kThrustMu].scale * coder.weights().sum * (1 + 1e-9) + 1e-6;
+  const double bound_r = 0.5 * v.tables[fw::kRcsMu].scale * coder.weights().sum * (1 + 1e-9) + 1e-6;
+  fw::Rng rng(7);
+  int inside = 0;
+  for (int i = 0; i < 500; ++i) {
+    const fw::Observation o = random_state(rng);
+    const fw::Command a = cf.step(o), b = cq.step(o);
+    REQUIRE(std::abs(a.thrust - b.thrust) <= bound_t);
+    REQUIRE(std::abs(a.rcs - b.rcs) <= bound_r);
+    inside += std::abs(a.rcs) < rcs_bounds().a_max;
+  }
+  CHECK(inside > 400);
+}
