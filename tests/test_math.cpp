@@ -345,3 +345,16 @@ TEST_CASE("is_finite and is_nan classify every kind of double by its bits") {
   static_assert(math::is_finite(1.0) && !math::is_finite(kInf) && math::is_nan(kNaN) && !math::is_nan(kInf));
 }
 
+
+TEST_CASE("the untruncated normal's sample is mu + sigma Phi^-1(u)") {
+  // The truncated one is checked against its branching form above; the plain normal (a
+  // --no-truncation policy) has only this. A symmetric distribution: a draw on the wrong side of
+  // mu would pass any test of its distribution.
+  const lander::fw::TruncatedNormal<math::Portable> tn(1.0, 2.0, -10.0, 10.0, false);
+  for (const double u : {0.1, 0.5, 0.9, 1e-6}) {
+    INFO("u = " << u);
+    CHECK(tn.sample(u) == 1.0 + 2.0 * math::inverse_normal_cdf<math::Portable>(u));
+  }
+  CHECK(tn.sample(0.1) < 1.0);
+  CHECK(tn.sample(0.9) > 1.0);
+}

@@ -413,3 +413,65 @@ TEST_CASE("a wrapping variable exactly 2^30 tile widths from 0 is still reduced;
   encode(coder, o, &status);
   CHECK(status == fw::kEncodeOk);
 }
+
+TEST_CASE("a ring index asked for no capacity holds one entry") {
+  // The learner sizes its queues at run time; 0 must not make an index whose slots run off.
+  fw::RingIndex index(0);
+  CHECK(index.capacity() == 1);
+  for (int i = 0; i < 3; ++i) {
+    CHECK(index.next_slot() == 0);
+    index.commit_push();
+    CHECK(index.size() == 1);
+    CHECK(index.slot(0) == 0);
+  }
+}
+
+TEST_CASE("NaN encodes as 0 in a clamped variable whose range is not [0, ...]") {
+  // vx's range is [-8, 8]: NaN as its lower bound would be another state than NaN as 0.
+  const learn::TileCoder coder(fw::kPaperConfig);
+  const fw::Observation zero{12.0, 10.0, 0.0, -0.5, 0.1, 0.0};
+  for (int v : {fw::kVx, fw::kOmega}) {
+    fw::Observation nan = zero;
+    nan[static_cast<std::size_t>(v)] = NAN;
+    std::uint8_t status = 0;
+    CHECK(encode(coder, nan, &status) == encode(coder, zero));
+    CHECK(status == fw::kEncodeNonFinite);
+  }
+}
+
+TEST_CASE("validation at the rules' edges: lambda 0, a wrapping variable's unused range") {
+  fw::TileCoderConfig c = fw::kPaperConfig;
+  c.lambda = 0.0;  // [0, 1]: one-step updates
+  CHECK(fw::validate(c) == fw::ConfigError::ok);
+  // A wrapping variable's lo and hi are never clamped to: any finite, ordered pair is valid, even
+  // beyond 2^30 tile widths (the limit is for clamped variables).
+  c = fw::kPaperConfig;
+  c.variables[fw::kTheta].lo = -1e12;
+  c.variables[fw::kTheta].hi = 1e12;
+  CHECK(fw::validate(c) == fw::ConfigError::ok);
+  c.variables[fw::kTheta].wraps = false;
+  CHECK(fw::validate(c) == fw::ConfigError::bad_range);
+}
+
+TEST_CASE("a layout's trace capacity decays with gamma * lambda, not lambda alone") {
+  fw::TileCoderConfig c = fw::kPaperConfig;
+  c.gamma = 0.9;  // gamma * lambda = 0.675: ceil(log(0.05) / log(0.675)) = 8 (lambda alone: 11)
+  CHECK(fw::make_layout(c).trace_capacity == 8);
+  CHECK(fw::make_layout(c).trace_capacity == fw::trace_capacity(0.9 * 0.75, 0.05));
+}
+
+TEST_CASE("a wrapping variable beyond the reducible range encodes as 0 with any tile count") {
+  // With 4 tiles (the paper's theta) an unreduced q happens to give 0's tiles on x86 (the int32
+  // conversion saturates to -2^31, a multiple of 4); with 3 it would not.
+  fw::TileCoderConfig c = fw::kPaperConfig;
+  c.variables[fw::kTheta].tiles = 3;
+  const learn::TileCoder coder(c);
+  const fw::Observation zero{12.0, 10.0, 0.5, -0.5, 0.0, 0.05};
+  for (double huge : {1e300, -1e300, 0x1.0p40}) {
+    fw::Observation o = zero;
+    o[fw::kTheta] = huge;
+    std::uint8_t status = 0;
+    CHECK(encode(coder, o, &status) == encode(coder, zero));
+    CHECK(status == fw::kEncodeOutOfRange);
+  }
+}
