@@ -5,6 +5,7 @@
 #include <bit>
 #include <cmath>
 #include <cstring>
+#include <functional>
 #include <limits>
 #include <type_traits>
 #include <vector>
@@ -321,29 +322,42 @@ TEST_CASE("the controller's greedy action equals the learner's, bit for bit") {
   CHECK(clipped > 20);  // some actions clip to the bounds, where the clamp must match too
 }
 
-TEST_CASE("the i16 policy stays within its quantisation bound of the f32 one") {
-  const TileCoder coder(small_config());
-  const ParameterTable table = random_table(coder, 6, false);
+namespace {
+struct Scales {
+  double thrust, rcs;
+};
+// Flies the f32 and the i16 blob of `table` over `steps` random states and requires every i16
+// command within its quantisation bound of the f32 one: |sum_j f_j (w_j - q_j s)| <= (s/2) sum_j
+// f_j, plus f32 rounding of the reference weights. `each` gets the f32 command and the thrust
+// error as a share of its bound. Returns the i16 tables' scales.
+Scales fly_i16_beside_f32(const TileCoder& coder, const ParameterTable& table, int steps,
+                          const std::function<void(const fw::Command&, double)>& each) {
   const auto f = make_blob(small_config(), table, true, {Dtype::f32, false});
   const auto q = make_blob(small_config(), table, true, {Dtype::i16, false});
   static fw::Controller<SmallConfig>::Workspace w1, w2;
   fw::Controller<SmallConfig> cf(w1), cq(w2);
   REQUIRE(cf.load(f.data(), f.size()) == BlobError::ok);
   REQUIRE(cq.load(q.data(), q.size()) == BlobError::ok);
-  fw::PolicyView v;
-  REQUIRE(fw::read_blob(q.data(), q.size(), v) == BlobError::ok);
-  // |sum_j f_j (w_j - q_j s)| <= (s/2) sum_j f_j, plus f32 rounding of the reference weights.
-  const double bound_t = 0.5 * v.tables[fw::kThrustMu].scale * coder.weights().sum * (1 + 1e-9) + 1e-6;
-  const double bound_r = 0.5 * v.tables[fw::kRcsMu].scale * coder.weights().sum * (1 + 1e-9) + 1e-6;
+  const Scales scale{cq.policy().tables[fw::kThrustMu].scale, cq.policy().tables[fw::kRcsMu].scale};
+  const double bound_t = 0.5 * scale.thrust * coder.weights().sum * (1 + 1e-9) + 1e-6;
+  const double bound_r = 0.5 * scale.rcs * coder.weights().sum * (1 + 1e-9) + 1e-6;
   fw::Rng rng(7);
-  double worst = 0;
-  for (int i = 0; i < 5000; ++i) {
+  for (int i = 0; i < steps; ++i) {
     const fw::Observation o = random_state(rng);
     const fw::Command a = cf.step(o), b = cq.step(o);
     REQUIRE(std::abs(a.thrust - b.thrust) <= bound_t);
     REQUIRE(std::abs(a.rcs - b.rcs) <= bound_r);
-    worst = std::max(worst, std::abs(a.thrust - b.thrust) / bound_t);
+    each(a, std::abs(a.thrust - b.thrust) / bound_t);
   }
+  return scale;
+}
+}  // namespace
+
+TEST_CASE("the i16 policy stays within its quantisation bound of the f32 one") {
+  const TileCoder coder(small_config());
+  double worst = 0;
+  fly_i16_beside_f32(coder, random_table(coder, 6, false), 5000,
+                     [&worst](const fw::Command&, double share) { worst = std::max(worst, share); });
   CHECK(worst > 0.0);
 }
 
@@ -516,6 +530,12 @@ std::vector<std::uint8_t> insert_zeros(std::vector<std::uint8_t> b, std::uint32_
   return b;
 }
 
+// A valid blob of the small configuration (random table 3): what the edits below start from.
+std::vector<std::uint8_t> small_blob(Dtype dtype = Dtype::f32, bool sigma = false) {
+  const TileCoder coder(small_config());
+  return make_blob(small_config(), random_table(coder, 3), true, {dtype, sigma});
+}
+
 std::uint32_t entry_u32(const std::vector<std::uint8_t>& b, std::uint32_t entry, std::uint32_t field) {
   std::uint32_t v;
   std::memcpy(&v, b.data() + fw::kBlobHeaderBytes + entry * fw::kBlobDirectoryEntryBytes + field, 4);
@@ -526,8 +546,7 @@ std::uint32_t entry_u32(const std::vector<std::uint8_t>& b, std::uint32_t entry,
 
 TEST_CASE("blob sizes at the header's edge: fewer than 384 bytes are truncated, a total below 388 bad_size") {
   using namespace fw::blob_layout;
-  const TileCoder coder(small_config());
-  const auto good = make_blob(small_config(), random_table(coder, 3), true, {Dtype::f32, false});
+  const auto good = small_blob();
   // 383 bytes that declare 383: short of the header, whatever the header says.
   std::vector<std::uint8_t> b(good.begin(), good.begin() + fw::kBlobHeaderBytes - 1);
   poke<std::uint32_t>(b, kTotalBytes, static_cast<std::uint32_t>(b.size()));
@@ -545,8 +564,7 @@ TEST_CASE("blob sizes at the header's edge: fewer than 384 bytes are truncated, 
 
 TEST_CASE("bounds exactly at their rules' edges are refused") {
   using namespace fw::blob_layout;
-  const TileCoder coder(small_config());
-  const auto good = make_blob(small_config(), random_table(coder, 3), true, {Dtype::f32, false});
+  const auto good = small_blob();
   const auto with = [&good](std::uint32_t at, double v) {
     auto b = good;
     poke<double>(b, at, v);
@@ -602,8 +620,7 @@ TEST_CASE("a table count of 1, a missing sigma table and a non-finite last weigh
 
 TEST_CASE("zero bytes between or after the tables are allowed; any other byte there, or after the payload, is not") {
   using namespace fw::blob_layout;
-  const TileCoder coder(small_config());
-  const auto good = make_blob(small_config(), random_table(coder, 3), true, {Dtype::f32, false});
+  const auto good = small_blob();
   const std::uint32_t second = entry_u32(good, 1, kEntryOffset);
   REQUIRE(second > entry_u32(good, 0, kEntryOffset));
   // 64 zero bytes between the two tables (the second one moved up), or after the last one.
@@ -626,8 +643,7 @@ TEST_CASE("zero bytes between or after the tables are allowed; any other byte th
 }
 
 TEST_CASE("an i16 scale of exactly 1e6 is valid, a zero scale is not") {
-  const TileCoder coder(small_config());
-  auto q = make_blob(small_config(), random_table(coder, 3), true, {Dtype::i16, false});
+  auto q = small_blob(Dtype::i16);
   poke<double>(q, fw::kBlobHeaderBytes + fw::blob_layout::kEntryScale, fw::kBlobMaxScale);
   reseal(q);
   CHECK(check(q) == BlobError::ok);
@@ -637,8 +653,7 @@ TEST_CASE("an i16 scale of exactly 1e6 is valid, a zero scale is not") {
 }
 
 TEST_CASE("a blob that fails validation leaves nothing in the view, even what an earlier read put there") {
-  const TileCoder coder(small_config());
-  const auto good = make_blob(small_config(), random_table(coder, 3), true, {Dtype::f32, true});
+  const auto good = small_blob(Dtype::f32, true);
   auto bad = good;
   // The last check (a weight) fails, after everything else was filled in.
   poke<float>(bad, entry_u32(bad, 3, fw::blob_layout::kEntryOffset) + 40, std::numeric_limits<float>::quiet_NaN());
@@ -809,25 +824,10 @@ TEST_CASE("each i16 table is read at its own scale") {
   const TileCoder coder(small_config());
   ParameterTable table = random_table(coder, 6, false);
   for (std::uint32_t i = 0; i < table.size(); ++i) table.data()[i].p[kRcsMu] = (table.data()[i].p[kRcsMu] - 0.15f) * 0.02f;
-  const auto f = make_blob(small_config(), table, true, {Dtype::f32, false});
-  const auto q = make_blob(small_config(), table, true, {Dtype::i16, false});
-  static fw::Controller<SmallConfig>::Workspace w1, w2;
-  fw::Controller<SmallConfig> cf(w1), cq(w2);
-  REQUIRE(cf.load(f.data(), f.size()) == BlobError::ok);
-  REQUIRE(cq.load(q.data(), q.size()) == BlobError::ok);
-  fw::PolicyView v;
-  REQUIRE(fw::read_blob(q.data(), q.size(), v) == BlobError::ok);
-  REQUIRE(v.tables[fw::kThrustMu].scale > 20 * v.tables[fw::kRcsMu].scale);
-  const double bound_t = 0.5 * v.tables[fw::kThrustMu].scale * coder.weights().sum * (1 + 1e-9) + 1e-6;
-  const double bound_r = 0.5 * v.tables[fw::kRcsMu].scale * coder.weights().sum * (1 + 1e-9) + 1e-6;
-  fw::Rng rng(7);
   int inside = 0;
-  for (int i = 0; i < 500; ++i) {
-    const fw::Observation o = random_state(rng);
-    const fw::Command a = cf.step(o), b = cq.step(o);
-    REQUIRE(std::abs(a.thrust - b.thrust) <= bound_t);
-    REQUIRE(std::abs(a.rcs - b.rcs) <= bound_r);
+  const Scales scale = fly_i16_beside_f32(coder, table, 500, [&inside](const fw::Command& a, double) {
     inside += std::abs(a.rcs) < rcs_bounds().a_max;
-  }
+  });
+  CHECK(scale.thrust > 20 * scale.rcs);
   CHECK(inside > 400);
 }
