@@ -475,3 +475,18 @@ TEST_CASE("a wrapping variable beyond the reducible range encodes as 0 with any 
     CHECK(status == fw::kEncodeOutOfRange);
   }
 }
+
+TEST_CASE("family powers of 0, 1/2 and 1 are exact: 1, 1/sqrt(n) and 1/n, bit for bit") {
+  // The paper's p = 0.5 is computed with the correctly rounded sqrt, not exp(-p log n), so that
+  // every build gets the same weights without relying on the portable exp and log for it.
+  int differs_from_exp_log = 0;
+  for (std::uint32_t n = 1; n <= 4096; ++n) {
+    INFO("n = " << n);
+    const double d = static_cast<double>(n);
+    REQUIRE(fw::family_power(n, 0.5) == 1.0 / std::sqrt(d));
+    REQUIRE(fw::family_power(n, 1.0) == 1.0 / d);
+    REQUIRE(fw::family_power(n, 0.0) == 1.0);
+    differs_from_exp_log += fw::math::exp(-0.5 * fw::math::log(d)) != 1.0 / std::sqrt(d);
+  }
+  CHECK(differs_from_exp_log > 0);  // the shortcut matters: the general path rounds otherwise
+}
