@@ -546,7 +546,8 @@ class EpisodeLog {
   // A log with other hard links (a run taken by `lander sweep --reuse`, or copied with cp -l) is
   // another run's log too: it is never truncated or appended in place, but replaced by a file of
   // this run's own, so that the other run keeps its episodes.
-  EpisodeLog(const fs::path& path, std::uint64_t keep_bytes, bool fresh) : path_(path) {
+  // `kept`: the log's first bytes, which the checkpoint covers (a resume read them already).
+  EpisodeLog(const fs::path& path, std::string_view kept, bool fresh) : path_(path) {
     struct stat st {};
     const bool shared = ::stat(path.c_str(), &st) == 0 && st.st_nlink > 1;
     if (fresh) {
@@ -555,8 +556,8 @@ class EpisodeLog {
       if (!file_) throw_io_error("cannot create", path);
       write(kEpisodesHeader);
     } else {
-      if (shared) write_file_atomically(path, read_prefix(path, keep_bytes));
-      if (::truncate(path.c_str(), static_cast<off_t>(keep_bytes)) != 0) throw_io_error("cannot truncate", path);
+      if (shared) write_file_atomically(path, kept);
+      if (::truncate(path.c_str(), static_cast<off_t>(kept.size())) != 0) throw_io_error("cannot truncate", path);
       file_ = std::fopen(path.c_str(), "ab");
       if (!file_) throw_io_error("cannot open", path);
     }
@@ -566,15 +567,6 @@ class EpisodeLog {
   }
   void write(const std::string& text) {
     if (std::fwrite(text.data(), 1, text.size(), file_) != text.size()) throw_io_error("cannot write", path_);
-  }
-  static std::string read_prefix(const fs::path& path, std::uint64_t bytes) {
-    std::FILE* in = std::fopen(path.c_str(), "rb");
-    if (!in) throw_io_error("cannot open", path);
-    std::string text(bytes, '\0');
-    const std::size_t got = std::fread(text.data(), 1, text.size(), in);
-    std::fclose(in);
-    if (got != text.size()) throw_io_error("cannot read", path);
-    return text;
   }
   // Makes everything written so far durable; returns the file's size.
   std::uint64_t sync() {
@@ -730,6 +722,7 @@ RunResult train_to_directory(const TrainOptions& options, const fs::path& dir, R
   // corrupt or foreign checkpoint, or an --episodes below what it holds, leaves the run as it was.
   Trainer trainer(options);
   std::uint64_t csv_bytes = 0;
+  std::string csv;  // on a resume, the log's rows the checkpoint covers
   if (resume) {
     const CheckpointInfo info = read_checkpoint(checkpoint, trainer);
     csv_bytes = info.csv_bytes;
@@ -742,7 +735,7 @@ RunResult train_to_directory(const TrainOptions& options, const fs::path& dir, R
                                 std::to_string(csv_bytes) + " its checkpoint covers");
     };
     if (log_in.size() < csv_bytes) throw shorter(log_in.size());
-    std::string csv(csv_bytes, '\0');
+    csv.assign(csv_bytes, '\0');
     const std::size_t got = log_in.read(csv.data(), csv.size());
     if (got < csv.size()) throw shorter(got);
     trainer.restore_records(parse_episodes_csv(csv, info.episodes, csv_path.string()));
@@ -785,7 +778,7 @@ RunResult train_to_directory(const TrainOptions& options, const fs::path& dir, R
   }
   if (mode == RunMode::resume) fs::remove(dir / "summary.json");  // no longer finished
   write_file_atomically(dir / "config.json", config_json(options, earlier_builds));
-  EpisodeLog log(dir / "episodes.csv", csv_bytes, !resume);
+  EpisodeLog log(dir / "episodes.csv", csv, !resume);
   const std::uint64_t decisions_before = trainer.decisions();
   Progress progress(options.episodes, trainer.episodes_done(), quiet);
   RunResult result;
