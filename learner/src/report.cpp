@@ -328,8 +328,7 @@ Report build_report(const fs::path& dir, const ReportOptions& options) {
   rep.title = dir.filename().string();
   if (rep.title.empty()) rep.title = fs::absolute(dir).parent_path().filename().string();
   std::vector<std::pair<std::string, std::string>> order;  // name, label from experiment.json
-  std::map<std::string, TrainOptions> declared;             // name, the options its runs must have
-  std::map<std::string, std::vector<std::uint64_t>> declared_seeds;
+  std::map<std::string, ExperimentVariant> declared;        // name: the options and seeds of its runs
   const fs::path ex_file = dir / "experiment.json";
   if (fs::exists(ex_file)) {
     // Refused, not ignored, as `lander sweep` refuses it: without it, runs of another variant or
@@ -343,8 +342,7 @@ Report build_report(const fs::path& dir, const ReportOptions& options) {
     rep.title = ex.title.empty() ? ex.name : ex.title;
     for (const ExperimentVariant& v : ex.variants) {
       order.emplace_back(v.name, v.label);
-      declared[v.name] = v.options;
-      declared_seeds[v.name] = v.seeds;
+      declared[v.name] = v;
     }
   }
   const fs::path runs = dir / "runs";
@@ -360,7 +358,7 @@ Report build_report(const fs::path& dir, const ReportOptions& options) {
     if (std::find(names.begin(), names.end(), n) != names.end()) {
       variants.emplace_back(n, l);
     } else {
-      rep.not_started += declared_seeds[n].size();
+      rep.not_started += declared[n].seeds.size();
       rep.warnings.push_back("variant '" + printable(n) + "' of experiment.json has no runs yet: left out");
     }
   }
@@ -389,8 +387,8 @@ Report build_report(const fs::path& dir, const ReportOptions& options) {
       }
     }
     std::sort(seeds.begin(), seeds.end());
-    if (const auto it = declared_seeds.find(name); it != declared_seeds.end()) {
-      for (std::uint64_t s : it->second) rep.not_started += !std::binary_search(seeds.begin(), seeds.end(), s);
+    if (const auto it = declared.find(name); it != declared.end()) {
+      for (std::uint64_t s : it->second.seeds) rep.not_started += !std::binary_search(seeds.begin(), seeds.end(), s);
     }
     for (std::uint64_t seed : seeds) {
       const fs::path run = runs / name / ("seed-" + std::to_string(seed));
@@ -402,7 +400,7 @@ Report build_report(const fs::path& dir, const ReportOptions& options) {
       // experiment.json) would be averaged into the variant's curve: it is left out.
       // (A run without config.json, such as a log written by other tools, cannot be told; it stays.)
       if (const auto it = declared.find(name); it != declared.end() && fs::exists(run / "config.json")) {
-        TrainOptions wanted = it->second, saved;
+        TrainOptions wanted = it->second.options, saved;
         std::string unreadable;
         try {
           saved = load_run_options(run);
