@@ -96,8 +96,10 @@ TEST_CASE("the arithmetic check's rounding groups reach ties, exact quotients an
   std::uint64_t digests[ac::kGroups];
   ac::digests(ops, digests);
   char name[16];
-  REQUIRE(std::string(ac::group_name(ac::kGroups - 2, name)) == "mul_round");
-  REQUIRE(std::string(ac::group_name(ac::kGroups - 1, name)) == "div_exact");
+  constexpr int kMulRound = 2 * ac::kShifts + 9;  // then div_exact, then the elementary functions
+  REQUIRE(std::string(ac::group_name(kMulRound, name)) == "mul_round");
+  REQUIRE(std::string(ac::group_name(kMulRound + 1, name)) == "div_exact");
+  REQUIRE(std::string(ac::group_name(ac::kGroups - 1, name)) == "normal_cdf");
 
   // mul, mul_tiny, then mul_round's two products a case.
   REQUIRE(multiplied.size() == 4 * ac::kCasesPerGroup);
@@ -125,7 +127,7 @@ TEST_CASE("the arithmetic check's rounding groups reach ties, exact quotients an
   ac::digests(away, away_digests);
   for (int g = 0; g < ac::kGroups; ++g) {
     INFO("group " << ac::group_name(g, name));
-    CHECK((away_digests[g] != digests[g]) == (g == ac::kGroups - 2));
+    CHECK((away_digests[g] != digests[g]) == (g == kMulRound));
   }
 
   // div, div_tiny, then div_exact's three quotients a case (two when a = 1).

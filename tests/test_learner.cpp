@@ -9,6 +9,7 @@
 #include <numeric>
 #include <random>
 
+#include "lander/fw/fnv.hpp"
 #include "lander/learn/files.hpp"
 #include "lander/learn/imitate.hpp"
 #include "lander/sim/baseline.hpp"
@@ -25,7 +26,7 @@ namespace {
 double log_density(double a, double mu, double sigma, double lo, double hi, bool truncated) {
   const double z = (a - mu) / sigma;
   double l = -std::log(sigma) - 0.5 * z * z - 0.5 * std::log(2 * M_PI);
-  if (truncated) l -= std::log(LibmMath::cdf((hi - mu) / sigma) - LibmMath::cdf((lo - mu) / sigma));
+  if (truncated) l -= std::log(HostMath::cdf((hi - mu) / sigma) - HostMath::cdf((lo - mu) / sigma));
   return l;
 }
 
@@ -162,7 +163,7 @@ TEST_CASE("the sampler follows the truncated normal density (chi-square, fixed s
   const Case cases[] = {{2.0, 0.8}, {0.2, 0.5}, {b.a_max + 3 * 0.3, 0.3}, {b.a_min - 3 * 0.1, 0.1}};
   fw::Rng rng(12345);
   for (const Case& c : cases) {
-    const fw::TruncatedNormal<LibmMath> tn(c.mu, c.sigma, b.a_min, b.a_max, true);
+    const fw::TruncatedNormal<HostMath> tn(c.mu, c.sigma, b.a_min, b.a_max, true);
     const int bins = 40, draws = 200000;
     std::vector<int> count(bins, 0);
     for (int i = 0; i < draws; ++i) {
@@ -175,7 +176,7 @@ TEST_CASE("the sampler follows the truncated normal density (chi-square, fixed s
     int dof = 0;
     for (int k = 0; k < bins; ++k) {
       const double lo = b.a_min + k * (b.a_max - b.a_min) / bins, hi = lo + (b.a_max - b.a_min) / bins;
-      const double p = (LibmMath::cdf((hi - c.mu) / c.sigma) - LibmMath::cdf((lo - c.mu) / c.sigma)) / tn.mass;
+      const double p = (HostMath::cdf((hi - c.mu) / c.sigma) - HostMath::cdf((lo - c.mu) / c.sigma)) / tn.mass;
       const double expected = p * draws;
       if (expected < 5) continue;
       chi2 += (count[static_cast<std::size_t>(k)] - expected) * (count[static_cast<std::size_t>(k)] - expected) / expected;
@@ -294,6 +295,27 @@ TEST_CASE("one worker: the same seed gives a bit-identical log, and it learns") 
   Trainer c(o);
   c.run_until(10);
   CHECK(c.records()[0].ret != a.records()[0].ret);
+}
+
+TEST_CASE("a portable-math Trainer uses that library while it lives, and learns the same bits on every machine") {
+  using lander::sim::MathLibrary;
+  REQUIRE(lander::sim::math_library_in_use() == MathLibrary::libm);
+  TrainOptions o;
+  o.episodes = 300;
+  o.seed = 3;
+  o.math = MathLibrary::portable;
+  lander::fw::Fnv1a64 digest;
+  {
+    Trainer t(o);
+    CHECK(lander::sim::math_library_in_use() == MathLibrary::portable);
+    t.run_until(o.episodes, [&](std::uint64_t n, const EpisodeRecord& r) {
+      for (const char c : episode_row(n, r)) digest.byte(static_cast<std::uint8_t>(c));
+    });
+  }
+  CHECK(lander::sim::math_library_in_use() == MathLibrary::libm);
+  // Its episodes.csv, computed from +, -, *, / and sqrt alone: any CPU, compiler and C library that
+  // rounds as IEEE 754 says gives these bytes. Change the digest only with a change that means to.
+  CHECK(digest.h == 0x4c70c6d2e53b8075ULL);
 }
 
 TEST_CASE("the AVX2 loops learn bit for bit what the baseline loops learn") {
@@ -899,11 +921,11 @@ TEST_CASE("mu is clamped to [a_min - 3 sigma, a_max + 3 sigma], sigma(s) unchang
 
 TEST_CASE("a truncated normal with no mass on the range gets g_mu = g_sigma = 0, so Var = sigma^2") {
   // mu 10^5 sigmas above the range: Z = Phi(beta) - Phi(alpha) is 0 and both quotients 0/0.
-  const fw::TruncatedNormal<LibmMath> tn(1e3, 0.01, 0.0, 1.0, true);
+  const fw::TruncatedNormal<HostMath> tn(1e3, 0.01, 0.0, 1.0, true);
   CHECK(tn.g_sigma == 0.0);
   CHECK(tn.g_mu == 0.0);
   CHECK(tn.variance() == 0.01 * 0.01);
-  const fw::TruncatedNormal<LibmMath> below(-1e3, 0.01, 0.0, 1.0, true);
+  const fw::TruncatedNormal<HostMath> below(-1e3, 0.01, 0.0, 1.0, true);
   CHECK(below.g_sigma == 0.0);
   CHECK(below.g_mu == 0.0);
 }

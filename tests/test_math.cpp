@@ -322,6 +322,58 @@ TEST_CASE("the portable functions agree with libm") {
   CHECK(std::isnan(math::inverse_normal_cdf<math::Portable>(kNaN)));
 }
 
+// Distance in units in the last place between two finite doubles of the same sign, or 0 and a tiny.
+std::int64_t ulps_apart(double a, double b) {
+  const auto ordered = [](double v) {
+    const auto bits = std::bit_cast<std::int64_t>(v);
+    return bits < 0 ? std::numeric_limits<std::int64_t>::min() - bits : bits;
+  };
+  const std::int64_t d = ordered(a) - ordered(b);
+  return d < 0 ? -d : d;
+}
+
+TEST_CASE("the portable sin, cos and log10 agree with libm within 2 ulp") {
+  std::int64_t worst_sin = 0, worst_cos = 0, worst_log10 = 0;
+  double at_sin = 0, at_cos = 0, at_log10 = 0;
+  // The simulator's attitudes (|theta| < 3e4 in 600 s), and far beyond, to the reduction's limit.
+  for (const double range : {1.0, 3.2, 100.0, 3e4, 1e6, math::kTrigLimit}) {
+    for (const double x : arguments(-range, range, 20000, 20000, 11)) {
+      const std::int64_t s = ulps_apart(math::sin(x), std::sin(x)), c = ulps_apart(math::cos(x), std::cos(x));
+      if (s > worst_sin) worst_sin = s, at_sin = x;
+      if (c > worst_cos) worst_cos = c, at_cos = x;
+    }
+  }
+  for (const double x : arguments(1.0, 1e6, 100000, 100000, 12)) {  // the impact penalty's log10(1 + b)
+    const std::int64_t l = ulps_apart(math::log10(x), std::log10(x));
+    if (l > worst_log10) worst_log10 = l, at_log10 = x;
+  }
+  INFO("worst ulps: sin " << worst_sin << " at " << at_sin << ", cos " << worst_cos << " at " << at_cos << ", log10 "
+                          << worst_log10 << " at " << at_log10);
+  CHECK(worst_sin <= 2);
+  CHECK(worst_cos <= 2);
+  CHECK(worst_log10 <= 2);
+  // Values the sign and the quadrants must get exactly.
+  CHECK(math::sin(0.0) == 0.0);
+  CHECK(std::signbit(math::sin(-0.0)));
+  CHECK(math::cos(0.0) == 1.0);
+  CHECK(math::cos(-0.0) == 1.0);
+  CHECK(math::sin(math::kPi / 2) == 1.0);
+  CHECK(math::sin(-math::kPi / 2) == -1.0);
+  CHECK(math::cos(math::kPi) == -1.0);
+  CHECK(math::sin(math::kPi / 6) == Approx(0.5).epsilon(1e-15));
+  CHECK(math::cos(5 * math::kPi / 6) == Approx(-std::sqrt(3.0) / 2).epsilon(1e-15));
+  CHECK(math::log10(1.0) == 0.0);
+  CHECK(math::log10(1000.0) == Approx(3.0).epsilon(1e-15));
+  // Beyond the reduction's limit, and for NaN and infinities: NaN, never a wrong number.
+  for (const double x : {kNaN, kInf, -kInf, 3.4e9, -1e300}) {
+    INFO("x = " << x);
+    CHECK(std::isnan(math::sin(x)));
+    CHECK(std::isnan(math::cos(x)));
+  }
+  CHECK(!std::isnan(math::sin(math::kTrigLimit)));
+  CHECK(!std::isnan(math::cos(-math::kTrigLimit)));
+}
+
 TEST_CASE("is_finite and is_nan classify every kind of double by its bits") {
   const auto from_bits = [](std::uint64_t b) { return std::bit_cast<double>(b); };
   const double values[] = {0.0, -0.0, 1.0, -1.0, std::numeric_limits<double>::denorm_min(),

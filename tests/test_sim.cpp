@@ -6,6 +6,7 @@
 
 #include "lander/fw/rng.hpp"
 #include "lander/sim/drop.hpp"
+#include "lander/sim/host_math.hpp"
 #include "lander/sim/lander.hpp"
 
 using namespace lander::sim;
@@ -88,6 +89,34 @@ TEST_CASE("settling after a drop takes 7, 7, 8, 8, 9 sim steps (within one)") {
     const int steps = drop_test(speeds[i]).settle_steps;
     INFO("speed " << speeds[i]);
     CHECK(std::abs(steps - expected[i]) <= 1);
+  }
+}
+
+TEST_CASE("the portable math library flies SPEC 1.4's drops as libm does, with its own strut matrices") {
+  struct Drop {
+    double speed, theta, omega;
+  };
+  const Drop drops[] = {{1.0, 0, 0}, {2.5, 0, 0}, {2.8, 0, 0}, {3.0, 0, 0}, {4.0, 0, 0}, {2.0, 0.3, 0.1}, {1.5, -0.6, -0.2}};
+  for (const Drop& d : drops) {
+    INFO("speed " << d.speed << " theta " << d.theta << " omega " << d.omega);
+    const DropResult libm = drop_test(d.speed, d.theta, d.omega);
+    DropResult portable;
+    {
+      const ScopedMathLibrary scope(MathLibrary::portable);
+      portable = drop_test(d.speed, d.theta, d.omega);
+    }
+    CHECK(portable.peak_impact == Approx(libm.peak_impact).epsilon(1e-12));
+    CHECK(portable.rest_height == Approx(libm.rest_height).epsilon(1e-14));
+    CHECK(portable.crashed == libm.crashed);
+    CHECK(portable.landed == libm.landed);
+    CHECK(portable.settle_steps == libm.settle_steps);
+  }
+  const std::array<Collider, kColliders> libm = colliders();
+  const ScopedMathLibrary scope(MathLibrary::portable);
+  for (int i = 0; i < kColliders; ++i) {
+    const Collider& p = colliders()[static_cast<std::size_t>(i)];
+    CHECK(p.position == libm[static_cast<std::size_t>(i)].position);
+    CHECK((p.strength - libm[static_cast<std::size_t>(i)].strength).cwiseAbs().maxCoeff() <= 1e-15 * p.strength.cwiseAbs().maxCoeff());
   }
 }
 

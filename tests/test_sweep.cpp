@@ -289,6 +289,7 @@ TEST_CASE("parse_experiment rejects malformed experiments with a clear message")
       {R"({"name":"x","seeds":"1","options":{"hash_bits":40},)" + ok_variants + "}", "hash_bits: must be in"},
       {R"({"name":"x","seeds":"1","options":{"threshold":1},)" + ok_variants + "}", "threshold"},
       {R"({"name":"x","seeds":"1","options":{"variant":"lax"},)" + ok_variants + "}", "not one of original, strict"},
+      {R"({"name":"x","seeds":"1","options":{"math":"fast"},)" + ok_variants + "}", "math: 'fast' is not one of libm, portable"},
       {R"({"name":"x","seeds":"1","options":{"workers":2},)" + ok_variants + "}", "unknown key 'workers'"},
       {R"({"name":"x","seeds":"1","options":{"seed":2},)" + ok_variants + "}", "unknown key 'seed'"},
       {R"({"name":"x","seeds":"1","variants":[{"name":"a","options":{"lambda":-0.1}}]})", "variant 'a'"},
@@ -369,6 +370,9 @@ TEST_CASE("train_command spells out every option, numbers exactly as lander trai
       CHECK(back == want);
     }
   }
+  CHECK(line.find("--math") == std::string::npos);  // libm, the default: the command lines of before
+  o.math = lander::sim::MathLibrary::portable;
+  CHECK(shell_command(train_command("/x/lander", o, "/d/run dir")).find(" --math=portable ") != std::string::npos);
   CHECK(shell_quote("it's") == "'it'\\''s'");
   CHECK(shell_quote("") == "''");
 }
@@ -1035,6 +1039,86 @@ TEST_CASE("the math library's digest tells glibc's FMA variants from its SSE2 on
   CHECK(plain.out.find(math_library()) != std::string::npos);
   CHECK(masked.out != plain.out);
 #endif
+}
+
+TEST_CASE("train --math portable: the same bits whatever glibc dispatches to, and a resume keeps the run's library") {
+  TempDir tmp("portable-math");
+  const std::string mask = "GLIBC_TUNABLES=glibc.cpu.hwcaps=-AVX2_Usable,-FMA_Usable,-AVX2,-FMA ";
+  const auto run = [&](const std::string& math, bool masked) {
+    return tmp.path / (math + (masked ? "-masked" : "-plain"));
+  };
+  for (const std::string math : {"libm", "portable"}) {
+    for (const bool masked : {false, true}) {
+      const Ran r = sh((masked ? mask : "") + lander_cmd("train --episodes 300 --seed 3 --quiet --math " + math +
+                                                          " --out " + shell_quote(run(math, masked).string())),
+                       tmp.path);
+      INFO(r.err);
+      REQUIRE(r.status == 0);
+    }
+  }
+  CHECK(file(run("portable", false) / "episodes.csv") == file(run("portable", true) / "episodes.csv"));
+  CHECK(file(run("portable", false) / "checkpoint") == file(run("portable", true) / "checkpoint"));
+#if defined(__x86_64__) && defined(__GLIBC__)
+  if (__builtin_cpu_supports("fma") && __builtin_cpu_supports("avx2")) {
+    // What the portable library is for: libm's FMA and SSE2 variants part at episode 172 of seed 3.
+    CHECK(file(run("libm", false) / "episodes.csv") != file(run("libm", true) / "episodes.csv"));
+  }
+#endif
+  for (const bool masked : {false, true}) {
+    const auto config = nlohmann::json::parse(file(run("portable", masked) / "config.json"));
+    CHECK(config["math"] == "portable");
+    CHECK(config["build"]["libm"].get<std::string>().rfind("portable #", 0) == 0);
+  }
+  CHECK(nlohmann::json::parse(file(run("portable", false) / "config.json"))["build"] ==
+        nlohmann::json::parse(file(run("portable", true) / "config.json"))["build"]);
+  CHECK(nlohmann::json::parse(file(run("libm", false) / "config.json"))["math"] == "libm");
+  // The commands that only fly take it too (the simulator's sin, cos and log10).
+  const Ran plain = sh(lander_cmd("baseline --episodes 100 --math portable"), tmp.path);
+  const Ran masked = sh(mask + lander_cmd("baseline --episodes 100 --math portable"), tmp.path);
+  REQUIRE(plain.status == 0);
+  CHECK(plain.out == masked.out);
+
+  // A resume keeps the run's library: another one given is refused; none given is the run's.
+  const std::string resume = "train --episodes 400 --resume --quiet --out " + shell_quote(run("portable", false).string());
+  Ran r = sh(lander_cmd(resume + " --math libm"), tmp.path);
+  CHECK(r.status == 2);
+  CHECK(r.err.find("--math libm differs from the run's portable") != std::string::npos);
+  r = sh(lander_cmd(resume), tmp.path);
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  CHECK(r.err.find("warning") == std::string::npos);
+  r = sh(lander_cmd("train --episodes 400 --seed 3 --quiet --math portable --out " +
+                    shell_quote((tmp.path / "straight").string())),
+         tmp.path);
+  REQUIRE(r.status == 0);
+  CHECK(file(run("portable", false) / "episodes.csv") == file(tmp.path / "straight" / "episodes.csv"));
+  r = sh(lander_cmd("train --episodes 10 --math fast --out " + shell_quote((tmp.path / "x").string())), tmp.path);
+  CHECK(r.status == 2);
+  CHECK(r.err.find("--math") != std::string::npos);
+}
+
+TEST_CASE("sweep --math portable trains every run with it, and is another experiment's runs than libm's") {
+  TempDir tmp("sweep-math");
+  const fs::path dir = tmp.path / "sweep";
+  const std::string sweep = "sweep " + shell_quote((kTests / "sweep" / "tiny.json").string()) + " --out " +
+                            shell_quote(dir.string()) + " --episodes 20 --jobs 2 --quiet";
+  Ran r = sh(lander_cmd(sweep + " --math portable"), tmp.path);
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  CHECK(nlohmann::json::parse(r.out)["failed"] == 0);
+  const std::vector<SweepRun> runs = sweep_runs(parse_experiment(file(dir / "experiment.json")));
+  REQUIRE(runs.size() == 4);
+  for (const SweepRun& run : runs) {
+    CHECK(run.options.math == lander::sim::MathLibrary::portable);
+    CHECK(nlohmann::json::parse(file(dir / run.relative / "config.json"))["math"] == "portable");
+  }
+  CHECK(file(dir / "commands.txt").find(" --math=portable ") != std::string::npos);
+  r = sh(lander_cmd(sweep), tmp.path);  // libm, the file's default: other learning options
+  CHECK(r.status == 1);
+  CHECK(r.err.find("has other learning options there") != std::string::npos);
+  r = sh(lander_cmd(sweep + " --math fast"), tmp.path);
+  CHECK(r.status == 2);
+  CHECK(r.err.find("--math") != std::string::npos);
 }
 
 TEST_CASE("a sweep is resumable: finished runs are skipped, half-written ones redone") {

@@ -4,6 +4,8 @@
 #include <cmath>
 #include <limits>
 
+#include "lander/sim/host_math.hpp"
+
 namespace lander::sim {
 namespace {
 
@@ -46,7 +48,7 @@ Action BaselineController::step(const Observation& o) const {
   const double rcs = std::clamp(k.k_omega * (omega_ref - omega), -kRcsMax, kRcsMax);
 
   // Thrust along the body axis: divide by cos(theta) so the vertical acceleration is the one asked for.
-  const double thrust = std::clamp(ay / std::max(std::cos(theta), k.min_cos), 0.0, kThrustMax);
+  const double thrust = std::clamp(ay / std::max(host_math::cos(theta), k.min_cos), 0.0, kThrustMax);
   return {thrust, rcs};
 }
 

@@ -7,6 +7,7 @@
 
 #include "lander/fw/math.hpp"
 #include "lander/fw/rng.hpp"
+#include "lander/sim/host_math.hpp"
 
 namespace lander::sim {
 
@@ -125,7 +126,7 @@ StepResult Episode::finish_decision() {
   if (landed) r.reward += 1.0;
   // original: the impact penalty is charged only on decisions that did not land.
   if (variant_ == Variant::strict || !landed) {
-    r.reward -= std::log10(1.0 + impact);
+    r.reward -= host_math::log10(1.0 + impact);
     lander_.reset_breakage();
   }
 

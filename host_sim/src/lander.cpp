@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "lander/sim/host_math.hpp"
+
 namespace lander::sim {
 namespace {
 
@@ -17,8 +19,8 @@ constexpr double kImageCentreY = 0.5508 + (4.7515 - 6.4516) / 9.07;
 constexpr double kPi = 3.141592653589793238462643383279502884;
 
 Mat2 leg_strength(double strut_direction) {
-  const double c = std::cos(strut_direction);
-  const double s = std::sin(strut_direction);
+  const double c = host_math::cos(strut_direction);
+  const double s = host_math::sin(strut_direction);
   Mat2 m;
   m << c / kAxialStrength, s / kAxialStrength, -s / kShearStrength, c / kShearStrength;
   return m;
@@ -41,12 +43,17 @@ double clip(double v, double lo, double hi) { return std::min(std::max(v, lo), h
 
 }  // namespace
 
+// One table per math library: the struts' strength matrices take the library's sin and cos.
 const std::array<Collider, kColliders>& colliders() {
-  static const std::array<Collider, kColliders> table = make_colliders();
-  return table;
+  if (host_math::portable()) {
+    static const std::array<Collider, kColliders> portable_table = make_colliders();
+    return portable_table;
+  }
+  static const std::array<Collider, kColliders> libm_table = make_colliders();
+  return libm_table;
 }
 
-double bounding_radius() {
+double bounding_radius() {  // the positions do not depend on the math library
   static const double radius = [] {
     double r = 0.0;
     for (const Collider& c : colliders()) r = std::max(r, c.position.norm());
@@ -56,8 +63,8 @@ double bounding_radius() {
 }
 
 double rest_height(double theta) {
-  const double s = std::sin(theta);
-  const double c = std::cos(theta);
+  const double s = host_math::sin(theta);
+  const double c = host_math::cos(theta);
   double lowest = 0.0;
   bool first = true;
   for (const Collider& col : colliders()) {
@@ -86,8 +93,8 @@ bool Lander::apply_impulses(double restitution, const Vec2& predicted_position, 
                             const StepRotation& now, Pass pass) {
   if (predicted_position.y() > bounding_radius()) return false;
   const auto& cols = colliders();
-  const double ps = std::sin(predicted_theta);
-  const double pc = std::cos(predicted_theta);
+  const double ps = host_math::sin(predicted_theta);
+  const double pc = host_math::cos(predicted_theta);
   // Predicted world heights, visited lowest first (stable: ties keep the lower index first).
   std::array<double, kColliders> height;
   std::array<int, kColliders> order;
@@ -146,7 +153,7 @@ void Lander::step(double thrust, double rcs) {
   collided_.fill(false);
   contacted_.fill(false);
 
-  const StepRotation now{std::sin(theta_), std::cos(theta_)};  // theta is fixed until the step's end
+  const StepRotation now{host_math::sin(theta_), host_math::cos(theta_)};  // theta is fixed until the step's end
   const Vec2 dv = Vec2(-applied_thrust_ * now.sin, applied_thrust_ * now.cos - kGravity) * kDt;
   const double dw = applied_rcs_ * kDt;
 

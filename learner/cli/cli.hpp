@@ -19,6 +19,7 @@
 #include "lander/learn/files.hpp"
 #include "lander/learn/flight.hpp"
 #include "lander/sim/episode.hpp"
+#include "lander/sim/host_math.hpp"
 
 namespace lander::cli {
 
@@ -32,6 +33,9 @@ std::vector<double> parse_numbers(std::string_view option, const std::string& te
 sim::Variant parse_variant_option(const std::string& text);
 // Adds --variant original|strict to a subcommand.
 void add_variant_option(CLI::App& cmd, std::string& target);
+// Adds --math libm|portable to a subcommand that simulates: given, it sets the process's library
+// (sim::use_math_library) as it is parsed, and stores the name in *target if not null.
+void add_math_option(CLI::App& cmd, std::string* target = nullptr);
 
 // An integer option's check: base-10 digits only, in [lo, hi]. CLI11 2.1 itself converts with
 // strtoull/strtoll in base 0, which takes "-1" for an unsigned as 2^64 - 1, "010" as octal 8, "0x10"

@@ -22,6 +22,7 @@ void register_baseline(CLI::App& app) {
   add_integer_option(*cmd, "--episodes", args->episodes, "Number of episodes", 1, 100'000'000)->capture_default_str();
   add_integer_option(*cmd, "--seed", args->seed, "Base seed of the initial states")->capture_default_str();
   add_variant_option(*cmd, args->variant);
+  add_math_option(*cmd);
   cmd->add_option("--trace", args->trace, "Write a per-decision CSV trace to this file")->check(given_value());
   cmd->callback([args] {
     learn::FlightOptions options;

@@ -82,6 +82,7 @@ LearnerRound time_learner_round(std::uint64_t episodes, int workers, std::uint64
   std::vector<std::uint64_t> share;
   for (int k = 0; k < trainers; ++k) {
     learn::TrainOptions o;
+    o.math = sim::math_library_in_use();  // --math
     // Equal shares, the first `episodes % trainers` one larger: they add up to `episodes`.
     share.push_back(episodes / static_cast<std::uint64_t>(trainers) +
                     (static_cast<std::uint64_t>(k) < episodes % static_cast<std::uint64_t>(trainers) ? 1 : 0));
@@ -187,6 +188,7 @@ void bench_learner(int repeat, std::uint64_t episodes, int workers, std::uint64_
   std::unique_ptr<learn::Trainer> learned;
   if (pretrain > 0) {
     learn::TrainOptions o;
+    o.math = sim::math_library_in_use();  // --math
     o.episodes = pretrain;
     o.seed = seed;
     learned = std::make_unique<learn::Trainer>(o);
@@ -352,6 +354,7 @@ void register_bench(CLI::App& app) {
                      0, 1000000)->capture_default_str();
   cmd->add_option("--simd", a->simd, "learner: the hot loops' instructions, auto (what the CPU has), baseline or avx2")
       ->check(CLI::IsMember({"auto", "baseline", "avx2"}))->capture_default_str();
+  add_math_option(*cmd);
   cmd->add_flag("--independent", a->independent,
                 "learner: the workers as one-worker trainers on tables of their own, the episodes split (the machine's scaling)");
   cmd->add_flag("--scaling", a->scaling,

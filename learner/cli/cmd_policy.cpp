@@ -203,6 +203,7 @@ void register_imitate(CLI::App& app) {
   cmd->add_option("--dtype", a->dtype, "Weight type: f32 or i16 (per-table scale)")
       ->check(CLI::IsMember({"f32", "i16"}))->capture_default_str();
   add_variant_option(*cmd, a->variant);
+  add_math_option(*cmd);
   cmd->callback([a] {
     a->options.variant = parse_variant_option(a->variant);
     learn::validate(a->options);
@@ -298,6 +299,7 @@ void register_fly(CLI::App& app) {
   cmd->add_flag("--stochastic", a->stochastic,
                 "Sample the policy (the controller's seeded stochastic mode; needs a blob exported --with-sigma)");
   add_variant_option(*cmd, a->variant);
+  add_math_option(*cmd);
   cmd->callback([a] {
     if (!a->trace.empty()) refuse_output_over("--trace", a->trace, {a->policy});
     LoadedPolicy policy(a->policy, a->stochastic, a->seed);
@@ -327,6 +329,7 @@ void register_rescue(CLI::App& app) {
   add_integer_option(*cmd, "--episodes", a->episodes, "Episodes", 1, 100000000)->capture_default_str();
   add_integer_option(*cmd, "--seed", a->seed, "Seed of the initial states")->capture_default_str();
   add_variant_option(*cmd, a->variant);
+  add_math_option(*cmd);
   add_integer_option(*cmd, "--grid-depth", a->search.grid_depth, "Decisions searched exhaustively over the grid", 0,
                      learn::kMaxRescueGridDepth)->capture_default_str();
   add_integer_option(*cmd, "--grid-levels", a->search.grid_levels, "Values of each control on the grid", 2,
@@ -388,6 +391,7 @@ void register_record(CLI::App& app) {
   cmd->add_flag("--stochastic", a->stochastic,
                 "Sample the policy (the controller's stochastic mode seeded with --seed; needs a blob exported --with-sigma)");
   add_variant_option(*cmd, a->variant);
+  add_math_option(*cmd);
   cmd->callback([a] {
     refuse_output_over("--out", a->out, {a->policy});
     LoadedPolicy policy(a->policy, a->stochastic, a->seed);
@@ -439,6 +443,7 @@ void register_replay(CLI::App& app) {
   add_integer_option(*cmd, "--seed", a->seed, "Seed of the episode's initial state")->capture_default_str();
   cmd->add_option("--out", a->out, "Picture to write: .png or .svg")->required()->check(given_value());
   add_variant_option(*cmd, a->variant);
+  add_math_option(*cmd);
   cmd->callback([a] {
     const std::string ext = fs::path(a->out).extension().string();
     if (ext != ".png" && ext != ".svg") throw UsageError("--out: the picture must end in .png or .svg");

@@ -25,6 +25,7 @@ void register_drop(CLI::App& app) {
   cmd->add_option("--theta", args->theta, "Attitude, rad")->check(finite_in(-1e3, 1e3));
   cmd->add_option("--omega", args->omega, "Angular velocity, rad/s")->check(finite_in(-1e3, 1e3));
   add_variant_option(*cmd, args->variant);
+  add_math_option(*cmd);
   cmd->callback([args] {
     const sim::DropResult r = sim::drop_test(args->speed, args->theta, args->omega, parse_variant_option(args->variant));
     JsonLine j;
@@ -52,6 +53,7 @@ void register_sim(CLI::App& app) {
                   "CSV file of thrust,rcs rows, one per decision (a pipe works too; - reads standard input)")
       ->required()->check(given_value());
   add_variant_option(*cmd, args->variant);
+  add_math_option(*cmd);
   cmd->callback([args] {
     const std::vector<double> s = parse_numbers("--state", args->state, 6);
     // Finite is not enough: a speed of 1e200 m/s overflows the contact impulses to infinity. These

@@ -21,7 +21,7 @@ namespace fs = std::filesystem;
 namespace {
 
 struct SweepArgs {
-  std::string experiment, out, emit, seeds, lander;
+  std::string experiment, out, emit, seeds, lander, math;
   std::vector<std::string> reuse;
   std::uint64_t episodes = 0;
   int jobs = 1;
@@ -63,6 +63,7 @@ learn::Experiment load_experiment(const SweepArgs& a, const CLI::App& cmd) {
   try {
     if (cmd.count("--episodes")) learn::override_episodes(ex, a.episodes);
     if (cmd.count("--seeds")) learn::override_seeds(ex, seeds);
+    if (cmd.count("--math")) learn::override_math(ex, *sim::parse_math_library(a.math));
   } catch (const std::invalid_argument& e) {
     throw UsageError(e.what());
   }
@@ -82,6 +83,8 @@ void register_sweep(CLI::App& app) {
       ->capture_default_str();
   add_integer_option(*cmd, "--episodes", a->episodes, "Episodes per run (overrides the file)", 1, learn::kMaxEpisodes);
   cmd->add_option("--seeds", a->seeds, "Seeds of every variant, e.g. 1-10 or 1,2,5 (overrides the file)")->check(given_value());
+  cmd->add_option("--math", a->math, "Every run's elementary functions: libm or portable (overrides the file; see train --math)")
+      ->check(CLI::IsMember({"libm", "portable"}));
   cmd->add_option("--emit", a->emit, "Write the sweep for another engine instead of running it")
       ->check(CLI::IsMember({"slurm", "parallel"}));
   cmd->add_option("--lander", a->lander, "Executable the runs use (default: this one)")->check(given_value());

@@ -12,6 +12,7 @@ struct TrainArgs {
   learn::TrainOptions options;
   bool no_truncation = false;
   std::string variant = "original";
+  std::string math = "libm";
   std::string out;
   bool resume = false, force = false, quiet = false;
 };
@@ -37,6 +38,7 @@ void merge_resumed(CLI::App& cmd, TrainArgs& a, const learn::TrainOptions& saved
   check("--hash-bits", o.coder.hash_bits == saved.coder.hash_bits, o.coder.hash_bits, saved.coder.hash_bits);
   check("--threshold", o.coder.threshold == saved.coder.threshold, o.coder.threshold, saved.coder.threshold);
   check("--variant", a.variant == sim::to_string(saved.variant), a.variant, sim::to_string(saved.variant));
+  check("--math", a.math == sim::to_string(saved.math), a.math, sim::to_string(saved.math));
   check("--no-truncation", a.no_truncation == !saved.agent.truncated, "given", "truncated normal");
   if (cmd.count("--episodes")) merged.episodes = o.episodes;  // a resumed run may aim further
   if (cmd.count("--checkpoint-every")) merged.checkpoint_every = o.checkpoint_every;
@@ -61,6 +63,7 @@ void register_train(CLI::App& app) {
   cmd->add_flag("--no-truncation", a->no_truncation, "Plain normal policy; the simulator clips actions");
   add_coder_options(*cmd, o.coder, learn::kMaxTrainHashBits);
   add_variant_option(*cmd, a->variant);
+  add_math_option(*cmd, &a->math);
   add_integer_option(*cmd, "--checkpoint-every", o.checkpoint_every, "Episodes between checkpoints", 1)->capture_default_str();
   cmd->add_flag("--resume", a->resume, "Continue the run in --out from its checkpoint");
   cmd->add_flag("--force", a->force, "Overwrite an existing run in --out");
@@ -69,6 +72,7 @@ void register_train(CLI::App& app) {
     if (a->resume && a->force) throw UsageError("--resume and --force exclude each other");
     a->options.agent.truncated = !a->no_truncation;
     a->options.variant = parse_variant_option(a->variant);
+    a->options.math = *sim::parse_math_library(a->math);
     if (a->resume) {
       learn::TrainOptions saved;
       try {

@@ -58,6 +58,18 @@ void add_variant_option(CLI::App& cmd, std::string& target) {
       ->default_val("original");
 }
 
+void add_math_option(CLI::App& cmd, std::string* target) {
+  cmd.add_option_function<std::string>(
+         "--math",
+         [target](const std::string& name) {
+           sim::use_math_library(*sim::parse_math_library(name));
+           if (target != nullptr) *target = name;
+         },
+         "Elementary functions: libm (the default: fast, but its bits depend on the CPU) or portable (lander's own: "
+         "the same bits on every machine)")
+      ->check(CLI::IsMember({"libm", "portable"}));
+}
+
 namespace {
 
 // A finite number, all of the text, by the conversion CLI11 then makes (strtold): `range` is what

@@ -80,9 +80,9 @@ void add_to(std::array<double, kParamCount>& v, const std::array<double, kParamC
 
 }  // namespace
 
-double ActorBounds::s0() const { return std::log((sigma0 - sigma_min) / (sigma_max - sigma0)); }
+double ActorBounds::s0() const { return sim::host_math::log((sigma0 - sigma_min) / (sigma_max - sigma0)); }
 
-double ActorBounds::sigma(double s) const { return sigma_min + (sigma_max - sigma_min) / (1.0 + std::exp(-s)); }
+double ActorBounds::sigma(double s) const { return sigma_min + (sigma_max - sigma_min) / (1.0 + sim::host_math::exp(-s)); }
 
 ActorBounds thrust_bounds() {
   const double t = sim::constants::kThrustMax;
@@ -138,7 +138,7 @@ ActorState actor_state(const ActorBounds& b, double mu_linear, double s_linear) 
 }
 
 ActorGradient actor_gradient(const ActorBounds& b, const ActorState& st, double action, bool truncated) {
-  const fw::TruncatedNormal<LibmMath> tn(st.mu, st.sigma, b.a_min, b.a_max, truncated);
+  const fw::TruncatedNormal<HostMath> tn(st.mu, st.sigma, b.a_min, b.a_max, truncated);
   const double span = b.sigma_max - b.sigma_min;
   const double above_min = st.sigma - b.sigma_min;
   return {tn.variance(), tn.dlog_dmu(action), tn.dlog_dsigma(action) * above_min * (1.0 - above_min / span)};
@@ -677,9 +677,9 @@ typename Agent<Access>::Draw Agent<Access>::draw_at(const std::array<double, kPa
   // One uniform per action dimension, thrust first: the random stream does not depend on the values.
   const double u_thrust = rng_.uniform_open();
   const double u_rcs = rng_.uniform_open();
-  d.a_thrust = fw::TruncatedNormal<LibmMath>(d.thrust.mu, d.thrust.sigma, thrust_.a_min, thrust_.a_max,
+  d.a_thrust = fw::TruncatedNormal<HostMath>(d.thrust.mu, d.thrust.sigma, thrust_.a_min, thrust_.a_max,
                                              options_.truncated).sample(u_thrust);
-  d.a_rcs = fw::TruncatedNormal<LibmMath>(d.rcs.mu, d.rcs.sigma, rcs_.a_min, rcs_.a_max, options_.truncated)
+  d.a_rcs = fw::TruncatedNormal<HostMath>(d.rcs.mu, d.rcs.sigma, rcs_.a_min, rcs_.a_max, options_.truncated)
                 .sample(u_rcs);
   return d;
 }

@@ -9,6 +9,8 @@
 #include <gnu/libc-version.h>
 #endif
 
+#include "lander/sim/host_math.hpp"
+
 #define LANDER_STRINGIFY2(x) #x
 #define LANDER_STRINGIFY(x) LANDER_STRINGIFY2(x)
 
@@ -44,18 +46,21 @@ std::string compute_math_library() {
     state ^= state << 17;
     volatile double u = static_cast<double>(state >> 11) * 0x1p-53;  // [0, 1)
     const double x = u;
-    mix(std::sin(x * 20.0 - 10.0));
-    mix(std::cos(x * 20.0 - 10.0));
-    mix(std::exp(x * 60.0 - 30.0));
-    mix(std::log(x * 100.0 + 1e-3));
-    mix(std::log10(1.0 + x * 1e4));
-    mix(std::erfc(x * 20.0 - 10.0));
+    mix(sim::host_math::sin(x * 20.0 - 10.0));
+    mix(sim::host_math::cos(x * 20.0 - 10.0));
+    mix(sim::host_math::exp(x * 60.0 - 30.0));
+    mix(sim::host_math::log(x * 100.0 + 1e-3));
+    mix(sim::host_math::log10(1.0 + x * 1e4));
+    // libm: the erfc behind its normal_cdf, as digests recorded before `--math` existed took it.
+    const double e = x * 20.0 - 10.0;
+    mix(sim::host_math::portable() ? fw::math::normal_cdf(-1.4142135623730951 * e) : std::erfc(e));
   }
 #if defined(__GLIBC__)
-  const std::string name = std::string("glibc ") + gnu_get_libc_version();
+  std::string name = std::string("glibc ") + gnu_get_libc_version();
 #else
-  const std::string name = "libm";
+  std::string name = "libm";
 #endif
+  if (sim::host_math::portable()) name = "portable";
   char hex[24];
   std::snprintf(hex, sizeof hex, "#%016" PRIx64, digest);
   return name + " " + hex;
@@ -63,9 +68,13 @@ std::string compute_math_library() {
 
 }  // namespace
 
-const std::string& math_library() {
-  static const std::string value = compute_math_library();
-  return value;
+const std::string& math_library() {  // computed once for each library, when first asked for
+  if (sim::host_math::portable()) {
+    static const std::string portable = compute_math_library();
+    return portable;
+  }
+  static const std::string libm = compute_math_library();
+  return libm;
 }
 
 BuildId this_build() { return {build_commit(), build_compiler(), math_library()}; }

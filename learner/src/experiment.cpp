@@ -91,7 +91,7 @@ void check_keys(const json& object, const std::string& where, std::initializer_l
 // The `lander train` options a file may set, under the names config.json uses.
 void apply_options(const json& o, const std::string& where, TrainOptions& t) {
   check_keys(o, where, {"lambda", "alpha_v", "alpha_u", "truncation", "subsets", "exponent", "hash_bits", "threshold",
-                        "variant", "checkpoint_every"});
+                        "variant", "math", "checkpoint_every"});
   auto at = [&](const char* k) { return where + "." + k; };
   if (o.contains("lambda")) {
     t.coder.lambda = get_double(o.at("lambda"), at("lambda"));
@@ -125,6 +125,12 @@ void apply_options(const json& o, const std::string& where, TrainOptions& t) {
     const auto v = sim::parse_variant(s);
     if (!v) fail(at("variant") + ": '" + printable(s) + "' is not one of original, strict");
     t.variant = *v;
+  }
+  if (o.contains("math")) {
+    const std::string s = get_string(o.at("math"), at("math"));
+    const auto m = sim::parse_math_library(s);
+    if (!m) fail(at("math") + ": '" + printable(s) + "' is not one of libm, portable");
+    t.math = *m;
   }
   if (o.contains("checkpoint_every")) {
     t.checkpoint_every = get_uint(o.at("checkpoint_every"), at("checkpoint_every"), 1, 1'000'000'000ULL);
@@ -189,6 +195,7 @@ nlohmann::ordered_json options_json(const TrainOptions& t) {
   o["hash_bits"] = t.coder.hash_bits;
   o["threshold"] = t.coder.threshold;
   o["variant"] = std::string(sim::to_string(t.variant));
+  if (t.math != sim::MathLibrary::libm) o["math"] = std::string(sim::to_string(t.math));  // as before --math
   o["checkpoint_every"] = t.checkpoint_every;
   return o;
 }
@@ -350,6 +357,10 @@ void override_seeds(Experiment& ex, const std::vector<std::uint64_t>& seeds) {
   for (ExperimentVariant& v : ex.variants) v.seeds = seeds;
 }
 
+void override_math(Experiment& ex, sim::MathLibrary math) {
+  for (ExperimentVariant& v : ex.variants) v.options.math = math;
+}
+
 std::string incompatibility(const Experiment& existing, const Experiment& wanted) {
   // Another experiment's runs would be mixed into this one's report (it reads every runs/*/seed-*).
   if (existing.name != wanted.name) {
@@ -432,6 +443,7 @@ std::vector<std::string> train_command(const std::string& lander, const TrainOpt
   opt("--hash-bits", std::to_string(o.coder.hash_bits));
   opt("--threshold", cli_number(o.coder.threshold));
   opt("--variant", std::string(sim::to_string(o.variant)));
+  if (o.math != sim::MathLibrary::libm) opt("--math", std::string(sim::to_string(o.math)));
   opt("--checkpoint-every", std::to_string(o.checkpoint_every));
   opt("--out", out.string());
   return argv;

@@ -66,6 +66,8 @@ std::string canonical_text(const TrainOptions& o) {
   s += ";critic_v0=" + hex_double(o.agent.critic_v0);
   s += std::string(";truncated=") + (o.agent.truncated ? "1" : "0");
   s += ";variant=" + std::string(sim::to_string(o.variant));
+  // Only when not the default, so that the runs trained before `--math` existed keep their fingerprints.
+  if (o.math != sim::MathLibrary::libm) s += ";math=" + std::string(sim::to_string(o.math));
   s += ";seed=" + std::to_string(o.seed);
   s += ";workers=" + std::to_string(o.workers);
   return s;
@@ -113,6 +115,7 @@ std::string config_json(const TrainOptions& o, const std::vector<BuildId>& earli
   j["gamma"] = o.coder.gamma;
   j["critic_v0"] = o.agent.critic_v0;
   j["variant"] = std::string(sim::to_string(o.variant));
+  j["math"] = std::string(sim::to_string(o.math));
   j["checkpoint_every"] = o.checkpoint_every;
   j["reproducible"] = o.workers == 1;  // Hogwild workers interleave updates nondeterministically
   char fp[20];
@@ -198,6 +201,12 @@ TrainOptions options_from_config_json(const std::string& text, const std::string
     const auto v = sim::parse_variant(variant);
     if (!v) throw BadConfigKey("'variant' is '" + printable(variant) + "', not original or strict");
     o.variant = *v;
+    if (j.contains("math")) {  // absent: a run from before `--math`, which used libm
+      const std::string math = json_typed(j, "math", nlohmann::json::value_t::string, "a string").get<std::string>();
+      const auto m = sim::parse_math_library(math);
+      if (!m) throw BadConfigKey("'math' is '" + printable(math) + "', not libm or portable");
+      o.math = *m;
+    }
     o.checkpoint_every = json_integer<std::uint64_t>(j, "checkpoint_every", 5000);
   } catch (const BadConfigKey& e) {
     throw not_a_configuration(e.what());
@@ -244,7 +253,8 @@ struct Trainer::Worker {
 };
 
 Trainer::Trainer(const TrainOptions& options)
-    : options_((validate(options), options)),
+    : math_(options.math),
+      options_((validate(options), options)),
       coder_(make_config(options.coder)),
       table_(coder_.layout().table_size, coder_.weights().sum, options.agent),
       epochs_(options_.workers) {

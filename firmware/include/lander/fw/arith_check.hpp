@@ -9,6 +9,7 @@
 #include <cstring>
 
 #include "lander/fw/fnv.hpp"
+#include "lander/fw/math.hpp"
 #include "lander/fw/rng.hpp"
 
 namespace lander::fw::arith_check {
@@ -18,9 +19,11 @@ namespace lander::fw::arith_check {
 // then multiply and divide with results near and below the smallest normal (gradual underflow),
 // the conversions the controller uses (float to double and back, double to and from int64), and
 // products and quotients built to sit on the rounding decision (ties, exact results and their
-// neighbours), which random operands almost never reach.
+// neighbours), which random operands almost never reach. Last, the portable elementary functions
+// (fw::math: sin, cos, exp, log, log10, normal_cdf), built from those operations: what the host's
+// `--math portable` computes, so a target that matches these digests computes the same bits.
 inline constexpr int kShifts = 64;
-inline constexpr int kFixedGroups = 11;
+inline constexpr int kFixedGroups = 17;
 inline constexpr int kGroups = 2 * kShifts + kFixedGroups;
 inline constexpr int kCasesPerGroup = 256;
 
@@ -88,6 +91,29 @@ inline constexpr Ops kPlatformOps{[](double a, double b) { return a + b; }, [](d
                                   [](double a) { return static_cast<std::int64_t>(a); },
                                   [](std::int64_t a) { return static_cast<double>(a); }};
 
+// The elementary function `which` (0 sin, 1 cos, 2 exp, 3 log, 4 log10, 5 normal_cdf) at an argument
+// drawn from r (the range) and u (the value): sin and cos over |x| < 8, < 4e4 and up to their 3.3e9
+// limit; exp over its whole range; log and log10 over every exponent, subnormals included; Phi over
+// (-40, 40), past its saturation.
+inline double elementary(int which, std::uint64_t r, std::uint64_t u) {
+  const double unit = static_cast<double>(u >> 11) * 0x1p-53;  // [0, 1)
+  const double centred = 2.0 * unit - 1.0;
+  switch (which) {
+    case 0:
+    case 1: {
+      const double range = (r & 3) == 0 ? math::kTrigLimit : (r & 3) == 1 ? 4e4 : 8.0;
+      return which == 0 ? math::sin(centred * range) : math::cos(centred * range);
+    }
+    case 2: return math::exp(-745.5 + unit * 1456.0);
+    case 3:
+    case 4: {
+      const double x = make(0, (r >> 3) % 2047, u >> 12);  // any positive finite double
+      return which == 3 ? math::log(x) : math::log10(x);
+    }
+    default: return math::normal_cdf(40.0 * centred);
+  }
+}
+
 // The group digests, in the order of group_name(): add with shift 0..63, subtract with shift 0..63,
 // then the fixed groups.
 inline void digests(const Ops& ops, std::uint64_t out[kGroups]) {
@@ -149,7 +175,7 @@ inline void digests(const Ops& ops, std::uint64_t out[kGroups]) {
         const double y = from_integer((r >> 41) & 1, k, -scale / 2);
         d.add(ops.mul(x, y));
         d.add(ops.mul(y, x));
-      } else {
+      } else if (g == 2 * kShifts + 10) {
         // Quotients that are exact (a = q b with q and b of at most 53 bits together) and those of
         // a's integer neighbours, whose remainders are the smallest possible.
         const int qbits = 1 + static_cast<int>((r >> 3) % 52);
@@ -163,6 +189,8 @@ inline void digests(const Ops& ops, std::uint64_t out[kGroups]) {
         d.add(ops.div(from_integer(sign, dividend, scale), y));
         d.add(ops.div(from_integer(sign, dividend + 1, scale), y));
         if (dividend > 1) d.add(ops.div(from_integer(sign, dividend - 1, scale), y));
+      } else {
+        d.add(elementary(g - (2 * kShifts + 11), r, rng.next()));
       }
     }
     out[g] = d.h;
@@ -170,8 +198,10 @@ inline void digests(const Ops& ops, std::uint64_t out[kGroups]) {
 }
 
 inline const char* group_name(int g, char buffer[16]) {
-  const char* const fixed[kFixedGroups] = {"mul", "div", "sqrt", "mul_tiny", "div_tiny", "to_float",
-                                           "from_float", "to_int64", "from_int64", "mul_round", "div_exact"};
+  const char* const fixed[kFixedGroups] = {"mul",      "div",        "sqrt",     "mul_tiny", "div_tiny",
+                                           "to_float", "from_float", "to_int64", "from_int64", "mul_round",
+                                           "div_exact", "sin",      "cos",      "exp",      "log",
+                                           "log10",     "normal_cdf"};
   if (g >= 2 * kShifts) return fixed[g - 2 * kShifts];
   const int shift = g % kShifts;
   buffer[0] = g < kShifts ? 'a' : 's';

@@ -1,7 +1,9 @@
 // Portable elementary functions built only from +, -, *, /, comparisons and bit manipulation, so they
 // give the same bits on every compiler, libm and target (libm's exp/log may differ by an ulp). Used
-// where results must not depend on the platform: the simulator's initial-state sampler and the
-// controller's optional stochastic mode. The learner's hot path uses libm through the same templates.
+// where results must not depend on the platform: the simulator's initial-state sampler, the
+// controller's optional stochastic mode, and the simulator and learner when run with
+// `--math portable` (sim::MathLibrary); otherwise the learner's hot path uses libm through the same
+// templates.
 #pragma once
 #include <bit>
 #include <cstdint>
@@ -150,6 +152,54 @@ constexpr double log(double x) {
   const double finite = de * kLn2Hi + (de * kLn2Lo + log_m);
   return select(is_nan(x) | (x < 0.0), kNaN, select(x == 0.0, -kInf, select(x == kInf, kInf, finite)));
 }
+
+// sin and cos (not used by the controller: the host's portable mode, sim::MathLibrary). The
+// argument is reduced by the nearest multiple k of pi/2 (Cody-Waite: pi/2 as three parts of 21 bits
+// and a fourth, so that each k * part is exact for |k| < 2^31), then the Taylor series on
+// |r| <= pi/4, to r^17 for sin and r^18 for cos (truncation below 2^-63). Beyond 3.3e9 rad, and
+// for an infinity, NaN (the simulator's attitude stays below 3e4 rad in a 600 s episode).
+inline constexpr double kTwoOverPi = 0x1.45f306dc9c883p-1;
+inline constexpr double kPiOver2Parts[] = {0x1.921fb0p+0, 0x1.5110bp-22, 0x1.184698p-44, 0x1.3198a2e037073p-69};
+inline constexpr double kTrigLimit = 3.3e9;  // 2^31 pi/2 is 3.37e9
+
+constexpr double sin_taylor(double r) {
+  const double r2 = r * r;
+  double p = 1.0 / 355687428096000.0;
+  constexpr double kCoefficients[] = {-1.0 / 1307674368000.0, 1.0 / 6227020800.0, -1.0 / 39916800.0,
+                                      1.0 / 362880.0,         -1.0 / 5040.0,     1.0 / 120.0,
+                                      -1.0 / 6.0};
+  for (double c : kCoefficients) p = p * r2 + c;
+  return r + r * (r2 * p);
+}
+
+constexpr double cos_taylor(double r) {
+  const double r2 = r * r;
+  double p = 1.0 / 6402373705728000.0;
+  constexpr double kCoefficients[] = {-1.0 / 20922789888000.0, 1.0 / 87178291200.0, -1.0 / 479001600.0,
+                                      1.0 / 3628800.0,         -1.0 / 40320.0,     1.0 / 720.0,
+                                      -1.0 / 24.0,             0.5};
+  for (double c : kCoefficients) p = p * r2 + c;
+  return 1.0 - r2 * p;
+}
+
+// sin(x) for quadrant_shift 0, cos(x) for 1 (cos x = sin(x + pi/2)).
+constexpr double sin_quadrant(double x, std::int32_t quadrant_shift) {
+  const bool defined = abs(x) <= kTrigLimit;  // false for NaN and infinities too
+  const double xc = select(defined, x, 0.0);
+  const double kd = round_nearest(xc * kTwoOverPi);
+  const double r = (((xc - kd * kPiOver2Parts[0]) - kd * kPiOver2Parts[1]) - kd * kPiOver2Parts[2]) -
+                   kd * kPiOver2Parts[3];
+  const std::int32_t quadrant = (static_cast<std::int32_t>(kd) + quadrant_shift) & 3;
+  const double s = sin_taylor(r), c = cos_taylor(r);
+  const double v = select((quadrant & 1) != 0, c, s);
+  return select(defined, select((quadrant & 2) != 0, -v, v), kNaN);
+}
+
+constexpr double sin(double x) { return select(x == 0.0, x, sin_quadrant(x, 0)); }  // keeps -0
+constexpr double cos(double x) { return sin_quadrant(x, 1); }
+
+inline constexpr double kLn10 = 2.302585092994045684017991454684364208;
+constexpr double log10(double x) { return log(x) / kLn10; }
 
 // Standard normal density.
 constexpr double normal_pdf(double x) { return kInvSqrt2Pi * exp(-0.5 * (x * x)); }

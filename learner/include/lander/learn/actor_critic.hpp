@@ -19,7 +19,7 @@
 #include "lander/fw/rng.hpp"
 #include "lander/fw/samplers.hpp"
 #include "lander/learn/coder.hpp"
-#include "lander/learn/libm_math.hpp"
+#include "lander/learn/math_policy.hpp"
 #include "lander/sim/episode.hpp"
 
 namespace lander::learn {

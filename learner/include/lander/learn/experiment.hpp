@@ -62,6 +62,8 @@ std::vector<std::uint64_t> parse_seed_list(std::string_view text);
 // The --episodes and --seeds overrides of `lander sweep` (every variant). Throw std::invalid_argument.
 void override_episodes(Experiment& experiment, std::uint64_t episodes);
 void override_seeds(Experiment& experiment, const std::vector<std::uint64_t>& seeds);
+// Every variant's runs with this math library (`lander sweep --math`).
+void override_math(Experiment& experiment, sim::MathLibrary math);
 
 // Empty if both are the same experiment (the same name) and every run that both share a variant
 // name for would be the same run (same episodes, same learning options); otherwise a sentence saying

@@ -15,6 +15,7 @@
 #include "lander/learn/actor_critic.hpp"
 #include "lander/learn/build_info.hpp"
 #include "lander/learn/files.hpp"
+#include "lander/sim/host_math.hpp"
 
 namespace lander::learn {
 
@@ -25,6 +26,7 @@ struct TrainOptions {
   CoderOptions coder;
   AgentOptions agent;
   sim::Variant variant = sim::Variant::original;
+  sim::MathLibrary math = sim::MathLibrary::libm;  // the process uses it while a Trainer of it lives
   std::uint64_t checkpoint_every = 5000;
 };
 
@@ -96,6 +98,9 @@ class Trainer {
 
  private:
   struct Worker;
+  // First, so that everything after it is computed with the run's math library (one at a time per
+  // process: two Trainers of different libraries must not live at once).
+  sim::ScopedMathLibrary math_;
   TrainOptions options_;
   TileCoder coder_;
   ParameterTable table_;

@@ -1,0 +1,55 @@
+// The elementary functions of the simulator and the learner, from one of two libraries, chosen for
+// the whole process before it simulates (`--math`):
+// - libm (the default): the C library's. Fast, and what the figures in docs/ were made with, but
+//   its bits depend on the machine: glibc picks FMA or SSE2 code for the CPU at start-up.
+// - portable: lander's own (fw::math, from +, -, *, / only), within 2 ulp of glibc's, and the same
+//   bits on every CPU, compiler and C library, so a seed trains the same run everywhere.
+// A process-wide choice rather than a parameter: a process runs one job, and every sim step reads it.
+#pragma once
+#include <atomic>
+#include <cmath>
+#include <cstdint>
+#include <optional>
+#include <string_view>
+
+#include "lander/fw/math.hpp"
+
+namespace lander::sim {
+
+enum class MathLibrary : std::uint8_t { libm, portable };
+std::string_view to_string(MathLibrary m);
+std::optional<MathLibrary> parse_math_library(std::string_view name);
+
+namespace detail {
+inline std::atomic<MathLibrary> g_math_library{MathLibrary::libm};
+}
+// Set before any episode or training starts (the Hogwild workers read it unsynchronised in effect).
+inline void use_math_library(MathLibrary m) { detail::g_math_library.store(m, std::memory_order_relaxed); }
+inline MathLibrary math_library_in_use() { return detail::g_math_library.load(std::memory_order_relaxed); }
+
+// Restores the previous choice when it goes out of scope (tests, and commands that set it).
+class ScopedMathLibrary {
+ public:
+  explicit ScopedMathLibrary(MathLibrary m) : previous_(math_library_in_use()) { use_math_library(m); }
+  ~ScopedMathLibrary() { use_math_library(previous_); }
+  ScopedMathLibrary(const ScopedMathLibrary&) = delete;
+  ScopedMathLibrary& operator=(const ScopedMathLibrary&) = delete;
+
+ private:
+  MathLibrary previous_;
+};
+
+namespace host_math {
+inline bool portable() { return math_library_in_use() == MathLibrary::portable; }
+inline double sin(double x) { return portable() ? fw::math::sin(x) : std::sin(x); }
+inline double cos(double x) { return portable() ? fw::math::cos(x) : std::cos(x); }
+inline double exp(double x) { return portable() ? fw::math::exp(x) : std::exp(x); }
+inline double log(double x) { return portable() ? fw::math::log(x) : std::log(x); }
+inline double log10(double x) { return portable() ? fw::math::log10(x) : std::log10(x); }
+// The standard normal distribution function: 0.5 erfc(-x/sqrt 2) from libm.
+inline double normal_cdf(double x) {
+  return portable() ? fw::math::normal_cdf(x) : 0.5 * std::erfc(-x * 0.70710678118654752440);
+}
+}  // namespace host_math
+
+}  // namespace lander::sim
