@@ -219,6 +219,7 @@ TEST_CASE("the normal CDF: the series' bits and term count, the tail's accuracy"
     int terms = 0;
     const double before = early_exit::cdf(x, &terms);
     const double now = math::normal_cdf(x);
+    REQUIRE(same_bits(math::normal_cdf_branching(x), now));  // the host's --math portable
     const double ax = std::abs(x);
     if (!(ax > 3.0 && ax <= 38.5)) {  // the series, the saturated ends and NaN: the same bits
       REQUIRE(same_bits(now, before));

@@ -242,6 +242,33 @@ constexpr double normal_cdf(double x) {
                 select(x < -kCdfSaturation, 0.0, select(x > kCdfSaturation, 1.0, select(in_series, central, outer))));
 }
 
+// normal_cdf's bits by branches: the series only while it changes the sum, or the fraction alone.
+// For the host's `--math portable`, where time is not the contract and the constant path's work on
+// both branches costs the learner about a tenth of its time (tests/test_math.cpp: the same bits).
+inline double normal_cdf_branching(double x) {
+  if (is_nan(x)) return x;
+  if (x < -kCdfSaturation) return 0.0;
+  if (x > kCdfSaturation) return 1.0;
+  const double ax = abs(x);
+  const double pdf = normal_pdf(x);
+  if (ax <= kCdfSeriesBound) {
+    double term = x;
+    double sum = x;
+    const double x2 = x * x;
+    for (int n = 1; n <= kCdfSeriesTerms; ++n) {
+      term *= x2 / (2 * n + 1);
+      const double next = sum + term;
+      if (next == sum) break;
+      sum = next;
+    }
+    return 0.5 + sum * pdf;
+  }
+  double f = ax;
+  for (int n = kCdfFractionDepth; n >= 1; --n) f = ax + n / f;
+  const double tail = pdf / f;
+  return x < 0.0 ? tail : 1.0 - tail;
+}
+
 // The elementary functions the shared templates (inverse_normal_cdf, the truncated normal) need,
 // portable flavour. The learner supplies a libm flavour with the same members.
 struct Portable {

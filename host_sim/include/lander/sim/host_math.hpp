@@ -48,7 +48,7 @@ inline double log(double x) { return portable() ? fw::math::log(x) : std::log(x)
 inline double log10(double x) { return portable() ? fw::math::log10(x) : std::log10(x); }
 // The standard normal distribution function: 0.5 erfc(-x/sqrt 2) from libm.
 inline double normal_cdf(double x) {
-  return portable() ? fw::math::normal_cdf(x) : 0.5 * std::erfc(-x * 0.70710678118654752440);
+  return portable() ? fw::math::normal_cdf_branching(x) : 0.5 * std::erfc(-x * 0.70710678118654752440);
 }
 }  // namespace host_math
 
