@@ -63,6 +63,15 @@ Bytes observations(std::initializer_list<fw::Observation> list) {
 
 Bytes text(const std::string& s) { return Bytes(s.begin(), s.end()); }
 
+// A configuration without its "build" object, which names the commit that wrote it: the committed
+// seeds stay the same from one commit to the next (the reader ignores the object).
+Bytes config_seed(const learn::TrainOptions& o) {
+  std::string s = learn::config_json(o);
+  const std::size_t start = s.find("  \"build\": {"), end = s.find("},\n", start);
+  if (start != std::string::npos && end != std::string::npos) s.erase(start, end + 3 - start);
+  return text(s);
+}
+
 std::vector<std::pair<std::string, Bytes>> corpus() {
   fw::TileCoderConfig small = fw::kPaperConfig;
   small.hash_bits = 8;
@@ -96,13 +105,14 @@ std::vector<std::pair<std::string, Bytes>> corpus() {
   o.seed = 3;
   o.coder.hash_bits = 14;
   o.checkpoint_every = 100;
-  out.emplace_back("config/default.json", text(learn::config_json(o)));
+  out.emplace_back("config/default.json", config_seed(o));
   o.variant = sim::Variant::strict;
   o.agent.truncated = false;
   o.coder.subsets = "6";
   o.coder.lambda = 0.0;
   o.workers = 2;
-  out.emplace_back("config/strict_6d.json", text(learn::config_json(o)));
+  o.math = sim::MathLibrary::portable;
+  out.emplace_back("config/strict_6d.json", config_seed(o));
   // Only the keys the reader requires (gamma, critic_v0 and checkpoint_every have defaults).
   out.emplace_back("config/minimal.json",
                    text(R"({"episodes":10,"seed":1,"workers":1,"lambda":0.5,"alpha_v":0.1,"alpha_u":0.1,)"
