@@ -313,9 +313,23 @@ TEST_CASE("a portable-math Trainer uses that library while it lives, and learns 
     });
   }
   CHECK(lander::sim::math_library_in_use() == MathLibrary::libm);
+  {
+    // Two of one library may live at once, destroyed in any order; one of the other may not.
+    o.episodes = 1;
+    auto first = std::make_unique<Trainer>(o);
+    auto second = std::make_unique<Trainer>(o);
+    TrainOptions libm = o;
+    libm.math = MathLibrary::libm;
+    CHECK_THROWS_WITH(Trainer(libm), Catch::Contains("a Trainer of libm cannot live beside it"));
+    first.reset();
+    CHECK(lander::sim::math_library_in_use() == MathLibrary::portable);
+    second.reset();
+    CHECK(lander::sim::math_library_in_use() == MathLibrary::libm);
+    const Trainer after(libm);  // none alive: any library
+  }
   // Its episodes.csv, computed from +, -, *, / and sqrt alone: any CPU, compiler and C library that
   // rounds as IEEE 754 says gives these bytes. Change the digest only with a change that means to.
-  CHECK(digest.h == 0x4c70c6d2e53b8075ULL);
+  CHECK(digest.h == 0xe4a112457a704978ULL);
 }
 
 TEST_CASE("the AVX2 loops learn bit for bit what the baseline loops learn") {

@@ -344,7 +344,17 @@ TEST_CASE("the portable sin, cos and log10 agree with libm within 2 ulp") {
       if (c > worst_cos) worst_cos = c, at_cos = x;
     }
   }
-  for (const double x : arguments(1.0, 1e6, 100000, 100000, 12)) {  // the impact penalty's log10(1 + b)
+  // The impact penalty's log10(1 + b): b mostly small, where log(x) / ln 10 was 5 ulp off; and
+  // across every binade, subnormals included.
+  for (const double b : {1e-12, 1e-6, 1e-3, 0.5, 10.0, 1e6}) {
+    for (const double x : arguments(1.0, 1.0 + b, 20000, 20000, 12)) {
+      const std::int64_t l = ulps_apart(math::log10(x), std::log10(x));
+      if (l > worst_log10) worst_log10 = l, at_log10 = x;
+    }
+  }
+  Rng rng(13);
+  for (int i = 0; i < 100000; ++i) {
+    const double x = std::bit_cast<double>(rng.next() & 0x7FEFFFFFFFFFFFFFULL);  // positive, finite
     const std::int64_t l = ulps_apart(math::log10(x), std::log10(x));
     if (l > worst_log10) worst_log10 = l, at_log10 = x;
   }
@@ -364,7 +374,13 @@ TEST_CASE("the portable sin, cos and log10 agree with libm within 2 ulp") {
   CHECK(math::sin(math::kPi / 6) == Approx(0.5).epsilon(1e-15));
   CHECK(math::cos(5 * math::kPi / 6) == Approx(-std::sqrt(3.0) / 2).epsilon(1e-15));
   CHECK(math::log10(1.0) == 0.0);
-  CHECK(math::log10(1000.0) == Approx(3.0).epsilon(1e-15));
+  CHECK(math::log10(1000.0) == 3.0);
+  CHECK(math::log10(1e-300) == -300.0);
+  CHECK(math::log10(0x1p-1074) == Approx(std::log10(0x1p-1074)).epsilon(1e-15));
+  CHECK(math::log10(0.0) == -kInf);
+  CHECK(math::log10(kInf) == kInf);
+  CHECK(std::isnan(math::log10(-1.0)));
+  CHECK(std::isnan(math::log10(kNaN)));
   // Beyond the reduction's limit, and for NaN and infinities: NaN, never a wrong number.
   for (const double x : {kNaN, kInf, -kInf, 3.4e9, -1e300}) {
     INFO("x = " << x);

@@ -1,9 +1,11 @@
 // host_sim: the rigid body, contact, friction and impact stress against SPEC 1.4's reference values.
 #include <catch2/catch.hpp>
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <vector>
 
+#include "lander/fw/fnv.hpp"
 #include "lander/fw/rng.hpp"
 #include "lander/sim/drop.hpp"
 #include "lander/sim/host_math.hpp"
@@ -118,6 +120,28 @@ TEST_CASE("the portable math library flies SPEC 1.4's drops as libm does, with i
     CHECK(p.position == libm[static_cast<std::size_t>(i)].position);
     CHECK((p.strength - libm[static_cast<std::size_t>(i)].strength).cwiseAbs().maxCoeff() <= 1e-15 * p.strength.cwiseAbs().maxCoeff());
   }
+}
+
+TEST_CASE("with the portable math library the simulator computes the same bits on every machine") {
+  // Tilted, spinning descents and touchdowns under random commands, every state bit digested.
+  const ScopedMathLibrary scope(MathLibrary::portable);
+  lander::fw::Rng rng(77);
+  lander::fw::Fnv1a64 digest;
+  const auto add = [&digest](double v) { digest.little_endian(std::bit_cast<std::uint64_t>(v), 8); };
+  Lander l;
+  for (int flight = 0; flight < 40; ++flight) {
+    l.initialise({rng.uniform(-20, 20), rng.uniform(0, 8), rng.uniform(-2, 2), rng.uniform(-3, 0), rng.uniform(-0.8, 0.8),
+                  rng.uniform(-0.3, 0.3)});
+    for (int step = 0; step < 200; ++step) {
+      l.step(rng.uniform(0, kThrustMax), rng.uniform(-kRcsMax, kRcsMax));
+      for (const double v : {l.position().x(), l.position().y(), l.velocity().x(), l.velocity().y(), l.theta(), l.omega(),
+                             l.breakage()}) {
+        add(v);
+      }
+    }
+  }
+  // Change it only with a change to the simulator or to fw::math that means to change it.
+  CHECK(digest.h == 0xd18462873b5d4e0dULL);
 }
 
 TEST_CASE("free fall follows the discrete closed form") {

@@ -1113,12 +1113,35 @@ TEST_CASE("sweep --math portable trains every run with it, and is another experi
     CHECK(nlohmann::json::parse(file(dir / run.relative / "config.json"))["math"] == "portable");
   }
   CHECK(file(dir / "commands.txt").find(" --math=portable ") != std::string::npos);
+  // Again: its own runs, of this build (which records "portable #..." for them), not another's.
+  r = sh(lander_cmd(sweep + " --math portable"), tmp.path);
+  REQUIRE(r.status == 0);
+  CHECK(nlohmann::json::parse(r.out)["skipped"] == 4);
+  CHECK(nlohmann::json::parse(r.out)["other_build"] == 0);
+  CHECK(r.err.find("another build") == std::string::npos);
   r = sh(lander_cmd(sweep), tmp.path);  // libm, the file's default: other learning options
   CHECK(r.status == 1);
   CHECK(r.err.find("has other learning options there") != std::string::npos);
   r = sh(lander_cmd(sweep + " --math fast"), tmp.path);
   CHECK(r.status == 2);
   CHECK(r.err.find("--math") != std::string::npos);
+
+  // Variants that differ in their library alone: one build, no warning from the sweep or the report.
+  const fs::path mixed_file = tmp.path / "mixed.json", mixed = tmp.path / "mixed";
+  std::ofstream(mixed_file) << R"({"name":"mixed","episodes":20,"seeds":"1","options":{"hash_bits":12},)"
+                               R"("variants":[{"name":"l"},{"name":"p","options":{"math":"portable"}}]})";
+  r = sh(lander_cmd("sweep " + shell_quote(mixed_file.string()) + " --out " + shell_quote(mixed.string()) + " --quiet"),
+         tmp.path);
+  REQUIRE(r.status == 0);
+  r = sh(lander_cmd("sweep " + shell_quote(mixed_file.string()) + " --out " + shell_quote(mixed.string()) + " --quiet"),
+         tmp.path);
+  REQUIRE(r.status == 0);
+  CHECK(nlohmann::json::parse(r.out)["other_build"] == 0);
+  r = sh(lander_cmd("report " + shell_quote(mixed.string()) + " --no-figures --window 5 --late 10"), tmp.path);
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  CHECK(nlohmann::json::parse(r.out)["warnings"] == 0);
+  CHECK(nlohmann::json::parse(file(mixed / "report" / "report.json"))["builds"].size() == 2);
 }
 
 TEST_CASE("a sweep is resumable: finished runs are skipped, half-written ones redone") {

@@ -30,7 +30,8 @@ const char* build_compiler() {
 
 namespace {
 
-std::string compute_math_library() {
+std::string compute_math_library(sim::MathLibrary library) {
+  const bool portable = library == sim::MathLibrary::portable;  // the functions host_math dispatches to
   // The inputs cover the ranges the simulator and the learner use. glibc's FMA and SSE2 variants
   // disagree on about 1 in 1,400 exp results and 1 in 2,000 erfc results there, so 8,192 inputs
   // each tell them apart all but surely. volatile: the calls must happen here, at run time, not be
@@ -46,21 +47,21 @@ std::string compute_math_library() {
     state ^= state << 17;
     volatile double u = static_cast<double>(state >> 11) * 0x1p-53;  // [0, 1)
     const double x = u;
-    mix(sim::host_math::sin(x * 20.0 - 10.0));
-    mix(sim::host_math::cos(x * 20.0 - 10.0));
-    mix(sim::host_math::exp(x * 60.0 - 30.0));
-    mix(sim::host_math::log(x * 100.0 + 1e-3));
-    mix(sim::host_math::log10(1.0 + x * 1e4));
+    mix(portable ? fw::math::sin(x * 20.0 - 10.0) : std::sin(x * 20.0 - 10.0));
+    mix(portable ? fw::math::cos(x * 20.0 - 10.0) : std::cos(x * 20.0 - 10.0));
+    mix(portable ? fw::math::exp(x * 60.0 - 30.0) : std::exp(x * 60.0 - 30.0));
+    mix(portable ? fw::math::log(x * 100.0 + 1e-3) : std::log(x * 100.0 + 1e-3));
+    mix(portable ? fw::math::log10(1.0 + x * 1e4) : std::log10(1.0 + x * 1e4));
     // libm: the erfc behind its normal_cdf, as digests recorded before `--math` existed took it.
     const double e = x * 20.0 - 10.0;
-    mix(sim::host_math::portable() ? fw::math::normal_cdf(-1.4142135623730951 * e) : std::erfc(e));
+    mix(portable ? fw::math::normal_cdf_branching(-1.4142135623730951 * e) : std::erfc(e));
   }
 #if defined(__GLIBC__)
   std::string name = std::string("glibc ") + gnu_get_libc_version();
 #else
   std::string name = "libm";
 #endif
-  if (sim::host_math::portable()) name = "portable";
+  if (portable) name = "portable";
   char hex[24];
   std::snprintf(hex, sizeof hex, "#%016" PRIx64, digest);
   return name + " " + hex;
@@ -68,16 +69,22 @@ std::string compute_math_library() {
 
 }  // namespace
 
-const std::string& math_library() {  // computed once for each library, when first asked for
-  if (sim::host_math::portable()) {
-    static const std::string portable = compute_math_library();
+const std::string& math_library(sim::MathLibrary library) {  // computed once each, when first asked for
+  if (library == sim::MathLibrary::portable) {
+    static const std::string portable = compute_math_library(library);
     return portable;
   }
-  static const std::string libm = compute_math_library();
+  static const std::string libm = compute_math_library(library);
   return libm;
 }
 
-BuildId this_build() { return {build_commit(), build_compiler(), math_library()}; }
+const std::string& math_library() { return math_library(sim::math_library_in_use()); }
+
+BuildId this_build(sim::MathLibrary library) { return {build_commit(), build_compiler(), math_library(library)}; }
+
+BuildId this_build() { return this_build(sim::math_library_in_use()); }
+
+std::string build_description(sim::MathLibrary library) { return this_build(library).description(); }
 
 std::string build_description() { return this_build().description(); }
 

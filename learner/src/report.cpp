@@ -297,13 +297,20 @@ std::string append_run(Report& rep, ReportVariant& v, std::uint64_t seed, const 
   v.logs.push_back(run / "episodes.csv");
   v.returns.push_back(std::move(log.returns));
   v.landed.push_back(std::move(log.landed));
-  ++rep.builds[run_build(run)];
+  const std::string build = run_build(run);
+  ++rep.builds[build];
+  std::string code;
+  for (const BuildId& b : run_builds(run)) code += (code.empty() ? "" : ", then ") + b.commit + " " + b.compiler;
+  rep.code_builds.insert(code);
+  rep.library_builds[std::string(sim::to_string(run_math_library(run)))].insert(build);
   return "";
 }
 
 // Runs of different builds need not compute the same thing (a learner change): say so.
 void warn_of_builds(Report& rep) {
-  if (rep.builds.size() < 2) return;
+  const bool libraries_differ = std::any_of(rep.library_builds.begin(), rep.library_builds.end(),
+                                            [](const auto& library) { return library.second.size() > 1; });
+  if (rep.code_builds.size() < 2 && !libraries_differ) return;
   std::string list;
   for (const auto& [build, count] : rep.builds) list += (list.empty() ? "" : "; ") + std::to_string(count) + " by " + build;
   rep.warnings.push_back("the runs were trained by " + std::to_string(rep.builds.size()) +

@@ -176,13 +176,12 @@ std::vector<ReusedRun> reuse_locked(const Experiment& ex, const fs::path& dir, c
 }
 
 // How many of the runs in run_dirs each build history other than this build alone trained
-// (run_build()).
+// (run_build()). A run is compared with what this build records for the run's math library.
 std::map<std::string, std::size_t> other_builds(const std::vector<fs::path>& run_dirs) {
   std::map<std::string, std::size_t> builds;
-  const std::string own = build_description();
   for (const fs::path& d : run_dirs) {
     const std::string b = run_build(d);
-    if (b != own) ++builds[b];
+    if (b != build_description(run_math_library(d))) ++builds[b];
   }
   return builds;
 }

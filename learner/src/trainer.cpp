@@ -689,6 +689,16 @@ std::string run_build(const fs::path& dir) {
   return phrase.empty() ? BuildId{}.description() : phrase;
 }
 
+sim::MathLibrary run_math_library(const fs::path& dir) {
+  try {
+    const auto j = nlohmann::json::parse(read_text_file(dir / "config.json", kConfigInput));
+    if (j.contains("math")) return sim::parse_math_library(j.at("math").get<std::string>()).value_or(sim::MathLibrary::libm);
+  } catch (const std::exception&) {
+    // An unreadable configuration is reported where the run's options are read.
+  }
+  return sim::MathLibrary::libm;
+}
+
 RunResult train_to_directory(const TrainOptions& options, const fs::path& dir, RunMode mode, bool quiet) {
   validate(options);
   // SIGINT/SIGTERM from here on: finish the episodes in flight, checkpoint, exit. The scope begins

@@ -154,8 +154,8 @@ constexpr double log(double x) {
 }
 
 // sin and cos (not used by the controller: the host's portable mode, sim::MathLibrary). The
-// argument is reduced by the nearest multiple k of pi/2 (Cody-Waite: pi/2 as three parts of 21 bits
-// and a fourth, so that each k * part is exact for |k| < 2^31), then the Taylor series on
+// argument is reduced by the nearest multiple k of pi/2 (Cody-Waite: pi/2 as three parts of at most
+// 22 bits and a fourth, so that each k * part is exact for |k| < 2^31), then the Taylor series on
 // |r| <= pi/4, to r^17 for sin and r^18 for cos (truncation below 2^-63). Beyond 3.3e9 rad, and
 // for an infinity, NaN (the simulator's attitude stays below 3e4 rad in a 600 s episode).
 inline constexpr double kTwoOverPi = 0x1.45f306dc9c883p-1;
@@ -198,8 +198,42 @@ constexpr double sin_quadrant(double x, std::int32_t quadrant_shift) {
 constexpr double sin(double x) { return select(x == 0.0, x, sin_quadrant(x, 0)); }  // keeps -0
 constexpr double cos(double x) { return sin_quadrant(x, 1); }
 
-inline constexpr double kLn10 = 2.302585092994045684017991454684364208;
-constexpr double log10(double x) { return log(x) / kLn10; }
+// log10 in its own terms rather than log(x) / ln 10, which rounds twice and takes log's own error
+// into a smaller binade (5 ulp from glibc's near 1, the impact penalty's log10(1 + b)). With
+// x = 2^e (1 + f): log(1 + f) = f - (f^2/2 - s (f^2/2 + R(s^2))), s = f / (2 + f), its leading part
+// f - f^2/2 cut to 21 significant bits so that its product with the 21-bit head of 1/ln 10 is exact,
+// and e log10(2) in two parts (tests/test_math.cpp: within 1 ulp of glibc's).
+inline constexpr double kInvLn10Hi = 0x1.bcb7bp-2;  // 1/ln 10 = hi + lo, hi of 21 bits
+inline constexpr double kInvLn10Lo = 0x1.526e50e32a6abp-26;
+inline constexpr double kLog10Of2Hi = 0x1.34413509f78p-2;  // log10 2 = hi + lo, hi of 42 bits
+inline constexpr double kLog10Of2Lo = 0x1.fef311f12b358p-46;
+
+constexpr double log10(double x) {
+  const bool subnormal = x < 0x1.0p-1022;  // normalised as in log()
+  const double xn = select(subnormal, x * 0x1.0p54, x);
+  const std::uint64_t bits = std::bit_cast<std::uint64_t>(xn);
+  int e = static_cast<int>((bits >> 52) & 0x7FF) - 1023 - 54 * static_cast<int>(subnormal);
+  double m = std::bit_cast<double>((bits & 0x000FFFFFFFFFFFFFULL) | 0x3FF0000000000000ULL);  // [1, 2)
+  const bool upper = m > 1.4142135623730951;
+  m = select(upper, m * 0.5, m);
+  e += static_cast<int>(upper);
+  const double f = m - 1.0;  // exact (Sterbenz)
+  const double s = f / (2.0 + f);
+  const double z = s * s;
+  double r = 2.0 / 23.0;  // R = sum over k >= 1 of 2 z^k / (2k + 1), to k = 11 (|s| <= 0.1716)
+  for (int k = 10; k >= 1; --k) r = r * z + 2.0 / (2 * k + 1);
+  r = r * z;
+  const double hfsq = 0.5 * (f * f);
+  const double hi = std::bit_cast<double>(std::bit_cast<std::uint64_t>(f - hfsq) & 0xFFFFFFFF00000000ULL);
+  const double lo = ((f - hi) - hfsq) + s * (hfsq + r);
+  const double de = static_cast<double>(e);
+  const double value_hi = hi * kInvLn10Hi;  // exact
+  const double e_hi = de * kLog10Of2Hi;     // exact
+  const double sum = e_hi + value_hi;
+  const double value_lo = (de * kLog10Of2Lo + ((lo + hi) * kInvLn10Lo + lo * kInvLn10Hi)) + ((e_hi - sum) + value_hi);
+  const double finite = sum + value_lo;
+  return select(is_nan(x) | (x < 0.0), kNaN, select(x == 0.0, -kInf, select(x == kInf, kInf, finite)));
+}
 
 // Standard normal density.
 constexpr double normal_pdf(double x) { return kInvSqrt2Pi * exp(-0.5 * (x * x)); }

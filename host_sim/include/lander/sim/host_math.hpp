@@ -10,6 +10,8 @@
 #include <cmath>
 #include <cstdint>
 #include <optional>
+#include <stdexcept>
+#include <string>
 #include <string_view>
 
 #include "lander/fw/math.hpp"
@@ -22,21 +24,35 @@ std::optional<MathLibrary> parse_math_library(std::string_view name);
 
 namespace detail {
 inline std::atomic<MathLibrary> g_math_library{MathLibrary::libm};
-}
+inline int g_scopes = 0;                             // live ScopedMathLibrary objects
+inline MathLibrary g_before_scopes = MathLibrary::libm;  // the library before the first of them
+}  // namespace detail
 // Set before any episode or training starts (the Hogwild workers read it unsynchronised in effect).
 inline void use_math_library(MathLibrary m) { detail::g_math_library.store(m, std::memory_order_relaxed); }
 inline MathLibrary math_library_in_use() { return detail::g_math_library.load(std::memory_order_relaxed); }
 
-// Restores the previous choice when it goes out of scope (tests, and commands that set it).
+// Uses `m` while it lives (a Trainer holds one; tests). Several may live at once, in any order of
+// destruction, if they hold the same library: the process's choice is restored when the last ends.
+// One of the other library meanwhile would change what the first one's holder computes: refused
+// (std::logic_error). Created and destroyed on one thread, before and after the workers run.
 class ScopedMathLibrary {
  public:
-  explicit ScopedMathLibrary(MathLibrary m) : previous_(math_library_in_use()) { use_math_library(m); }
-  ~ScopedMathLibrary() { use_math_library(previous_); }
+  explicit ScopedMathLibrary(MathLibrary m) {
+    if (detail::g_scopes == 0) {
+      detail::g_before_scopes = math_library_in_use();
+    } else if (m != math_library_in_use()) {
+      throw std::logic_error("the math library is held as " + std::string(to_string(math_library_in_use())) +
+                             " by a live Trainer: a Trainer of " + std::string(to_string(m)) +
+                             " cannot live beside it");
+    }
+    ++detail::g_scopes;
+    use_math_library(m);
+  }
+  ~ScopedMathLibrary() {
+    if (--detail::g_scopes == 0) use_math_library(detail::g_before_scopes);
+  }
   ScopedMathLibrary(const ScopedMathLibrary&) = delete;
   ScopedMathLibrary& operator=(const ScopedMathLibrary&) = delete;
-
- private:
-  MathLibrary previous_;
 };
 
 namespace host_math {

@@ -4,6 +4,8 @@
 
 #include <string>
 
+#include "lander/sim/host_math.hpp"
+
 namespace lander::learn {
 
 // The git commit the binary was built from, with "-dirty" when tracked files differed from it, or
@@ -18,8 +20,10 @@ const char* build_compiler();
 // #9f1c0e5a2b7d4c83". The simulator and the learner call these, and glibc picks their
 // implementation at run time by CPU (FMA and AVX2 variants against SSE2 ones) with different
 // bits: the same binary and seed give another episode log on a CPU that selects another variant.
-// Computed once per process (about 50,000 calls).
+// Computed once per process (about 50,000 calls). With `--math portable`, "portable #..." (the same
+// digest on every machine). The first form is the library the process uses now.
 const std::string& math_library();
+const std::string& math_library(sim::MathLibrary library);
 
 // A build as a run directory's config.json records it. An empty commit is a build that recorded
 // nothing (a run trained before lander recorded its builds); an empty libm, one that did not
@@ -36,9 +40,12 @@ struct BuildId {
   bool operator==(const BuildId&) const = default;
 };
 
-// This build.
+// This build, computing with the library the process uses now, or with `library` (what this build
+// records in a run of that library).
 BuildId this_build();
-// this_build().description().
+BuildId this_build(sim::MathLibrary library);
+// this_build().description(), and this_build(library).description().
 std::string build_description();
+std::string build_description(sim::MathLibrary library);
 
 }  // namespace lander::learn

@@ -15,6 +15,7 @@
 #include <filesystem>
 #include <functional>
 #include <map>
+#include <set>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -45,6 +46,11 @@ struct Report {
   // How many of the runs used each build history trained (run_build(): one build, or "A, then B"
   // for a run B resumed); more than one entry is a warning.
   std::map<std::string, std::size_t> builds;
+  // What the warning compares: the runs' histories of commits and compilers, and the whole
+  // histories of each math library's runs (a libm and a portable run of one binary differ only in
+  // the "libm" their builds record, which is the runs' option, not another build).
+  std::set<std::string> code_builds;
+  std::map<std::string, std::set<std::string>> library_builds;
   std::vector<std::string> warnings;
 };
 

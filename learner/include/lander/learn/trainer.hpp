@@ -149,5 +149,7 @@ TrainOptions load_run_options(const std::filesystem::path& dir);
 std::vector<BuildId> run_builds(const std::filesystem::path& dir);
 // run_builds() in one phrase of their descriptions: "A", or "A, then B" for a run that B resumed.
 std::string run_build(const std::filesystem::path& dir);
+// The math library the run in DIR trains with (config.json's "math"; libm when absent or unreadable).
+sim::MathLibrary run_math_library(const std::filesystem::path& dir);
 
 }  // namespace lander::learn
