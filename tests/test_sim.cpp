@@ -133,7 +133,9 @@ TEST_CASE("with the portable math library the simulator computes the same bits o
     l.initialise({rng.uniform(-20, 20), rng.uniform(0, 8), rng.uniform(-2, 2), rng.uniform(-3, 0), rng.uniform(-0.8, 0.8),
                   rng.uniform(-0.3, 0.3)});
     for (int step = 0; step < 200; ++step) {
-      l.step(rng.uniform(0, kThrustMax), rng.uniform(-kRcsMax, kRcsMax));
+      const double thrust = rng.uniform(0, kThrustMax);  // one draw a statement: argument order is unspecified
+      const double rcs = rng.uniform(-kRcsMax, kRcsMax);
+      l.step(thrust, rcs);
       for (const double v : {l.position().x(), l.position().y(), l.velocity().x(), l.velocity().y(), l.theta(), l.omega(),
                              l.breakage()}) {
         add(v);
@@ -141,7 +143,7 @@ TEST_CASE("with the portable math library the simulator computes the same bits o
     }
   }
   // Change it only with a change to the simulator or to fw::math that means to change it.
-  CHECK(digest.h == 0xd18462873b5d4e0dULL);
+  CHECK(digest.h == 0x9f430116d206af1bULL);
 }
 
 TEST_CASE("free fall follows the discrete closed form") {
