@@ -138,8 +138,14 @@ constexpr double exp(double x) {
   return select(nan, x, select(over, kInf, select(under, 0.0, scaled)));
 }
 
-constexpr double log(double x) {
-  const bool subnormal = x < 0x1.0p-1022;  // normalised first (negative, zero: selected away below)
+// x = 2^e m with m in [sqrt(2)/2, sqrt(2)], for log and log10 (negative, zero, infinite and NaN x
+// give some e and m: the callers select their results away).
+struct LogReduced {
+  int e;
+  double m;
+};
+constexpr LogReduced log_reduce(double x) {
+  const bool subnormal = x < 0x1.0p-1022;  // normalised first
   const double xn = select(subnormal, x * 0x1.0p54, x);
   const std::uint64_t bits = std::bit_cast<std::uint64_t>(xn);
   int e = static_cast<int>((bits >> 52) & 0x7FF) - 1023 - 54 * static_cast<int>(subnormal);
@@ -147,8 +153,13 @@ constexpr double log(double x) {
   const bool upper = m > 1.4142135623730951;
   m = select(upper, m * 0.5, m);
   e += static_cast<int>(upper);
-  const double log_m = log_near_one(m);
-  const double de = static_cast<double>(e);
+  return {e, m};
+}
+
+constexpr double log(double x) {
+  const LogReduced r = log_reduce(x);
+  const double log_m = log_near_one(r.m);
+  const double de = static_cast<double>(r.e);
   const double finite = de * kLn2Hi + (de * kLn2Lo + log_m);
   return select(is_nan(x) | (x < 0.0), kNaN, select(x == 0.0, -kInf, select(x == kInf, kInf, finite)));
 }
@@ -209,15 +220,8 @@ inline constexpr double kLog10Of2Hi = 0x1.34413509f78p-2;  // log10 2 = hi + lo,
 inline constexpr double kLog10Of2Lo = 0x1.fef311f12b358p-46;
 
 constexpr double log10(double x) {
-  const bool subnormal = x < 0x1.0p-1022;  // normalised as in log()
-  const double xn = select(subnormal, x * 0x1.0p54, x);
-  const std::uint64_t bits = std::bit_cast<std::uint64_t>(xn);
-  int e = static_cast<int>((bits >> 52) & 0x7FF) - 1023 - 54 * static_cast<int>(subnormal);
-  double m = std::bit_cast<double>((bits & 0x000FFFFFFFFFFFFFULL) | 0x3FF0000000000000ULL);  // [1, 2)
-  const bool upper = m > 1.4142135623730951;
-  m = select(upper, m * 0.5, m);
-  e += static_cast<int>(upper);
-  const double f = m - 1.0;  // exact (Sterbenz)
+  const LogReduced reduced = log_reduce(x);
+  const double f = reduced.m - 1.0;  // exact (Sterbenz)
   const double s = f / (2.0 + f);
   const double z = s * s;
   double r = 2.0 / 23.0;  // R = sum over k >= 1 of 2 z^k / (2k + 1), to k = 11 (|s| <= 0.1716)
@@ -226,7 +230,7 @@ constexpr double log10(double x) {
   const double hfsq = 0.5 * (f * f);
   const double hi = std::bit_cast<double>(std::bit_cast<std::uint64_t>(f - hfsq) & 0xFFFFFFFF00000000ULL);
   const double lo = ((f - hi) - hfsq) + s * (hfsq + r);
-  const double de = static_cast<double>(e);
+  const double de = static_cast<double>(reduced.e);
   const double value_hi = hi * kInvLn10Hi;  // exact
   const double e_hi = de * kLog10Of2Hi;     // exact
   const double sum = e_hi + value_hi;
