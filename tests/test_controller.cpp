@@ -831,3 +831,57 @@ TEST_CASE("each i16 table is read at its own scale") {
   CHECK(scale.thrust > 20 * scale.rcs);
   CHECK(inside > 400);
 }
+
+TEST_CASE("i16 export: scale max |w| / 32767 even when the extreme is negative, 1 / 32767 for a zero table") {
+  const TileCoder coder(small_config());
+  ParameterTable table = random_table(coder, 12);
+  for (std::uint32_t i = 0; i < table.size(); ++i) {
+    table.data()[i].p[kThrustMu] = static_cast<float>(0.5 * table.data()[i].p[kThrustMu]);  // within +-0.25
+    table.data()[i].p[kRcsMu] = 0.0f;
+  }
+  table.data()[7].p[kThrustMu] = -0.75f;  // the largest magnitude, negative
+  const auto blob = make_blob(small_config(), table, true, {Dtype::i16, false});
+  fw::PolicyView v;
+  REQUIRE(fw::read_blob(blob.data(), blob.size(), v) == BlobError::ok);
+  const fw::TableView& thrust = v.tables[fw::kThrustMu];
+  CHECK(thrust.scale == 0.75 / 32767.0);
+  CHECK(thrust.i16(7) == -32767);
+  for (std::uint32_t i = 0; i < table.size(); ++i) {
+    REQUIRE(thrust.i16(i) == std::round(static_cast<double>(table.data()[i].p[kThrustMu]) / thrust.scale));
+  }
+  CHECK(v.tables[fw::kRcsMu].scale == 1.0 / 32767.0);
+  for (std::uint32_t i = 0; i < table.size(); ++i) REQUIRE(v.tables[fw::kRcsMu].i16(i) == 0);
+}
+
+TEST_CASE("a non-finite weight is refused as a diverged run, in f32 and in i16") {
+  const TileCoder coder(small_config());
+  for (float bad : {std::numeric_limits<float>::quiet_NaN(), std::numeric_limits<float>::infinity()}) {
+    for (Dtype dtype : {Dtype::f32, Dtype::i16}) {
+      INFO(bad << (dtype == Dtype::f32 ? " f32" : " i16"));
+      ParameterTable table = random_table(coder, 13);
+      table.data()[100].p[kRcsMu] = bad;
+      CHECK_THROWS_WITH(make_blob(small_config(), table, true, {dtype, false}), Catch::Contains("the run diverged"));
+    }
+  }
+}
+
+TEST_CASE("the C++ source holds the blob's bytes as little-endian words, its size and its fingerprint") {
+  const TileCoder coder(small_config());
+  const auto blob = make_blob(small_config(), random_table(coder, 14), true, {Dtype::i16, true});
+  const std::string s = make_cpp_source(blob, small_config(), "p");
+  char fp[32];
+  std::snprintf(fp, sizeof fp, "0x%016llxULL", static_cast<unsigned long long>(fw::config_fingerprint(small_config())));
+  CHECK(s.find(fp) != std::string::npos);
+  CHECK(s.find("const ::std::size_t blob_size = " + std::to_string(blob.size()) + ";\n") != std::string::npos);
+  const std::size_t open = s.find("words[] = {");
+  REQUIRE(open != std::string::npos);
+  const std::size_t close = s.find("};", open);
+  REQUIRE(close != std::string::npos);
+  std::vector<std::uint8_t> bytes;
+  for (std::size_t at = s.find("0x", open); at < close; at = s.find("0x", at + 10)) {
+    const std::uint32_t w = static_cast<std::uint32_t>(std::stoul(s.substr(at + 2, 8), nullptr, 16));
+    for (int b = 0; b < 4; ++b) bytes.push_back(static_cast<std::uint8_t>(w >> (8 * b)));
+  }
+  REQUIRE(blob.size() % 4 == 0);
+  CHECK(bytes == blob);
+}
