@@ -456,6 +456,95 @@ TEST_CASE("Welch's t-test reproduces a published example") {
   CHECK(tiny.p == Approx(unit.p).epsilon(1e-12));
 }
 
+TEST_CASE("Student t and Welch at infinity: p = 0 for an infinite t, whose sign is the difference's") {
+  for (double dof : {1.0, 4.5, 300.0}) {
+    INFO(dof);
+    CHECK(student_t_two_sided_p(INFINITY, dof) == 0.0);
+    CHECK(student_t_two_sided_p(-INFINITY, dof) == 0.0);
+    CHECK(student_t_cdf(INFINITY, dof) == 1.0);
+    CHECK(student_t_cdf(-INFINITY, dof) == 0.0);
+    CHECK(student_t_cdf(0.0, dof) == 0.5);
+    CHECK(std::isnan(student_t_two_sided_p(NAN, dof)));
+  }
+  const Welch below = welch_t_test(std::vector<double>{2, 2}, std::vector<double>{3, 3, 3});
+  CHECK(below.difference == -1.0);
+  CHECK(below.t == -INFINITY);
+  CHECK(below.p == 0.0);
+  CHECK(std::isnan(below.dof));
+  const Welch above = welch_t_test(std::vector<double>{3, 3, 3}, std::vector<double>{2, 2});
+  CHECK(above.t == INFINITY);
+  CHECK(above.p == 0.0);
+}
+
+TEST_CASE("the rolling windows of landing.csv and returns.csv: the W episodes ending at each, from episode W on") {
+  // Two runs of 12 episodes, windows of 4: returns e * (r + 1) (exact in binary), run 0 landing
+  // episodes 1, 4, 7, 10 and run 1 episodes 1, 2, 5, 6, 9, 10: episode 1 lands, so the window that
+  // ends at episode 5 must drop it.
+  const std::uint64_t E = 12, W = 4;
+  Report rep;
+  rep.title = "windows";
+  rep.episodes = E;
+  ReportVariant v;
+  v.name = v.label = "a";
+  v.seeds = {1, 2};
+  v.logs = {"r1", "r2"};
+  for (int r = 0; r < 2; ++r) {
+    std::vector<double> ret;
+    std::vector<std::uint8_t> landed;
+    for (std::uint64_t e = 1; e <= E; ++e) {
+      ret.push_back(static_cast<double>(e * (r + 1)));
+      landed.push_back(r == 0 ? (e - 1) % 3 == 0 : (e - 1) % 4 < 2);
+    }
+    v.returns.push_back(ret);
+    v.landed.push_back(landed);
+  }
+  rep.variants.push_back(v);
+  TempDir tmp("windows");
+  ReportOptions opt;
+  opt.window = W;
+  opt.late = W;
+  opt.figures = false;
+  write_report(rep, tmp.path, opt);
+  const auto rows = [&](const char* name) {
+    std::vector<std::vector<double>> out;
+    std::istringstream in(file(tmp.path / name));
+    std::string line;
+    std::getline(in, line);
+    while (std::getline(in, line)) {
+      std::vector<double> fields;
+      std::istringstream f(line.substr(2));  // after "a,"
+      std::string x;
+      while (std::getline(f, x, ',')) fields.push_back(std::stod(x));
+      out.push_back(fields);
+    }
+    return out;
+  };
+  const auto landing = rows("landing.csv"), returns = rows("returns.csv");
+  REQUIRE(landing.size() == E - W + 1);
+  REQUIRE(returns.size() == E - W + 1);
+  for (std::uint64_t e = W; e <= E; ++e) {
+    INFO("episode " << e);
+    std::vector<double> rate, mean;
+    for (int r = 0; r < 2; ++r) {
+      double landed = 0, sum = 0;
+      for (std::uint64_t k = e - W; k < e; ++k) {
+        landed += v.landed[r][k];
+        sum += v.returns[r][k];
+      }
+      rate.push_back(landed / W);
+      mean.push_back(sum / W);
+    }
+    const auto& l = landing[e - W];
+    const auto& m = returns[e - W];
+    CHECK(l[0] == e);
+    CHECK(m[0] == e);
+    CHECK(l[2] == Approx(mean_se(rate).mean).epsilon(1e-15));
+    CHECK(l[3] == Approx(mean_se(rate).se).epsilon(1e-12).margin(1e-15));
+    CHECK(m[2] == Approx(mean_se(mean).mean).epsilon(1e-15));
+    CHECK(m[3] == Approx(mean_se(mean).se).epsilon(1e-12));
+  }
+}
+
 // ---------------------------------------------------------------------------------------------
 // The report on synthetic runs
 
