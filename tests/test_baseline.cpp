@@ -299,6 +299,70 @@ TEST_CASE("baseline: mirror-symmetric commands") {
   }
 }
 
+namespace {
+
+// docs/baseline.md's control law, transcribed: profile(e; k, a, cap) = -sign(e) min(k|e|, sqrt(2a|e|), cap).
+double documented_profile(double e, double k, double a, double cap) {
+  const double r = std::min({k * std::abs(e), std::sqrt(2.0 * a * std::abs(e)), cap});
+  return e < 0.0 ? r : -r;
+}
+sim::Action documented_law(const sim::BaselineGains& k, const sim::Observation& o) {
+  const double x = o[0], y = o[1], vx = o[2], vy = o[3], theta = o[4], omega = o[5];
+  const double c = y - sim::rest_height(theta);
+  const double vx_ref = documented_profile(x, k.k_x / k.k_vx, k.x_brake, k.vx_max);
+  const double tilt = k.tilt_max * std::clamp(c / k.level_clearance, 0.0, 1.0);
+  const double theta_ref = std::clamp(k.k_vx * (vx - vx_ref), -tilt, tilt);
+  const double omega_ref = documented_profile(std::remainder(theta - theta_ref, 2.0 * M_PI), k.k_theta / k.k_omega,
+                                              k.attitude_brake, INFINITY);
+  const double rcs = std::clamp(k.k_omega * (omega_ref - omega), -kRcsMax, kRcsMax);
+  const double miss = std::max(std::abs(x) / k.aligned_x, std::abs(vx) / k.aligned_vx);
+  const double f = std::clamp((1.0 + k.align_band - miss) / k.align_band, 0.0, 1.0);
+  const double goal = k.hold_clearance * (1.0 - f);
+  const double vy_ref = documented_profile(c - goal, k.descent_gain, k.descent_brake, k.descent_speed_max) - k.touchdown_speed * f;
+  const double ay = std::max(0.0, kGravity + (vy_ref - vy) / k.vertical_tau);
+  return {std::clamp(ay / std::max(std::cos(theta), k.min_cos), 0.0, kThrustMax), rcs};
+}
+
+}  // namespace
+
+TEST_CASE("baseline: every command is docs/baseline.md's control law, in every regime of its clamps") {
+  const sim::BaselineController c;
+  const sim::BaselineGains k;
+  fw::Rng rng(11);
+  // Regimes the states must reach, so that each clamp and each branch of the law is exercised.
+  int partial_final = 0, full_final = 0, low_tilt_limit = 0, tilt_limited = 0, wrapped = 0, braking = 0, capped = 0,
+      rcs_saturated = 0, thrust_saturated = 0, cos_limited = 0;
+  for (int i = 0; i < 6000; ++i) {
+    // A third far away, a third close in (final descent), a third near the ground and nearly aligned.
+    const int kind = i % 3;
+    const double span = kind == 0 ? 150.0 : kind == 1 ? 8.0 : 0.8;
+    const sim::Observation o{rng.uniform(-span, span), kind == 2 ? rng.uniform(0.0, 3.0) : rng.uniform(0.0, 40.0),
+                             rng.uniform(-span, span) * (kind == 0 ? 0.1 : 0.5), rng.uniform(-6, 6),
+                             kind == 0 ? rng.uniform(-7, 7) : rng.uniform(-0.6, 0.6), rng.uniform(-1.5, 1.5)};
+    const sim::Action a = c.step(o);
+    const sim::Action r = documented_law(k, o);
+    INFO(i << ": " << o[0] << " " << o[1] << " " << o[2] << " " << o[3] << " " << o[4] << " " << o[5]);
+    REQUIRE_THAT(a.thrust, WithinAbs(r.thrust, 1e-12));
+    REQUIRE_THAT(a.rcs, WithinAbs(r.rcs, 1e-12));
+    const double miss = std::max(std::abs(o[0]) / k.aligned_x, std::abs(o[2]) / k.aligned_vx);
+    partial_final += miss > 1.0 && miss < 1.0 + k.align_band;
+    full_final += miss < 1.0;
+    const double clearance = o[1] - sim::rest_height(o[4]);
+    low_tilt_limit += clearance > 0.0 && clearance < k.level_clearance;
+    tilt_limited += clearance > k.level_clearance && std::abs(k.k_vx * o[2]) > k.tilt_max + 1.0;
+    wrapped += std::abs(o[4]) > 4.0;
+    braking += std::abs(o[0]) > 60.0;
+    capped += std::abs(o[0]) > 100.0;
+    rcs_saturated += std::abs(r.rcs) == kRcsMax;
+    thrust_saturated += r.thrust == kThrustMax;
+    cos_limited += std::cos(o[4]) < k.min_cos;
+  }
+  for (int n : {partial_final, full_final, low_tilt_limit, tilt_limited, wrapped, braking, capped, rcs_saturated,
+                thrust_saturated, cos_limited}) {
+    CHECK(n > 20);
+  }
+}
+
 // The rescue search (lander/learn/rescue.hpp): what it finds on episodes whose fate is known.
 TEST_CASE("the rescue search lands a savable episode, and finds nothing for a lander tipping on one leg") {
   // Episode 0 of seed 1 starts in the air: any first command followed by the baseline lands it.
