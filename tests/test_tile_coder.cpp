@@ -490,3 +490,59 @@ TEST_CASE("family powers of 0, 1/2 and 1 are exact: 1, 1/sqrt(n) and 1/n, bit fo
   }
   CHECK(differs_from_exp_log > 0);  // the shortcut matters: the general path rounds otherwise
 }
+
+TEST_CASE("subset lists: every size 0..6 once, whole numbers only, no empty item; format lists all seven") {
+  CHECK(learn::parse_subsets("0,1,2,3,4,5,6") == 0x7F);
+  CHECK(learn::format_subsets(0x7F) == "0,1,2,3,4,5,6");
+  CHECK(learn::parse_subsets(learn::format_subsets(0x7F)) == 0x7F);
+  CHECK(learn::parse_subsets("6") == fw::subset_bits({6}));
+  for (const char* bad : {"1,", ",1", "1,,2", "1x", "2 ", " 2", "+2", "1.0", "6,6"}) {
+    INFO(bad);
+    CHECK_THROWS_AS(learn::parse_subsets(bad), std::invalid_argument);
+  }
+  CHECK_THROWS_WITH(learn::parse_subsets("1x"), Catch::Contains("'1x' is not a subset size 0..6"));
+  CHECK_THROWS_WITH(learn::parse_subsets("2,6,2"), Catch::Contains("size 2 given twice"));
+  CHECK_THROWS_WITH(learn::parse_subsets(""), Catch::Contains("empty list"));
+}
+
+TEST_CASE("make_config takes every coder option, not the paper's values") {
+  learn::CoderOptions o;
+  o.subsets = "0,3";
+  o.exponent = 0.25;
+  o.hash_bits = 12;
+  o.lambda = 0.5;
+  o.gamma = 0.9;
+  o.threshold = 0.01;
+  const fw::TileCoderConfig c = learn::make_config(o);
+  CHECK(c.subset_sizes == fw::subset_bits({0, 3}));
+  CHECK(c.exponent == 0.25);
+  CHECK(c.hash_bits == 12);
+  CHECK(c.lambda == 0.5);
+  CHECK(c.gamma == 0.9);
+  CHECK(c.threshold == 0.01);
+  o.threshold = 1.0;
+  CHECK_THROWS_WITH(learn::make_config(o), Catch::Contains(fw::to_string(fw::ConfigError::bad_threshold)));
+  o.threshold = 0.01;
+  o.gamma = 1.5;
+  CHECK_THROWS_WITH(learn::make_config(o), Catch::Contains(fw::to_string(fw::ConfigError::bad_gamma)));
+}
+
+TEST_CASE("a coder's feature weights and families follow the families' tilings, in feature order") {
+  const learn::TileCoder coder(with_subsets({0, 1, 6}));
+  const std::vector<double> w = coder.feature_weights();
+  const std::vector<std::int32_t> fam = coder.feature_families();
+  REQUIRE(w.size() == coder.active());
+  REQUIRE(fam.size() == coder.active());
+  std::uint32_t at = 0;
+  for (std::int32_t f = 0; f < coder.layout().family_count; ++f) {
+    const auto& family = coder.layout().families[static_cast<std::size_t>(f)];
+    CHECK(family.first_feature == at);
+    for (std::uint32_t t = 0; t < family.tilings; ++t, ++at) {
+      REQUIRE(fam[at] == f);
+      REQUIRE(w[at] == coder.weights().weight[static_cast<std::size_t>(f)]);
+    }
+  }
+  // The bias, the 1-subsets and the 6-subset weigh differently.
+  CHECK(w.front() != w.back());
+  CHECK(w[1] != w.back());
+}
