@@ -5,6 +5,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <map>
 #include <numeric>
 #include <random>
@@ -969,4 +970,246 @@ TEST_CASE("gamma discounts V(s') in the TD error, not only the trace") {
     INFO("hash bits " << hash_bits);
     CHECK(std::memcmp(a.data(), b.data(), a.size() * sizeof(ParamRow)) != 0);
   }
+}
+
+TEST_CASE("validate: episodes, checkpoint_every and critic_v0 at their bounds' edges") {
+  TrainOptions o = small_options(kMaxEpisodes);
+  CHECK_NOTHROW(validate(o));
+  o.episodes = kMaxEpisodes + 1;
+  CHECK_THROWS_WITH(validate(o), Catch::Contains("--episodes"));
+  o.episodes = 0;
+  CHECK_THROWS_WITH(validate(o), Catch::Contains("--episodes"));
+  o = small_options(10);
+  o.checkpoint_every = 1;
+  CHECK_NOTHROW(validate(o));
+  o.checkpoint_every = 0;
+  CHECK_THROWS_WITH(validate(o), Catch::Contains("--checkpoint-every"));
+  o = small_options(10);
+  for (double v0 : {1e6, -1e6}) {
+    o.agent.critic_v0 = v0;
+    CHECK_NOTHROW(validate(o));
+    o.agent.critic_v0 = std::nextafter(v0, 2 * v0);
+    CHECK_THROWS_WITH(validate(o), Catch::Contains("critic_v0"));
+  }
+}
+
+TEST_CASE("the run fingerprint covers every option that changes what is learned, and only those") {
+  const TrainOptions base = small_options(100);
+  const std::uint64_t f = fingerprint(base);
+  const std::vector<std::pair<const char*, std::function<void(TrainOptions&)>>> changes = {
+      {"subsets", [](TrainOptions& o) { o.coder.subsets = "1,2"; }},
+      {"exponent", [](TrainOptions& o) { o.coder.exponent = 0.25; }},
+      {"hash_bits", [](TrainOptions& o) { o.coder.hash_bits = 15; }},
+      {"lambda", [](TrainOptions& o) { o.coder.lambda = 0.5; }},
+      {"gamma", [](TrainOptions& o) { o.coder.gamma = 0.99; }},
+      {"threshold", [](TrainOptions& o) { o.coder.threshold = 0.01; }},
+      {"alpha_v", [](TrainOptions& o) { o.agent.alpha_v = 0.05; }},
+      {"alpha_u", [](TrainOptions& o) { o.agent.alpha_u = 0.05; }},
+      {"critic_v0", [](TrainOptions& o) { o.agent.critic_v0 = 0.0; }},
+      {"truncated", [](TrainOptions& o) { o.agent.truncated = false; }},
+      {"variant", [](TrainOptions& o) { o.variant = sim::Variant::strict; }},
+      {"seed", [](TrainOptions& o) { o.seed = 8; }},
+      {"workers", [](TrainOptions& o) { o.workers = 2; }}};
+  for (const auto& change : changes) {
+    INFO(change.first);
+    TrainOptions o = base;
+    change.second(o);
+    CHECK(fingerprint(o) != f);
+  }
+  TrainOptions same = base;
+  same.episodes = 5000;
+  same.checkpoint_every = 7;
+  same.coder.subsets = "6,2,1";  // the same set in another order
+  CHECK(fingerprint(same) == f);
+}
+
+TEST_CASE("config.json: written options read back; an older one without gamma, critic_v0 or checkpoint_every gets 1, 1 and 5000") {
+  TrainOptions o = small_options(123);
+  o.seed = 99;
+  o.coder.lambda = 0.5;
+  o.coder.gamma = 0.75;
+  o.agent.critic_v0 = -2.0;
+  o.checkpoint_every = 40;
+  o.workers = 3;
+  const std::string text = config_json(o);
+  CHECK(text.find("\"reproducible\": false") != std::string::npos);
+  CHECK(config_json(small_options(5)).find("\"reproducible\": true") != std::string::npos);
+  const TrainOptions back = options_from_config_json(text);
+  CHECK(fingerprint(back) == fingerprint(o));
+  CHECK(back.episodes == 123);
+  CHECK(back.checkpoint_every == 40);
+  CHECK(back.coder.gamma == 0.75);
+  CHECK(back.agent.critic_v0 == -2.0);
+  // Without the keys that later versions added.
+  auto without = [](std::string t, const std::string& key) {
+    const std::size_t at = t.find("  \"" + key + "\"");
+    REQUIRE(at != std::string::npos);
+    return t.erase(at, t.find('\n', at) + 1 - at);
+  };
+  const TrainOptions old = options_from_config_json(without(without(without(text, "gamma"), "critic_v0"), "checkpoint_every"));
+  CHECK(old.coder.gamma == 1.0);
+  CHECK(old.agent.critic_v0 == 1.0);
+  CHECK(old.checkpoint_every == 5000);
+  CHECK(old.coder.lambda == 0.5);
+}
+
+TEST_CASE("the summary: the last 2000 episodes' mean return and landing rate, and this invocation's decisions per second") {
+  Trainer t(small_options(3000));
+  std::vector<EpisodeRecord> records(2500);
+  std::uint64_t decisions = 0;
+  for (std::size_t i = 0; i < records.size(); ++i) {
+    records[i].ret = static_cast<double>(i);
+    records[i].outcome = i % 5 == 0 ? sim::Outcome::landed : sim::Outcome::crashed;
+    records[i].decisions = static_cast<std::int32_t>(i % 7);
+    decisions += i % 7;
+  }
+  t.restore_records(records);
+  const TrainSummary s = t.summary(4.0, 1000);
+  CHECK(s.episodes == 2500);
+  CHECK(s.cumulative_return == 2499.0 * 2500.0 / 2);
+  CHECK(s.last2000_mean_return == (500.0 + 2499.0) / 2);  // episodes 501..2500
+  CHECK(s.last2000_landing_rate == 400.0 / 2000.0);
+  CHECK(s.decisions == decisions);
+  CHECK(s.decisions_per_second == 250.0);  // 1000 decisions in 4 s, not the run's
+  records.resize(10);
+  t.restore_records(records);
+  CHECK(t.summary(1.0, 0).last2000_mean_return == 4.5);  // fewer than 2000: all of them
+  CHECK(t.summary(1.0, 0).last2000_landing_rate == 0.2);
+}
+
+TEST_CASE("an episode log holding more rows than its checkpoint's count is refused") {
+  EpisodeRecord r;
+  const std::string log = std::string(kEpisodesHeader) + episode_row(1, r) + episode_row(2, r) + episode_row(3, r);
+  CHECK(parse_episodes_csv(log, 3).size() == 3);
+  CHECK_THROWS_WITH(parse_episodes_csv(log, 2, "RUN/episodes.csv"), "RUN/episodes.csv holds 3 episodes, the checkpoint 2");
+}
+
+TEST_CASE("train_to_directory: a resume that fails while training leaves no summary claiming the run finished") {
+  // 64 rows for 2,300 features: the weights overflow within the first few hundred episodes.
+  const auto dir = temp_dir("unfinished");
+  TrainOptions o = small_options(5);
+  o.coder.hash_bits = 6;
+  o.checkpoint_every = 5;
+  train_to_directory(o, dir, RunMode::fresh, true);
+  REQUIRE(std::filesystem::exists(dir / "summary.json"));
+  TrainOptions more = o;
+  more.episodes = 3000;
+  CHECK_THROWS_WITH(train_to_directory(more, dir, RunMode::resume, true), Catch::Contains("learning diverged"));
+  CHECK(!std::filesystem::exists(dir / "summary.json"));
+  CHECK(load_run_options(dir).episodes == 3000);
+  std::filesystem::remove_all(dir);
+}
+
+TEST_CASE("train_to_directory: a run resumed by the same build records no earlier build") {
+  const auto dir = temp_dir("samebuild");
+  TrainOptions o = small_options(20);
+  o.checkpoint_every = 10;
+  train_to_directory(o, dir, RunMode::fresh, true);
+  TrainOptions more = o;
+  more.episodes = 30;
+  train_to_directory(more, dir, RunMode::resume, true);
+  const std::string config = read_text_file(dir / "config.json");
+  CHECK(config.find("\"build\"") != std::string::npos);
+  CHECK(config.find("earlier_builds") == std::string::npos);
+  CHECK(run_builds(dir).size() == 1);
+  std::filesystem::remove_all(dir);
+}
+
+TEST_CASE("train_to_directory: a symbolic link named like a temporary file makes the directory not empty") {
+  namespace fs = std::filesystem;
+  const auto dir = temp_dir("tmplink");
+  const auto elsewhere = temp_dir("tmplink-target");
+  fs::create_directories(dir);
+  write_file_atomically(elsewhere, "someone's file");
+  fs::create_symlink(elsewhere, dir / "checkpoint.tmp");
+  CHECK_THROWS_WITH(train_to_directory(small_options(5), dir, RunMode::fresh, true), Catch::Contains("is not empty"));
+  CHECK(fs::is_symlink(dir / "checkpoint.tmp"));
+  CHECK(read_text_file(elsewhere) == "someone's file");
+  fs::remove_all(dir);
+  fs::remove(elsewhere);
+}
+
+TEST_CASE("train_to_directory: a fresh run removes the temporaries a killed run left, even if it then fails") {
+  const auto dir = temp_dir("leftovers");
+  std::filesystem::create_directories(dir);
+  for (const char* f : {"checkpoint.tmp", "summary.json.tmp", "config.json.tmp"}) write_file_atomically(dir / f, "left over");
+  TrainOptions o = small_options(3000);  // diverges (64 rows) before its first checkpoint
+  o.coder.hash_bits = 6;
+  CHECK_THROWS_WITH(train_to_directory(o, dir, RunMode::fresh, true), Catch::Contains("learning diverged"));
+  for (const char* f : {"checkpoint.tmp", "summary.json.tmp", "config.json.tmp"}) {
+    INFO(f);
+    CHECK(!std::filesystem::exists(dir / f));
+  }
+  std::filesystem::remove_all(dir);
+}
+
+TEST_CASE("train_to_directory: a resume without a checkpoint starts a log of its own, leaving a hard-linked one as it was") {
+  // A run killed before its first checkpoint, its files hard links of another run's (cp -l): --resume
+  // starts it again from the beginning, with a new episodes.csv, not by truncating the shared one.
+  namespace fs = std::filesystem;
+  const auto source = temp_dir("nockpt-source");
+  const auto taken = temp_dir("nockpt-taken");
+  TrainOptions o = small_options(20);
+  o.checkpoint_every = 10;
+  train_to_directory(o, source, RunMode::fresh, true);
+  const std::string source_log = read_text_file(source / "episodes.csv");
+  fs::create_directories(taken);
+  for (const char* f : {"episodes.csv", "config.json"}) fs::create_hard_link(source / f, taken / f);
+  TrainOptions fewer = o;
+  fewer.episodes = 10;
+  CHECK(train_to_directory(fewer, taken, RunMode::resume, true).summary.episodes == 10);
+  CHECK(read_text_file(source / "episodes.csv") == source_log);
+  CHECK(parse_episodes_csv(read_text_file(taken / "episodes.csv"), 10).size() == 10);
+  CHECK(fs::hard_link_count(source / "episodes.csv") == 1);
+  fs::remove_all(source);
+  fs::remove_all(taken);
+}
+
+TEST_CASE("a checkpoint header whose sizes do not fit this run is named as such, before its rows are read") {
+  TrainOptions o = small_options(20);
+  o.coder.hash_bits = 10;
+  Trainer t(o);
+  t.run_until(5);
+  const auto dir = temp_dir("ckptsizes");
+  std::filesystem::create_directories(dir);
+  write_checkpoint(dir / "checkpoint", t, 0);
+  const std::string good = read_text_file(dir / "checkpoint");
+  // params_per_row 12..15, workers 40..43, rows 44..47: low bits only (a high bit in workers would
+  // size a vector of random states by it).
+  for (std::size_t byte : {12, 40, 44}) {
+    std::string bad = good;
+    bad[byte] = static_cast<char>(bad[byte] ^ 0x02);
+    write_file_atomically(dir / "checkpoint", bad);
+    Trainer u(o);
+    INFO("byte " << byte);
+    CHECK_THROWS_WITH(read_checkpoint(dir / "checkpoint", u), Catch::Contains("corrupt") && Catch::Contains("header does not match the run"));
+  }
+  std::filesystem::remove_all(dir);
+}
+
+TEST_CASE("a checkpoint with bytes after its CRC is refused") {
+  TrainOptions o = small_options(20);
+  o.coder.hash_bits = 10;
+  Trainer t(o);
+  t.run_until(5);
+  const auto dir = temp_dir("ckpttrail");
+  std::filesystem::create_directories(dir);
+  write_checkpoint(dir / "checkpoint", t, 0);
+  write_file_atomically(dir / "checkpoint", read_text_file(dir / "checkpoint") + std::string(1, '\0'));
+  Trainer u(o);
+  CHECK_THROWS_WITH(read_checkpoint(dir / "checkpoint", u), Catch::Contains("trailing bytes"));
+  std::filesystem::remove_all(dir);
+}
+
+TEST_CASE("train_to_directory: a run killed after its last checkpoint, before its summary, is finished by a resume") {
+  const auto dir = temp_dir("nosummary");
+  TrainOptions o = small_options(20);
+  o.checkpoint_every = 10;
+  const RunResult first = train_to_directory(o, dir, RunMode::fresh, true);
+  std::filesystem::remove(dir / "summary.json");
+  const RunResult r = train_to_directory(o, dir, RunMode::resume, true);
+  CHECK(r.summary.episodes == 20);
+  CHECK(r.summary.cumulative_return == first.summary.cumulative_return);
+  CHECK(std::filesystem::exists(dir / "summary.json"));
+  std::filesystem::remove_all(dir);
 }
