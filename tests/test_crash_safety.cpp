@@ -392,6 +392,28 @@ TEST_CASE("a file-size limit on the episode log: a clear error, the previous che
   CHECK(read_bytes(dir / "checkpoint") == read_bytes(ref / "checkpoint"));
 }
 
+TEST_CASE("a resumed run checkpoints at multiples of --checkpoint-every, not every N episodes from where it resumed",
+          "[crash][full-disk]") {
+  // Trained to 60 episodes (checkpoints 50 and 60), then resumed toward 130: the next checkpoint is
+  // at 100. A file-size limit that the episode log reaches in row 106 shows which was written: the
+  // checkpoint left is 100's, not 60's (a checkpoint at 110 would not have been written).
+  const Scratch scratch("schedule");
+  const fs::path ref = scratch / "ref", dir = scratch / "run";
+  REQUIRE(run(train_args(ref, 130, 8, 50), scratch.log("ref")).code == 0);
+  const std::string log = read_bytes(ref / "episodes.csv");
+  std::size_t end_of_row_105 = 0;
+  for (int line = 0; line < 106; ++line) end_of_row_105 = log.find('\n', end_of_row_105) + 1;  // the header, rows 1..105
+  REQUIRE(run(train_args(dir, 60, 8, 50), scratch.log("first")).code == 0);
+  REQUIRE(fs::file_size(dir / "checkpoint") < end_of_row_105);  // the limit stops the log, not the checkpoint
+  std::vector<std::string> more = resume_args(dir);
+  more.insert(more.end(), {"--episodes", "130"});
+  const Result r = run(more, scratch.log("limited"), {.fsize_limit = end_of_row_105});
+  INFO(r.err);
+  CHECK(r.code == 1);
+  CHECK(r.err.find("File too large") != std::string::npos);
+  CHECK(check_checkpoint(dir).episodes == 100);
+}
+
 TEST_CASE("a full tmpfs: a clear error, the previous checkpoint intact and resumable (root only)",
           "[crash][full-disk]") {
   const Scratch scratch("tmpfs");
