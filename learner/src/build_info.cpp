@@ -31,7 +31,7 @@ const char* build_compiler() {
 namespace {
 
 std::string compute_math_library(sim::MathLibrary library) {
-  const bool portable = library == sim::MathLibrary::portable;  // the functions host_math dispatches to
+  const bool portable = library == sim::MathLibrary::portable;
   // The inputs cover the ranges the simulator and the learner use. glibc's FMA and SSE2 variants
   // disagree on about 1 in 1,400 exp results and 1 in 2,000 erfc results there, so 8,192 inputs
   // each tell them apart all but surely. volatile: the calls must happen here, at run time, not be
@@ -47,11 +47,11 @@ std::string compute_math_library(sim::MathLibrary library) {
     state ^= state << 17;
     volatile double u = static_cast<double>(state >> 11) * 0x1p-53;  // [0, 1)
     const double x = u;
-    mix(portable ? fw::math::sin(x * 20.0 - 10.0) : std::sin(x * 20.0 - 10.0));
-    mix(portable ? fw::math::cos(x * 20.0 - 10.0) : std::cos(x * 20.0 - 10.0));
-    mix(portable ? fw::math::exp(x * 60.0 - 30.0) : std::exp(x * 60.0 - 30.0));
-    mix(portable ? fw::math::log(x * 100.0 + 1e-3) : std::log(x * 100.0 + 1e-3));
-    mix(portable ? fw::math::log10(1.0 + x * 1e4) : std::log10(1.0 + x * 1e4));
+    mix(sim::host_math::sin(library, x * 20.0 - 10.0));
+    mix(sim::host_math::cos(library, x * 20.0 - 10.0));
+    mix(sim::host_math::exp(library, x * 60.0 - 30.0));
+    mix(sim::host_math::log(library, x * 100.0 + 1e-3));
+    mix(sim::host_math::log10(library, 1.0 + x * 1e4));
     // libm: the erfc behind its normal_cdf, as digests recorded before `--math` existed took it.
     const double e = x * 20.0 - 10.0;
     mix(portable ? fw::math::normal_cdf_branching(-1.4142135623730951 * e) : std::erfc(e));

@@ -213,7 +213,8 @@ constexpr double cos(double x) { return sin_quadrant(x, 1); }
 // into a smaller binade (5 ulp from glibc's near 1, the impact penalty's log10(1 + b)). With
 // x = 2^e (1 + f): log(1 + f) = f - (f^2/2 - s (f^2/2 + R(s^2))), s = f / (2 + f), its leading part
 // f - f^2/2 cut to 21 significant bits so that its product with the 21-bit head of 1/ln 10 is exact,
-// and e log10(2) in two parts (tests/test_math.cpp: within 1 ulp of glibc's).
+// and e log10(2) in two parts (tests/test_math.cpp: within 2 ulp of glibc's, whose own log10 is
+// up to 1.5 ulp off where they differ most).
 inline constexpr double kInvLn10Hi = 0x1.bcb7bp-2;  // 1/ln 10 = hi + lo, hi of 21 bits
 inline constexpr double kInvLn10Lo = 0x1.526e50e32a6abp-26;
 inline constexpr double kLog10Of2Hi = 0x1.34413509f78p-2;  // log10 2 = hi + lo, hi of 42 bits
@@ -254,6 +255,14 @@ inline constexpr int kCdfFractionDepth = 64;
 inline constexpr double kCdfSeriesBound = 3.0;  // the series for |x| up to this, the fraction beyond
 inline constexpr double kCdfSaturation = 38.5;  // beyond this Phi is 0 or 1 in doubles
 
+// 1/R(t) = t + 1/(t + 2/(t + 3/(t + ...))), the Mills ratio's continued fraction from its fixed
+// depth: the tail beyond t is phi(t) R(t).
+constexpr double inverse_mills_ratio(double t) {
+  double f = t;
+  for (int n = kCdfFractionDepth; n >= 1; --n) f = t + n / f;
+  return f;
+}
+
 constexpr double normal_cdf(double x) {
   const double ax = abs(x);
   const bool in_series = ax <= kCdfSeriesBound;
@@ -270,11 +279,8 @@ constexpr double normal_cdf(double x) {
     sum = select(done, sum, next);
   }
   const double central = 0.5 + sum * pdf;
-  // 1/R(t) = t + 1/(t + 2/(t + 3/(t + ...))), tail = phi(t) R(t).
   const double t = select(!in_series & (ax <= kCdfSaturation), ax, kCdfSeriesBound);
-  double f = t;
-  for (int n = kCdfFractionDepth; n >= 1; --n) f = t + n / f;
-  const double tail = pdf / f;
+  const double tail = pdf / inverse_mills_ratio(t);
   const double outer = select(x < 0.0, tail, 1.0 - tail);
   return select(is_nan(x), x,
                 select(x < -kCdfSaturation, 0.0, select(x > kCdfSaturation, 1.0, select(in_series, central, outer))));
@@ -301,9 +307,7 @@ inline double normal_cdf_branching(double x) {
     }
     return 0.5 + sum * pdf;
   }
-  double f = ax;
-  for (int n = kCdfFractionDepth; n >= 1; --n) f = ax + n / f;
-  const double tail = pdf / f;
+  const double tail = pdf / inverse_mills_ratio(ax);
   return x < 0.0 ? tail : 1.0 - tail;
 }
 

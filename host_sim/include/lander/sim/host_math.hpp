@@ -57,11 +57,19 @@ class ScopedMathLibrary {
 
 namespace host_math {
 inline bool portable() { return math_library_in_use() == MathLibrary::portable; }
-inline double sin(double x) { return portable() ? fw::math::sin(x) : std::sin(x); }
-inline double cos(double x) { return portable() ? fw::math::cos(x) : std::cos(x); }
-inline double exp(double x) { return portable() ? fw::math::exp(x) : std::exp(x); }
-inline double log(double x) { return portable() ? fw::math::log(x) : std::log(x); }
-inline double log10(double x) { return portable() ? fw::math::log10(x) : std::log10(x); }
+// Each function from a given library (the build digest computes both), and from the one in use.
+inline double sin(MathLibrary m, double x) { return m == MathLibrary::portable ? fw::math::sin(x) : std::sin(x); }
+inline double cos(MathLibrary m, double x) { return m == MathLibrary::portable ? fw::math::cos(x) : std::cos(x); }
+inline double exp(MathLibrary m, double x) { return m == MathLibrary::portable ? fw::math::exp(x) : std::exp(x); }
+inline double log(MathLibrary m, double x) { return m == MathLibrary::portable ? fw::math::log(x) : std::log(x); }
+inline double log10(MathLibrary m, double x) {
+  return m == MathLibrary::portable ? fw::math::log10(x) : std::log10(x);
+}
+inline double sin(double x) { return sin(math_library_in_use(), x); }
+inline double cos(double x) { return cos(math_library_in_use(), x); }
+inline double exp(double x) { return exp(math_library_in_use(), x); }
+inline double log(double x) { return log(math_library_in_use(), x); }
+inline double log10(double x) { return log10(math_library_in_use(), x); }
 // The standard normal distribution function: 0.5 erfc(-x/sqrt 2) from libm.
 inline double normal_cdf(double x) {
   return portable() ? fw::math::normal_cdf_branching(x) : 0.5 * std::erfc(-x * 0.70710678118654752440);
