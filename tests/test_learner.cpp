@@ -9,6 +9,7 @@
 #include <map>
 #include <numeric>
 #include <random>
+#include <thread>
 
 #include "lander/fw/fnv.hpp"
 #include "lander/learn/files.hpp"
@@ -331,6 +332,29 @@ TEST_CASE("a portable-math Trainer uses that library while it lives, and learns 
   // Its episodes.csv, computed from +, -, *, / and sqrt alone: any CPU, compiler and C library that
   // rounds as IEEE 754 says gives these bytes. Change the digest only with a change that means to.
   CHECK(digest.h == 0xe4a112457a704978ULL);
+}
+
+TEST_CASE("math library scopes made on several threads at once keep one count") {
+  // A library user may build Trainers on several threads: each scope's count and check must be one
+  // critical section, or a lost update leaves the process in the wrong library (or refuses one).
+  using lander::sim::MathLibrary;
+  using lander::sim::ScopedMathLibrary;
+  REQUIRE(lander::sim::math_library_in_use() == MathLibrary::libm);
+  {
+    const ScopedMathLibrary held(MathLibrary::portable);  // so no thread's scope is ever the last
+    std::vector<std::thread> threads;
+    for (int t = 0; t < 4; ++t)
+      threads.emplace_back([] {
+        for (int i = 0; i < 20000; ++i) {
+          const ScopedMathLibrary scope(MathLibrary::portable);
+        }
+      });
+    for (std::thread& t : threads) t.join();
+    CHECK(lander::sim::math_library_in_use() == MathLibrary::portable);
+    CHECK_THROWS_WITH(ScopedMathLibrary(MathLibrary::libm), Catch::Contains("cannot live beside it"));
+  }
+  CHECK(lander::sim::math_library_in_use() == MathLibrary::libm);
+  const ScopedMathLibrary after(MathLibrary::libm);  // the count is back to none
 }
 
 TEST_CASE("the AVX2 loops learn bit for bit what the baseline loops learn") {

@@ -9,6 +9,7 @@
 #include <atomic>
 #include <cmath>
 #include <cstdint>
+#include <mutex>
 #include <optional>
 #include <stdexcept>
 #include <string>
@@ -24,6 +25,7 @@ std::optional<MathLibrary> parse_math_library(std::string_view name);
 
 namespace detail {
 inline std::atomic<MathLibrary> g_math_library{MathLibrary::libm};
+inline std::mutex g_scopes_mutex;                     // guards the two below
 inline int g_scopes = 0;                             // live ScopedMathLibrary objects
 inline MathLibrary g_before_scopes = MathLibrary::libm;  // the library before the first of them
 }  // namespace detail
@@ -34,10 +36,12 @@ inline MathLibrary math_library_in_use() { return detail::g_math_library.load(st
 // Uses `m` while it lives (a Trainer holds one; tests). Several may live at once, in any order of
 // destruction, if they hold the same library: the process's choice is restored when the last ends.
 // One of the other library meanwhile would change what the first one's holder computes: refused
-// (std::logic_error). Created and destroyed on one thread, before and after the workers run.
+// (std::logic_error). Scopes may be created and destroyed on any threads at once (a library user's
+// Trainers on several threads): the count and the check are one critical section.
 class ScopedMathLibrary {
  public:
   explicit ScopedMathLibrary(MathLibrary m) {
+    const std::lock_guard<std::mutex> lock(detail::g_scopes_mutex);
     if (detail::g_scopes == 0) {
       detail::g_before_scopes = math_library_in_use();
     } else if (m != math_library_in_use()) {
@@ -49,6 +53,7 @@ class ScopedMathLibrary {
     use_math_library(m);
   }
   ~ScopedMathLibrary() {
+    const std::lock_guard<std::mutex> lock(detail::g_scopes_mutex);
     if (--detail::g_scopes == 0) use_math_library(detail::g_before_scopes);
   }
   ScopedMathLibrary(const ScopedMathLibrary&) = delete;
