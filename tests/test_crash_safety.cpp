@@ -90,8 +90,14 @@ pid_t spawn(const std::vector<std::string>& args, const fs::path& log, const Sta
       const rlimit rl{start.memory_limit, start.memory_limit};
       if (::setrlimit(RLIMIT_AS, &rl) != 0) ::_exit(126);
     }
-    if (start.sigint_ignored) ::signal(SIGINT, SIG_IGN);
-    if (start.sighup_ignored) ::signal(SIGHUP, SIG_IGN);
+    // Each disposition set either way, and nothing blocked, so that the test runs the same however
+    // the suite itself was started (under nohup, a CI runner that ignores SIGINT, ...).
+    ::signal(SIGINT, start.sigint_ignored ? SIG_IGN : SIG_DFL);
+    ::signal(SIGHUP, start.sighup_ignored ? SIG_IGN : SIG_DFL);
+    ::signal(SIGTERM, SIG_DFL);
+    sigset_t none;
+    sigemptyset(&none);
+    ::sigprocmask(SIG_SETMASK, &none, nullptr);
     const int fo = ::open(out.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
     const int fe = ::open(err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
     if (fo < 0 || fe < 0) ::_exit(126);
