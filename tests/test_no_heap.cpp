@@ -127,14 +127,17 @@ TEST_CASE("the controller touches no heap from the first step on") {
   const std::vector<std::uint8_t> blob = lander::learn::make_blob(lander::fw::kPaperConfig, table, true, {});
   static lander::fw::Controller<lander::fw::PaperConfig>::Workspace ws;
   lander::fw::Controller<lander::fw::PaperConfig> ctrl(ws);
+  // No assertion inside the counted region: some Catch reporters (junit) allocate for every one.
   Counting c;
-  REQUIRE(ctrl.load(blob.data(), blob.size()) == lander::fw::BlobError::ok);
+  const lander::fw::BlobError loaded = ctrl.load(blob.data(), blob.size());
   lander::fw::Schedule<lander::fw::Controller<lander::fw::PaperConfig>> schedule(ctrl);
   double sum = 0;
   for (int tick = 0; tick < 2000; ++tick) {
     const lander::fw::Command cmd = schedule.tick({0.1 * tick - 50, 10, 0.5, -1, 0.01 * tick, 0.2});
     sum += cmd.thrust;
   }
-  CHECK(c.count() == 0);
+  const long allocations = c.count();
+  REQUIRE(loaded == lander::fw::BlobError::ok);
+  CHECK(allocations == 0);
   CHECK(std::isfinite(sum));
 }
