@@ -299,9 +299,7 @@ std::string append_run(Report& rep, ReportVariant& v, std::uint64_t seed, const 
   v.landed.push_back(std::move(log.landed));
   const std::string build = run_build(run);
   ++rep.builds[build];
-  std::string code;
-  for (const BuildId& b : run_builds(run)) code += (code.empty() ? "" : ", then ") + b.commit + " " + b.compiler;
-  rep.code_builds.insert(code);
+  rep.code_builds.insert(run_build(run, &BuildId::code));
   rep.library_builds[std::string(sim::to_string(run_math_library(run)))].insert(build);
   return "";
 }

@@ -683,10 +683,10 @@ std::vector<BuildId> run_builds(const fs::path& dir) {
   }
 }
 
-std::string run_build(const fs::path& dir) {
+std::string run_build(const fs::path& dir, std::string (BuildId::*describe)() const) {
   std::string phrase;
-  for (const BuildId& b : run_builds(dir)) phrase += (phrase.empty() ? "" : ", then ") + b.description();
-  return phrase.empty() ? BuildId{}.description() : phrase;
+  for (const BuildId& b : run_builds(dir)) phrase += (phrase.empty() ? "" : ", then ") + (b.*describe)();
+  return phrase.empty() ? (BuildId{}.*describe)() : phrase;
 }
 
 sim::MathLibrary run_math_library(const fs::path& dir) {

@@ -37,6 +37,8 @@ struct BuildId {
   std::string description() const {
     return commit.empty() ? "an unrecorded build" : commit + ", " + compiler + (libm.empty() ? "" : ", " + libm);
   }
+  // The code alone, without the math library's digest: "57e7d65abcde GCC 12.2.0".
+  std::string code() const { return commit.empty() ? "an unrecorded build" : commit + " " + compiler; }
   bool operator==(const BuildId&) const = default;
 };
 

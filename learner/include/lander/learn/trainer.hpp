@@ -147,8 +147,10 @@ TrainOptions load_run_options(const std::filesystem::path& dir);
 // "build"); one unrecorded build (BuildId{}) for a run trained before lander recorded its builds, or
 // whose config.json cannot be read. Empty without config.json.
 std::vector<BuildId> run_builds(const std::filesystem::path& dir);
-// run_builds() in one phrase of their descriptions: "A", or "A, then B" for a run that B resumed.
-std::string run_build(const std::filesystem::path& dir);
+// run_builds() in one phrase of their descriptions: "A", or "A, then B" for a run that B resumed;
+// each build as `describe` gives it (the report compares code builds by BuildId::code).
+std::string run_build(const std::filesystem::path& dir,
+                      std::string (BuildId::*describe)() const = &BuildId::description);
 // The math library the run in DIR trains with (config.json's "math"; libm when absent or unreadable).
 sim::MathLibrary run_math_library(const std::filesystem::path& dir);
 
