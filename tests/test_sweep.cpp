@@ -1751,3 +1751,100 @@ TEST_CASE("a full tmpfs: replay and report keep the old pictures and leave no te
   CHECK(names_in(mnt) == std::vector<std::string>{"a.png", "fill", "report"});
   for (const std::string& name : names_in(report)) CHECK(name.find(".tmp") == std::string::npos);
 }
+
+TEST_CASE("a sweep refuses a run of its options trained for another episode count, and --reuse takes none") {
+  TempDir tmp("episodes");
+  const fs::path ref = tmp.path / "ref", dir = tmp.path / "sweep";
+  local_sweep(ref, tmp.path);  // 200 episodes a run
+  const std::string base = lander_cmd("sweep " + shell_quote((kTests / "sweep" / "tiny.json").string()) + " --out " +
+                                      shell_quote(dir.string()) + " --quiet --episodes 100");
+  // The same options and seeds, but 200 episodes where this sweep asks for 100: nothing to reuse.
+  Ran r = sh(base + " --reuse " + shell_quote(ref.string()), tmp.path);
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  auto j = nlohmann::json::parse(r.out);
+  CHECK(j["reused"] == 0);
+  CHECK(j["started"] == 4);
+  // A 200-episode run put in place of one of its runs is not one of this sweep's runs.
+  const SweepRun first = sweep_runs(tiny())[0];
+  fs::remove_all(dir / first.relative);
+  fs::copy(ref / first.relative, dir / first.relative, fs::copy_options::recursive);
+  r = sh(base, tmp.path);
+  CHECK(r.status == 1);
+  CHECK(r.err.find("is not the run this sweep asks for (it has 200 episodes, the sweep 100)") != std::string::npos);
+  CHECK(std::count(r.err.begin(), r.err.end(), '\n') == 1);
+}
+
+TEST_CASE("sweep --reuse takes no run the sweep directory has, and clears what an interrupted reuse left") {
+  TempDir tmp("reuse-kept");
+  const fs::path ref = tmp.path / "ref", dir = tmp.path / "sweep";
+  local_sweep(ref, tmp.path);
+  const std::string base = lander_cmd("sweep " + shell_quote((kTests / "sweep" / "tiny.json").string()) + " --out " +
+                                      shell_quote(dir.string()) + " --quiet");
+  REQUIRE(sh(base + " --emit parallel", tmp.path).status == 0);  // the directory, no run yet
+  // An interrupted reuse leaves its hidden temporary beside the run, with a file in it.
+  const fs::path stale = dir / "runs" / "truncated" / ".seed-1.reuse";
+  fs::create_directories(stale);
+  write_file_atomically(stale / "episodes.csv", "stale\n");
+  Ran r = sh(base + " --reuse " + shell_quote(ref.string()), tmp.path);
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  auto j = nlohmann::json::parse(r.out);
+  CHECK(j["reused"] == 4);
+  CHECK(j["started"] == 0);
+  CHECK_FALSE(fs::exists(stale));
+  const std::vector<SweepRun> runs = sweep_runs(tiny());
+  for (const SweepRun& run : runs) CHECK(fs::equivalent(dir / run.relative / "episodes.csv", ref / run.relative / "episodes.csv"));
+  // Every run is here now: a sweep with --reuse again takes none of them, and redoes nothing.
+  r = sh(base + " --reuse " + shell_quote(ref.string()), tmp.path);
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  j = nlohmann::json::parse(r.out);
+  CHECK(j["reused"] == 0);
+  CHECK(j["skipped"] == 4);
+  // A run of its own that stopped at a checkpoint is continued, not replaced by the source's.
+  const fs::path own = dir / runs[0].relative;
+  leave_interrupted_run(own, runs[0].options, tmp.path);
+  r = sh(base + " --reuse " + shell_quote(ref.string()), tmp.path);
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  j = nlohmann::json::parse(r.out);
+  CHECK(j["reused"] == 0);
+  CHECK(j["resumed"] == 1);
+  CHECK_FALSE(fs::equivalent(own / "episodes.csv", ref / runs[0].relative / "episodes.csv"));
+}
+
+TEST_CASE("a trainer that exits 0 without making its run counts as failed") {
+  TempDir tmp("no-run");
+  const fs::path dir = tmp.path / "sweep", fake = tmp.path / "fake-lander";
+  write_file_atomically(fake, "#!/bin/sh\nexit 0\n");
+  fs::permissions(fake, fs::perms::owner_all);
+  const Ran r = sh(lander_cmd("sweep " + shell_quote((kTests / "sweep" / "tiny.json").string()) + " --out " +
+                              shell_quote(dir.string()) + " --jobs 2 --lander " + shell_quote(fake.string())),
+                   tmp.path);
+  INFO(r.err);
+  CHECK(r.status == 1);
+  const auto j = nlohmann::json::parse(r.out);
+  CHECK(j["started"] == 4);
+  CHECK(j["failed"] == 4);
+  CHECK(r.err.find(": FAILED: ") != std::string::npos);
+  CHECK(r.err.find("lander: error: 4 of 4 runs failed") != std::string::npos);
+}
+
+TEST_CASE("a sweep refuses a directory that holds files but no sweep, and leaves it as it was") {
+  TempDir tmp("not-a-sweep");
+  const fs::path dir = tmp.path / "notes";
+  fs::create_directories(dir);
+  write_file_atomically(dir / "todo.txt", "mine\n");
+  const std::string tiny_json = shell_quote((kTests / "sweep" / "tiny.json").string());
+  for (const std::string& extra : {std::string(), std::string(" --emit parallel")}) {
+    INFO("sweep tiny.json" << extra);
+    const Ran r = sh(lander_cmd("sweep " + tiny_json + " --out " + shell_quote(dir.string()) + " --quiet" + extra), tmp.path);
+    CHECK(r.status == 1);
+    CHECK(r.err == "lander: error: '" + dir.string() + "' is not empty and holds no sweep (no experiment.json)\n");
+    std::vector<std::string> names;
+    for (const auto& entry : fs::directory_iterator(dir)) names.push_back(entry.path().filename().string());
+    CHECK(names == std::vector<std::string>{"todo.txt"});
+    CHECK(file(dir / "todo.txt") == "mine\n");
+  }
+}
