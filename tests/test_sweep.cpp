@@ -1848,3 +1848,124 @@ TEST_CASE("a sweep refuses a directory that holds files but no sweep, and leaves
     CHECK(file(dir / "todo.txt") == "mine\n");
   }
 }
+
+TEST_CASE("lander report refuses an episode log whose rows skip or repeat an episode, naming the line") {
+  TempDir tmp("report-order");
+  const fs::path run = tmp.path / "sweep" / "runs" / "a" / "seed-1";
+  write_finished_run(run, std::vector<double>(10, -1.0));
+  const std::string log = file(run / "episodes.csv");
+  const std::string::size_type third = [&log] {  // the start of the third row (line 4)
+    std::string::size_type at = 0;
+    for (int i = 0; i < 3; ++i) at = log.find('\n', at) + 1;
+    return at;
+  }();
+  const std::string::size_type fourth = log.find('\n', third) + 1;
+  const std::string row3 = log.substr(third, fourth - third);
+  for (const std::string& bad : {log.substr(0, third) + log.substr(fourth),           // 1, 2, 4, ...
+                                 log.substr(0, fourth) + row3 + log.substr(fourth)}) {  // 1, 2, 3, 3, ...
+    write_file_atomically(run / "episodes.csv", bad);
+    const Ran r = sh(lander_cmd("report " + shell_quote((tmp.path / "sweep").string()) + " --no-figures"), tmp.path);
+    INFO(r.err);
+    CHECK(r.status == 1);
+    CHECK(r.err == "lander: error: " + (run / "episodes.csv").string() + ": line " + (bad.size() < log.size() ? "4" : "5") +
+                       ": episodes out of order\n");
+  }
+}
+
+TEST_CASE("a finished run whose log holds more episodes than its summary.json is left out of the report") {
+  TempDir tmp("report-longer");
+  const fs::path dir = tmp.path / "sweep";
+  write_finished_run(dir / "runs" / "a" / "seed-1", std::vector<double>(10, -1.0));
+  write_finished_run(dir / "runs" / "a" / "seed-2", std::vector<double>(10, -2.0));
+  // seed-2's log goes on past the 10 episodes its summary.json says it finished.
+  EpisodeRecord extra;
+  extra.ret = 5.0;
+  extra.outcome = sim::Outcome::landed;
+  extra.decisions = 10;
+  write_file_atomically(dir / "runs" / "a" / "seed-2" / "episodes.csv",
+                        file(dir / "runs" / "a" / "seed-2" / "episodes.csv") + episode_row(11, extra));
+  ReportOptions opt;
+  opt.window = 5;
+  opt.late = 5;
+  const Report rep = build_report(dir, opt);
+  REQUIRE(rep.variants.size() == 1);
+  CHECK(rep.variants[0].seeds == std::vector<std::uint64_t>{1});
+  CHECK(rep.episodes == 10);
+  CHECK(rep.warnings == std::vector<std::string>{"runs/a/seed-2: its episodes.csv holds 11 episodes, its summary.json 10: left out "
+                                                 "(remove its directory, and the sweep trains it again)"});
+}
+
+TEST_CASE("report.json writes an infinite t as \"inf\" or \"-inf\" by the difference's sign, and table.md gives 2 SE") {
+  TempDir tmp("report-inf");
+  const fs::path dir = tmp.path / "sweep", out = tmp.path / "report";
+  // a, b and c: two runs alike (no spread), so Welch's t is infinite; d: runs of -1 and -3 a episode.
+  const std::pair<const char*, std::pair<double, double>> variants[] = {
+      {"a", {-1.0, -1.0}}, {"b", {-2.0, -2.0}}, {"c", {0.0, 0.0}}, {"d", {-1.0, -3.0}}};
+  for (const auto& [name, returns] : variants) {
+    write_finished_run(dir / "runs" / name / "seed-1", std::vector<double>(10, returns.first));
+    write_finished_run(dir / "runs" / name / "seed-2", std::vector<double>(10, returns.second));
+  }
+  const Ran r = sh(lander_cmd("report " + shell_quote(dir.string()) + " --out " + shell_quote(out.string()) +
+                              " --no-figures --window 5 --late 5"),
+                   tmp.path);
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  const auto j = nlohmann::json::parse(file(out / "report.json"));
+  const auto& tests = j["tests"];
+  REQUIRE(tests.size() == 18);  // 3 statistics x 6 pairs
+  CHECK(tests[0]["statistic"] == "final_cumulative_return");
+  CHECK(tests[0]["a"] == "a");
+  CHECK(tests[0]["b"] == "b");
+  CHECK(tests[0]["difference"].get<double>() == 10.0);
+  CHECK(tests[0]["t"] == "inf");
+  CHECK(tests[0]["p"].get<double>() == 0.0);
+  CHECK(tests[1]["b"] == "c");
+  CHECK(tests[1]["difference"].get<double>() == -10.0);
+  CHECK(tests[1]["t"] == "-inf");
+  CHECK(tests[1]["p"].get<double>() == 0.0);
+  // d: final cumulative returns -10 and -30, mean -20, SE 10 / sqrt(2): the table's "± 2 SE" is 14.1.
+  const auto& d = j["variants"][3];
+  REQUIRE(d["name"] == "d");
+  CHECK(d["final_cumulative_return"]["mean"].get<double>() == -20.0);
+  CHECK(d["final_cumulative_return"]["se"].get<double>() == Approx(10.0 / std::sqrt(2.0)).epsilon(1e-15));
+  const std::string table = file(out / "table.md");
+  CHECK(table.find("\n| d | 2 | -20.0 | 14.1 | ") != std::string::npos);
+  CHECK(table.find("| final_cumulative_return | a | b | 10.0 | inf | ") != std::string::npos);
+  CHECK(table.find("| final_cumulative_return | a | c | -10.0 | -inf | ") != std::string::npos);
+}
+
+TEST_CASE("build_report and build_run_report refuse a window or late of 0") {
+  TempDir tmp("report-options");
+  const fs::path dir = tmp.path / "sweep", run = dir / "runs" / "a" / "seed-1";
+  write_finished_run(run, std::vector<double>(10, -1.0));
+  for (const auto& [window, late] : {std::pair<std::uint64_t, std::uint64_t>{0, 5}, {5, 0}}) {
+    INFO("window " << window << ", late " << late);
+    ReportOptions opt;
+    opt.window = window;
+    opt.late = late;
+    CHECK_THROWS_WITH(build_report(dir, opt), "--window and --late must be at least 1");
+    CHECK_THROWS_WITH(build_run_report({run}, opt), "--window and --late must be at least 1");
+  }
+}
+
+TEST_CASE("runs of different lengths: the final cumulative return is each run's over the episodes all have") {
+  TempDir tmp("report-lengths");
+  const fs::path dir = tmp.path / "sweep", out = tmp.path / "report";
+  write_finished_run(dir / "runs" / "a" / "seed-1", std::vector<double>(10, -1.0));
+  write_finished_run(dir / "runs" / "a" / "seed-2", std::vector<double>(20, -2.0));
+  const Ran r = sh(lander_cmd("report " + shell_quote(dir.string()) + " --out " + shell_quote(out.string()) +
+                              " --no-figures --window 5 --late 5"),
+                   tmp.path);
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  CHECK(r.err.find("runs have 10 to 20 episodes: the report uses the first 10 of each") != std::string::npos);
+  const auto j = nlohmann::json::parse(file(out / "report.json"));
+  CHECK(j["episodes"] == 10);
+  const auto& c = j["variants"][0]["final_cumulative_return"];
+  CHECK(c["mean"].get<double>() == -15.0);  // -10 and -20, not -10 and -40
+  CHECK(c["min"].get<double>() == -20.0);
+  CHECK(c["max"].get<double>() == -10.0);
+  CHECK(j["variants"][0]["late_mean_return"]["mean"].get<double>() == -1.5);
+  // The curve's last point is the same mean.
+  CHECK(file(out / "curves.csv").find("\na,10,2,-15,") != std::string::npos);
+}
