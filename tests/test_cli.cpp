@@ -1112,3 +1112,19 @@ TEST_CASE("string options refuse an empty value and the next option taken as one
   require_one_line_error(run_lander("replay " + policy + " --out ''", dir), "--out: an empty value");
   CHECK(!fs::exists(dir.path / "run"));
 }
+
+TEST_CASE("an output named /dev/stderr goes to standard error, and an atomic write to a directory is refused") {
+  const test::TempDir dir("cli-stderr-output");
+  const Ran r = run_lander("baseline --episodes 1 --trace /dev/stderr", dir);
+  INFO(r.err);
+  REQUIRE(r.status == 0);
+  CHECK(r.err.rfind("episode,decision,", 0) == 0);
+  CHECK(r.out.rfind("{\"episodes\":1,", 0) == 0);
+  CHECK(r.out.find("episode,decision,") == std::string::npos);
+  // write_file_atomically never puts its temporary beside a directory to rename it over.
+  fs::create_directories(dir.path / "d");
+  CHECK_THROWS_WITH(learn::write_file_atomically(dir.path / "d", "x"),
+                    "cannot write '" + (dir.path / "d").string() + "': Is a directory");
+  CHECK(!fs::exists(dir.path / "d.tmp"));
+  CHECK(fs::is_empty(dir.path / "d"));
+}
