@@ -1969,3 +1969,25 @@ TEST_CASE("runs of different lengths: the final cumulative return is each run's 
   // The curve's last point is the same mean.
   CHECK(file(out / "curves.csv").find("\na,10,2,-15,") != std::string::npos);
 }
+
+TEST_CASE("experiment bounds at their edges: lambda 1, an empty label, --episodes past 1e8, --seeds twice") {
+  const auto with_options = [](const std::string& options) {
+    return parse_experiment(R"({"name":"x","seeds":"1","variants":[{"name":"a","options":)" + options + "}]}");
+  };
+  CHECK(with_options(R"({"lambda":1})").variants[0].options.coder.lambda == 1.0);
+  CHECK(with_options(R"({"lambda":0})").variants[0].options.coder.lambda == 0.0);
+  CHECK_THROWS_WITH(with_options(R"({"lambda":1.0000000000000002})"), "variant 'a'.options.lambda: must be in [0, 1]");
+  CHECK(with_options(R"({"hash_bits":26})").variants[0].options.coder.hash_bits == 26);
+  CHECK_THROWS_WITH(with_options(R"({"hash_bits":27})"), "variant 'a'.options.hash_bits: must be in [1, 26], got 27");
+  CHECK_THROWS_WITH(parse_experiment(R"({"name":"x","seeds":"1","variants":[{"name":"a","label":""}]})"),
+                    "variant 'a'.label: empty");
+  Experiment ex = parse_experiment(R"({"name":"x","seeds":"1","variants":[{"name":"a"}]})");
+  override_episodes(ex, kMaxEpisodes);
+  CHECK(ex.episodes == kMaxEpisodes);
+  CHECK_THROWS_WITH(override_episodes(ex, kMaxEpisodes + 1), "--episodes must be in [1, 1e8]");
+  CHECK_THROWS_WITH(override_episodes(ex, 0), "--episodes must be in [1, 1e8]");
+  CHECK(ex.episodes == kMaxEpisodes);
+  CHECK_THROWS_WITH(override_seeds(ex, {3, 1, 3}), "--seeds: seed 3 given twice");
+  CHECK_THROWS_WITH(override_seeds(ex, {}), "--seeds: no seeds");
+  CHECK(ex.variants[0].seeds == std::vector<std::uint64_t>{1});
+}
