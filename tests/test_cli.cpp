@@ -12,10 +12,12 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cmath>
 #include <csignal>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <nlohmann/json.hpp>
 #include <set>
 #include <string>
@@ -27,6 +29,7 @@
 #include "lander/learn/build_info.hpp"
 #include "lander/learn/experiment.hpp"
 #include "lander/learn/files.hpp"
+#include "lander/learn/json_line.hpp"
 #include "lander/learn/trainer.hpp"
 
 using namespace lander;
@@ -1127,4 +1130,27 @@ TEST_CASE("an output named /dev/stderr goes to standard error, and an atomic wri
                     "cannot write '" + (dir.path / "d").string() + "': Is a directory");
   CHECK(!fs::exists(dir.path / "d.tmp"));
   CHECK(fs::is_empty(dir.path / "d"));
+}
+
+TEST_CASE("JsonLine: 17 digits, -0 as 0, non-finite numbers as null, quotes, backslashes and control characters escaped") {
+  learn::JsonLine j;
+  j.add("a", 0.1)
+      .add("z", -0.0)
+      .add("n", std::nan(""))
+      .add("i", -std::numeric_limits<double>::infinity())
+      .add("q", std::string_view("say \"hi\"\t\\ \x01\x1f\n"))
+      .add("t", true)
+      .add("f", false)
+      .add("u", std::uint64_t{18446744073709551615u})
+      .add("v", std::vector<double>{-0.0, 1.5});
+  const std::string line = j.str();
+  CHECK(line == "{\"a\":0.10000000000000001,\"z\":0,\"n\":null,\"i\":null,"
+                "\"q\":\"say \\\"hi\\\"\\t\\\\ \\u0001\\u001f\\n\",\"t\":true,\"f\":false,"
+                "\"u\":18446744073709551615,\"v\":[0,1.5]}");
+  const auto back = nlohmann::json::parse(line);
+  CHECK(back["a"].get<double>() == 0.1);
+  CHECK(back["q"] == "say \"hi\"\t\\ \x01\x1f\n");
+  CHECK(back["t"] == true);
+  CHECK(back["f"] == false);
+  CHECK(learn::JsonLine().str() == "{}");
 }
