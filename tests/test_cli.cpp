@@ -1154,3 +1154,13 @@ TEST_CASE("JsonLine: 17 digits, -0 as 0, non-finite numbers as null, quotes, bac
   CHECK(back["f"] == false);
   CHECK(learn::JsonLine().str() == "{}");
 }
+
+TEST_CASE("printable: cut at max bytes with \"...\" after, control characters, DEL and stray bytes as '?', UTF-8 kept") {
+  CHECK(learn::printable(std::string(300, 'a'), 200) == std::string(200, 'a') + "...");
+  CHECK(learn::printable("abc", 3) == "abc");
+  CHECK(learn::printable("abcd", 3) == "abc...");
+  CHECK(learn::printable("a\tb\x7f" "c\n", 200) == "a?b?c?");
+  CHECK(learn::printable("\xc3\xa9t\xc3\xa9 \xe2\x82\xac", 200) == "\xc3\xa9t\xc3\xa9 \xe2\x82\xac");  // été €
+  CHECK(learn::printable("\xff\xc3x", 200) == "?" "?x");
+  CHECK(learn::printable("\xc2\x85", 200) == "??");  // a C1 control
+}
