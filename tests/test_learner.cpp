@@ -14,6 +14,7 @@
 #include "lander/fw/fnv.hpp"
 #include "lander/learn/files.hpp"
 #include "lander/learn/imitate.hpp"
+#include "lander/learn/rescue.hpp"
 #include "lander/sim/baseline.hpp"
 #include "lander/learn/trainer.hpp"
 
@@ -1236,4 +1237,62 @@ TEST_CASE("train_to_directory: a run killed after its last checkpoint, before it
   CHECK(r.summary.cumulative_return == first.summary.cumulative_return);
   CHECK(std::filesystem::exists(dir / "summary.json"));
   std::filesystem::remove_all(dir);
+}
+
+TEST_CASE("imitate and rescue options: validate at the edges of their ranges") {
+  ImitateOptions im;
+  im.alpha = 1.0;
+  im.rounds = 1;
+  im.episodes = 1;
+  CHECK_NOTHROW(validate(im));
+  im.rounds = kMaxImitateRounds;
+  im.episodes = kMaxImitateEpisodes;
+  CHECK_NOTHROW(validate(im));
+  const auto refused = [](ImitateOptions o, const char* message) { CHECK_THROWS_WITH(validate(o), Catch::Contains(message)); };
+  ImitateOptions o = im;
+  o.alpha = std::nextafter(1.0, 2.0);
+  refused(o, "--alpha must be in (0, 1]");
+  o.alpha = 0.0;
+  refused(o, "--alpha must be in (0, 1]");
+  o = im;
+  o.rounds = 0;
+  refused(o, "--rounds");
+  o.rounds = kMaxImitateRounds + 1;
+  refused(o, "--rounds");
+  o = im;
+  o.episodes = 0;
+  refused(o, "--episodes");
+  o.episodes = kMaxImitateEpisodes + 1;
+  refused(o, "--episodes");
+
+  RescueOptions rs;
+  rs.grid_levels = 2;
+  rs.grid_depth = 0;
+  rs.horizon = 1;
+  rs.samples = 0;
+  CHECK_NOTHROW(validate(rs));
+  rs.grid_levels = kMaxRescueGridLevels;
+  rs.grid_depth = kMaxRescueGridDepth;
+  rs.horizon = kMaxRescueHorizon;
+  rs.samples = kMaxRescueSamples;
+  CHECK_NOTHROW(validate(rs));
+  const auto rescue_refused = [](RescueOptions r, const char* message) {
+    CHECK_THROWS_WITH(validate(r), Catch::Contains(message));
+  };
+  RescueOptions r = rs;
+  r.grid_levels = 1;  // one level: no step between levels, a division by zero
+  rescue_refused(r, "grid levels must be in [2, 9]");
+  r.grid_levels = kMaxRescueGridLevels + 1;
+  rescue_refused(r, "grid levels must be in [2, 9]");
+  r = rs;
+  r.grid_depth = -1;
+  rescue_refused(r, "grid depth must be in [0, 6]");
+  r.grid_depth = kMaxRescueGridDepth + 1;
+  rescue_refused(r, "grid depth must be in [0, 6]");
+  r = rs;
+  r.horizon = 0;
+  rescue_refused(r, "horizon must be in [1, 1200]");
+  r = rs;
+  r.samples = kMaxRescueSamples + 1;
+  rescue_refused(r, "samples must be at most");
 }
