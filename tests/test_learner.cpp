@@ -1296,3 +1296,18 @@ TEST_CASE("imitate and rescue options: validate at the edges of their ranges") {
   r.samples = kMaxRescueSamples + 1;
   rescue_refused(r, "samples must be at most");
 }
+
+TEST_CASE("rescue commands: the grid spans both ranges, thrust by index / levels and RCS by index % levels; bang-bang takes the ends") {
+  const double t = sim::constants::kThrustMax, r = sim::constants::kRcsMax;
+  const auto command = [](sim::Action a) { return std::pair<double, double>{a.thrust, a.rcs}; };
+  using P = std::pair<double, double>;
+  CHECK(command(rescue_grid_command(0, 5)) == P{0.0, -r});
+  CHECK(command(rescue_grid_command(4, 5)) == P{0.0, r});
+  CHECK(command(rescue_grid_command(7, 5)) == P{0.25 * t, 0.0});
+  CHECK(command(rescue_grid_command(20, 5)) == P{t, -r});
+  CHECK(command(rescue_grid_command(24, 5)) == P{t, r});
+  CHECK(command(rescue_grid_command(3, 2)) == P{t, r});
+  CHECK(command(rescue_sample_command(0.25, 0.75, false)) == P{0.25 * t, 0.5 * r});
+  CHECK(command(rescue_sample_command(0.25, 0.75, true)) == P{0.0, r});
+  CHECK(command(rescue_sample_command(0.75, 0.25, true)) == P{t, -r});
+}

@@ -31,13 +31,6 @@ struct RescueSearch {
     result.landing_return = ret;
     return true;
   }
-  // The command at shares t, r in [0, 1] of the thrust and RCS ranges.
-  static sim::Action command_at(double t, double r) {
-    return {t * sim::constants::kThrustMax, (2.0 * r - 1.0) * sim::constants::kRcsMax};
-  }
-  static sim::Action grid_action(int index, int levels) {
-    return command_at(static_cast<double>(index / levels) / (levels - 1), static_cast<double>(index % levels) / (levels - 1));
-  }
   // Depth-first over the grid, each prefix flown once (the episode is copied at every branch).
   bool grid(const sim::Episode& ep, const sim::Observation& obs, double ret, int depth) {
     if (ep.done()) return finished(ep, ret);
@@ -48,7 +41,7 @@ struct RescueSearch {
     const int actions = options.grid_levels * options.grid_levels;
     for (int a = 0; a < actions; ++a) {
       sim::Episode next = ep;
-      const sim::StepResult r = next.step(grid_action(a, options.grid_levels));
+      const sim::StepResult r = next.step(rescue_grid_command(a, options.grid_levels));
       if (grid(next, r.observation, ret + r.reward, depth + 1)) return true;
     }
     return false;
@@ -58,12 +51,8 @@ struct RescueSearch {
     sim::Observation obs = start_obs;
     double ret = 0.0;
     for (int d = 0; d < options.horizon && !ep.done(); ++d) {
-      double u = rng.uniform_open(), v = rng.uniform_open();
-      if (bang_bang) {
-        u = u < 0.5 ? 0.0 : 1.0;
-        v = v < 0.5 ? 0.0 : 1.0;
-      }
-      const sim::StepResult r = ep.step(command_at(u, v));
+      const double u = rng.uniform_open(), v = rng.uniform_open();
+      const sim::StepResult r = ep.step(rescue_sample_command(u, v, bang_bang));
       ret += r.reward;
       obs = r.observation;
     }
@@ -71,7 +60,21 @@ struct RescueSearch {
   }
 };
 
+// The command at shares t, r in [0, 1] of the thrust and RCS ranges.
+sim::Action command_at(double t, double r) {
+  return {t * sim::constants::kThrustMax, (2.0 * r - 1.0) * sim::constants::kRcsMax};
+}
+
 }  // namespace
+
+sim::Action rescue_grid_command(int index, int levels) {
+  return command_at(static_cast<double>(index / levels) / (levels - 1), static_cast<double>(index % levels) / (levels - 1));
+}
+
+sim::Action rescue_sample_command(double u, double v, bool bang_bang) {
+  if (bang_bang) return command_at(u < 0.5 ? 0.0 : 1.0, v < 0.5 ? 0.0 : 1.0);
+  return command_at(u, v);
+}
 
 void validate(const RescueOptions& o) {
   if (o.grid_depth < 0 || o.grid_depth > kMaxRescueGridDepth) {

@@ -36,6 +36,13 @@ struct RescueResult {
   double landing_return = -std::numeric_limits<double>::infinity();  // that flight's return
 };
 
+// The command of grid action `index`, 0 <= index < levels^2: thrust at level index / levels and RCS
+// at level index % levels, each of `levels` evenly spaced values over its full range.
+sim::Action rescue_grid_command(int index, int levels);
+// The command of one sampled decision from draws u, v in (0, 1): uniform over the ranges, or
+// bang-bang (each control at the end of its range its draw's half points to).
+sim::Action rescue_sample_command(double u, double v, bool bang_bang);
+
 // Throws std::invalid_argument naming the offending option.
 void validate(const RescueOptions& options);
 
