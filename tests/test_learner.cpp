@@ -1248,7 +1248,8 @@ TEST_CASE("imitate and rescue options: validate at the edges of their ranges") {
   im.rounds = kMaxImitateRounds;
   im.episodes = kMaxImitateEpisodes;
   CHECK_NOTHROW(validate(im));
-  const auto refused = [](ImitateOptions o, const char* message) { CHECK_THROWS_WITH(validate(o), Catch::Contains(message)); };
+  // One check for both option types: validate(o) throws a message that contains `message`.
+  const auto refused = [](const auto& o, const char* message) { CHECK_THROWS_WITH(validate(o), Catch::Contains(message)); };
   ImitateOptions o = im;
   o.alpha = std::nextafter(1.0, 2.0);
   refused(o, "--alpha must be in (0, 1]");
@@ -1276,25 +1277,22 @@ TEST_CASE("imitate and rescue options: validate at the edges of their ranges") {
   rs.horizon = kMaxRescueHorizon;
   rs.samples = kMaxRescueSamples;
   CHECK_NOTHROW(validate(rs));
-  const auto rescue_refused = [](RescueOptions r, const char* message) {
-    CHECK_THROWS_WITH(validate(r), Catch::Contains(message));
-  };
   RescueOptions r = rs;
   r.grid_levels = 1;  // one level: no step between levels, a division by zero
-  rescue_refused(r, "grid levels must be in [2, 9]");
+  refused(r, "grid levels must be in [2, 9]");
   r.grid_levels = kMaxRescueGridLevels + 1;
-  rescue_refused(r, "grid levels must be in [2, 9]");
+  refused(r, "grid levels must be in [2, 9]");
   r = rs;
   r.grid_depth = -1;
-  rescue_refused(r, "grid depth must be in [0, 6]");
+  refused(r, "grid depth must be in [0, 6]");
   r.grid_depth = kMaxRescueGridDepth + 1;
-  rescue_refused(r, "grid depth must be in [0, 6]");
+  refused(r, "grid depth must be in [0, 6]");
   r = rs;
   r.horizon = 0;
-  rescue_refused(r, "horizon must be in [1, 1200]");
+  refused(r, "horizon must be in [1, 1200]");
   r = rs;
   r.samples = kMaxRescueSamples + 1;
-  rescue_refused(r, "samples must be at most");
+  refused(r, "samples must be at most");
 }
 
 TEST_CASE("rescue commands: the grid spans both ranges, thrust by index / levels and RCS by index % levels; bang-bang takes the ends") {
