@@ -10,9 +10,11 @@
 #include <cmath>
 #include <cstring>
 #include <filesystem>
+#include <fstream>
 #include <limits>
 #include <map>
 #include <sstream>
+#include <thread>
 #include <tuple>
 #include <vector>
 
@@ -439,6 +441,17 @@ TEST_CASE("file inputs: a size limit from st_size or while reading, no open that
   CHECK_THROWS_WITH(read_text_file(fifo, kRegular), fifo.string() + ": a run's file must be a regular file");
   CHECK_THROWS_WITH(read_text_file(fifo, kSmall), fifo.string() + ": no process wrote to this FIFO within 2 s");
   CHECK(std::chrono::steady_clock::now() - t0 < std::chrono::seconds(10));
+  // A FIFO with a writer has no size to check first: the limit holds to the byte while reading.
+  for (const std::size_t bytes : {std::size_t{1000}, std::size_t{1001}}) {
+    INFO(bytes << " bytes through the FIFO");
+    std::thread writer([&fifo, bytes] { std::ofstream(fifo) << std::string(bytes, 'y'); });
+    if (bytes == 1000) {
+      CHECK(read_text_file(fifo, kSmall) == std::string(1000, 'y'));
+    } else {
+      CHECK_THROWS_WITH(read_text_file(fifo, kSmall), fifo.string() + ": more than 1000 bytes, the limit for a small input");
+    }
+    writer.join();
+  }
   fs::remove_all(dir);
 }
 
