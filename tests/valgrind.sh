@@ -32,6 +32,7 @@ cases=(
   "test_controller||"
   "test_baseline||"
   "test_no_heap||"
+  "test_io_faults||"
   "test_reliability|~[heavy]|"
   "fuzz/fuzz_blob_replay||$corpus/blob"
   "fuzz/fuzz_config_replay||$corpus/config"
