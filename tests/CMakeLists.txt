@@ -72,10 +72,10 @@ add_subdirectory(bench)
 # corruption matrices; `lander train` killed, resumed and starved of disk space.
 lander_test(test_reliability test_reliability.cpp)
 lander_test(test_crash_safety test_crash_safety.cpp)
-# fsync and write faults, injected by the executable's own definitions of those calls.
-lander_test(test_io_faults test_io_faults.cpp)
 target_compile_definitions(test_crash_safety PRIVATE LANDER_EXE="$<TARGET_FILE:lander>")
 add_dependencies(test_crash_safety lander)
+# fsync and write faults, injected by the executable's own definitions of those calls.
+lander_test(test_io_faults test_io_faults.cpp)
 # Fuzz targets: libFuzzer executables in the fuzz preset, seed-corpus replays everywhere else.
 add_subdirectory(fuzz)
 # Experiments, sweeps and reports (docs/reproducing-the-paper.md). The engine tests run the `lander`

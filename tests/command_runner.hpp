@@ -6,10 +6,12 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <filesystem>
 #include <string>
 #include <utility>
+#include <vector>
 
 #include "lander/learn/experiment.hpp"
 #include "lander/learn/files.hpp"
@@ -30,6 +32,14 @@ struct TempDir {
   TempDir(const TempDir&) = delete;
   TempDir& operator=(const TempDir&) = delete;
 };
+
+// The names in a directory, sorted: to see that no temporary is left.
+inline std::vector<std::string> names_in(const std::filesystem::path& dir) {
+  std::vector<std::string> out;
+  for (const auto& entry : std::filesystem::directory_iterator(dir)) out.push_back(entry.path().filename().string());
+  std::sort(out.begin(), out.end());
+  return out;
+}
 
 // A tmpfs of `size` (mount's size=, e.g. "600k") on the existing directory `at`, unmounted at the
 // end: a disk that fills up. Mounting needs root; `mounted` says whether it happened.

@@ -6,15 +6,16 @@
 #include <sys/syscall.h>
 #include <unistd.h>
 
-#include <algorithm>
 #include <cerrno>
 #include <filesystem>
 #include <string>
 #include <vector>
 
+#include "command_runner.hpp"
 #include "lander/learn/files.hpp"
 
 namespace fs = std::filesystem;
+using lander::test::names_in;
 
 namespace {
 int g_fsync_calls = 0;
@@ -32,23 +33,6 @@ struct ArmedFaults {
   ArmedFaults& operator=(const ArmedFaults&) = delete;
 };
 
-std::vector<std::string> names_in(const fs::path& dir) {
-  std::vector<std::string> names;
-  for (const auto& entry : fs::directory_iterator(dir)) names.push_back(entry.path().filename().string());
-  std::sort(names.begin(), names.end());
-  return names;
-}
-
-struct Scratch {
-  fs::path path = fs::temp_directory_path() / ("lander-io-faults-" + std::to_string(::getpid()));
-  Scratch() {
-    fs::remove_all(path);
-    fs::create_directories(path);
-  }
-  ~Scratch() { fs::remove_all(path); }
-  Scratch(const Scratch&) = delete;
-  Scratch& operator=(const Scratch&) = delete;
-};
 }  // namespace
 
 extern "C" int fsync(int fd) {
@@ -71,7 +55,7 @@ extern "C" ssize_t write(int fd, const void* data, size_t count) {
 }
 
 TEST_CASE("a failing fsync of the new file: a clear error, the old file kept, no temporary left") {
-  const Scratch dir;
+  const lander::test::TempDir dir("io-faults");
   const fs::path out = dir.path / "policy.llpb";
   lander::learn::write_file_atomically(out, "old\n");
   {
@@ -85,7 +69,7 @@ TEST_CASE("a failing fsync of the new file: a clear error, the old file kept, no
 }
 
 TEST_CASE("a failing fsync of the directory after the rename is reported, not ignored") {
-  const Scratch dir;
+  const lander::test::TempDir dir("io-faults");
   const fs::path out = dir.path / "summary.json";
   const ArmedFaults faults(2, 0);
   CHECK_THROWS_WITH(lander::learn::write_file_atomically(out, "{}\n"),
@@ -96,7 +80,7 @@ TEST_CASE("a failing fsync of the directory after the rename is reported, not ig
 }
 
 TEST_CASE("interrupted and short writes are retried until every byte is written") {
-  const Scratch dir;
+  const lander::test::TempDir dir("io-faults");
   const fs::path out = dir.path / "episodes.csv";
   std::string content;
   for (int i = 0; i < 5000; ++i) content += std::to_string(i) + ",-1.25,landed\n";

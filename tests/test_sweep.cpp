@@ -1627,17 +1627,7 @@ TEST_CASE("replay and report draw paths, titles and labels with quotes, backslas
   }
 }
 
-namespace {
-
-// The names in a directory, to see that no temporary is left.
-std::vector<std::string> names_in(const fs::path& dir) {
-  std::vector<std::string> out;
-  for (const auto& entry : fs::directory_iterator(dir)) out.push_back(entry.path().filename().string());
-  std::sort(out.begin(), out.end());
-  return out;
-}
-
-}  // namespace
+using test::names_in;
 
 TEST_CASE("a picture gnuplot cuts short is refused: the old picture kept, no temporary left") {
   TempDir tmp("cut-short");
@@ -1842,9 +1832,7 @@ TEST_CASE("a sweep refuses a directory that holds files but no sweep, and leaves
     const Ran r = sh(lander_cmd("sweep " + tiny_json + " --out " + shell_quote(dir.string()) + " --quiet" + extra), tmp.path);
     CHECK(r.status == 1);
     CHECK(r.err == "lander: error: '" + dir.string() + "' is not empty and holds no sweep (no experiment.json)\n");
-    std::vector<std::string> names;
-    for (const auto& entry : fs::directory_iterator(dir)) names.push_back(entry.path().filename().string());
-    CHECK(names == std::vector<std::string>{"todo.txt"});
+    CHECK(names_in(dir) == std::vector<std::string>{"todo.txt"});
     CHECK(file(dir / "todo.txt") == "mine\n");
   }
 }
