@@ -2,6 +2,8 @@
 // adversarial observations, the blob corruption matrices (every header and directory bit, every
 // payload byte, each with the exact error value), and regression tests for what the fuzzers found.
 #include <catch2/catch.hpp>
+#include <fcntl.h>
+#include <sys/ioctl.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -10,7 +12,6 @@
 #include <cmath>
 #include <cstring>
 #include <filesystem>
-#include <fstream>
 #include <limits>
 #include <map>
 #include <sstream>
@@ -442,15 +443,30 @@ TEST_CASE("file inputs: a size limit from st_size or while reading, no open that
   CHECK_THROWS_WITH(read_text_file(fifo, kSmall), fifo.string() + ": no process wrote to this FIFO within 2 s");
   CHECK(std::chrono::steady_clock::now() - t0 < std::chrono::seconds(10));
   // A FIFO with a writer has no size to check first: the limit holds to the byte while reading.
+  // The test is the writer: it holds the FIFO open read-write and fills it before the reader
+  // opens, so the reader never waits on a thread's scheduling (a writer thread not run within the
+  // reader's 2 s failed the case and then blocked in its open for ever). The input ends when the
+  // reader has drained the FIFO and the last writer closes it.
   for (const std::size_t bytes : {std::size_t{1000}, std::size_t{1001}}) {
     INFO(bytes << " bytes through the FIFO");
-    std::thread writer([&fifo, bytes] { std::ofstream(fifo) << std::string(bytes, 'y'); });
+    const int held = ::open(fifo.c_str(), O_RDWR | O_NONBLOCK | O_CLOEXEC);
+    REQUIRE(held >= 0);
+    const std::string data(bytes, 'y');
+    REQUIRE(::write(held, data.data(), data.size()) == static_cast<ssize_t>(bytes));
+    std::thread closer([held] {
+      const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+      int unread = 1;
+      while (::ioctl(held, FIONREAD, &unread) == 0 && unread > 0 && std::chrono::steady_clock::now() < deadline) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(1));
+      }
+      ::close(held);
+    });
     if (bytes == 1000) {
-      CHECK(read_text_file(fifo, kSmall) == std::string(1000, 'y'));
+      CHECK(read_text_file(fifo, kSmall) == data);
     } else {
       CHECK_THROWS_WITH(read_text_file(fifo, kSmall), fifo.string() + ": more than 1000 bytes, the limit for a small input");
     }
-    writer.join();
+    closer.join();
   }
   fs::remove_all(dir);
 }
