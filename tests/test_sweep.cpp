@@ -56,6 +56,11 @@ std::string file(const fs::path& p) { return read_text_file(p); }
 
 Experiment tiny() { return parse_experiment(file(kTests / "sweep" / "tiny.json")); }
 
+// `lander sweep tests/sweep/tiny.json --out OUT`, to which a case appends its options.
+std::string sweep_tiny(const fs::path& out) {
+  return lander_cmd("sweep " + shell_quote((kTests / "sweep" / "tiny.json").string()) + " --out " + shell_quote(out.string()));
+}
+
 // Everything a run leaves that must not depend on the engine: summary.json minus its timings.
 std::string summary_without_timings(const fs::path& run) {
   auto j = nlohmann::json::parse(file(run / "summary.json"));
@@ -87,9 +92,7 @@ void require_same_reports(const fs::path& a, const fs::path& b) {
 
 // The reference: the tiny sweep run by `lander sweep` itself, and its report.
 void local_sweep(const fs::path& dir, const fs::path& scratch) {
-  const Ran r = sh(lander_cmd("sweep " + shell_quote((kTests / "sweep" / "tiny.json").string()) + " --out " +
-                          shell_quote(dir.string()) + " --jobs 2 --quiet"),
-                   scratch);
+  const Ran r = sh(sweep_tiny(dir) + " --jobs 2 --quiet", scratch);
   INFO(r.err);
   REQUIRE(r.status == 0);
   const auto j = nlohmann::json::parse(r.out);
@@ -838,11 +841,10 @@ TEST_CASE("lander sweep: bad arguments fail in one line") {
 
 TEST_CASE("sweep --emit slurm refuses a directory #SBATCH lines cannot carry before it creates anything") {
   TempDir tmp("slurm-path");
-  const std::string tiny_json = shell_quote((kTests / "sweep" / "tiny.json").string());
   for (const char* name : {"s'q", "s q", "s%q", "s\\q"}) {
     INFO(name);
     const fs::path dir = tmp.path / name;
-    const Ran r = sh(lander_cmd("sweep " + tiny_json + " --out " + shell_quote(dir.string()) + " --emit slurm"), tmp.path);
+    const Ran r = sh(sweep_tiny(dir) + " --emit slurm", tmp.path);
     CHECK(r.status == 2);
     CHECK(r.err == "lander: error: --emit slurm: the sweep directory '" + dir.string() +
                        "' holds white space, quotes, backslashes or %, which #SBATCH lines cannot carry\n");
@@ -851,7 +853,7 @@ TEST_CASE("sweep --emit slurm refuses a directory #SBATCH lines cannot carry bef
   // An existing directory is left as it was.
   const fs::path empty = tmp.path / "s q";
   fs::create_directories(empty);
-  const Ran r = sh(lander_cmd("sweep " + tiny_json + " --out " + shell_quote(empty.string()) + " --emit slurm"), tmp.path);
+  const Ran r = sh(sweep_tiny(empty) + " --emit slurm", tmp.path);
   CHECK(r.status == 2);
   CHECK(fs::is_empty(empty));
 }
@@ -893,8 +895,7 @@ TEST_CASE("a sweep and its report say when finished runs were trained by another
   const std::string own = build_description();
   CHECK(own == std::string(build_commit()) + ", " + build_compiler() + ", " + math_library());
   CHECK(run_build(dir / runs[0].relative) == own);
-  const std::string again = lander_cmd("sweep " + shell_quote((kTests / "sweep" / "tiny.json").string()) + " --out " +
-                                       shell_quote(dir.string()));
+  const std::string again = sweep_tiny(dir);
   Ran r = sh(again, tmp.path);
   REQUIRE(r.status == 0);
   CHECK(nlohmann::json::parse(r.out)["other_build"] == 0);
@@ -1058,8 +1059,7 @@ TEST_CASE("a run resumed by another build keeps the earlier build in its config.
   CHECK(run_builds(run) == std::vector<BuildId>{other_build});
 
   // The sweep continues it with this build, says so, and counts it.
-  const std::string again = lander_cmd("sweep " + shell_quote((kTests / "sweep" / "tiny.json").string()) + " --out " +
-                                       shell_quote(dir.string()));
+  const std::string again = sweep_tiny(dir);
   Ran r = sh(again, tmp.path);
   INFO(r.err);
   REQUIRE(r.status == 0);
@@ -1189,9 +1189,8 @@ TEST_CASE("train --math portable: the same bits whatever glibc dispatches to, an
 TEST_CASE("sweep --math portable trains every run with it, and is another experiment's runs than libm's") {
   TempDir tmp("sweep-math");
   const fs::path dir = tmp.path / "sweep";
-  const std::string sweep = "sweep " + shell_quote((kTests / "sweep" / "tiny.json").string()) + " --out " +
-                            shell_quote(dir.string()) + " --episodes 20 --jobs 2 --quiet";
-  Ran r = sh(lander_cmd(sweep + " --math portable"), tmp.path);
+  const std::string sweep = sweep_tiny(dir) + " --episodes 20 --jobs 2 --quiet";
+  Ran r = sh(sweep + " --math portable", tmp.path);
   INFO(r.err);
   REQUIRE(r.status == 0);
   CHECK(nlohmann::json::parse(r.out)["failed"] == 0);
@@ -1203,15 +1202,15 @@ TEST_CASE("sweep --math portable trains every run with it, and is another experi
   }
   CHECK(file(dir / "commands.txt").find(" --math=portable ") != std::string::npos);
   // Again: its own runs, of this build (which records "portable #..." for them), not another's.
-  r = sh(lander_cmd(sweep + " --math portable"), tmp.path);
+  r = sh(sweep + " --math portable", tmp.path);
   REQUIRE(r.status == 0);
   CHECK(nlohmann::json::parse(r.out)["skipped"] == 4);
   CHECK(nlohmann::json::parse(r.out)["other_build"] == 0);
   CHECK(r.err.find("another build") == std::string::npos);
-  r = sh(lander_cmd(sweep), tmp.path);  // libm, the file's default: other learning options
+  r = sh(sweep, tmp.path);  // libm, the file's default: other learning options
   CHECK(r.status == 1);
   CHECK(r.err.find("has other learning options there") != std::string::npos);
-  r = sh(lander_cmd(sweep + " --math fast"), tmp.path);
+  r = sh(sweep + " --math fast", tmp.path);
   CHECK(r.status == 2);
   CHECK(r.err.find("--math") != std::string::npos);
 
@@ -1241,8 +1240,7 @@ TEST_CASE("a sweep is resumable: finished runs are skipped, half-written ones re
   require_same_runs(ref, dir);
 
   // Run again: nothing to do.
-  const std::string again = lander_cmd("sweep " + shell_quote((kTests / "sweep" / "tiny.json").string()) + " --out " +
-                                   shell_quote(dir.string()) + " --quiet");
+  const std::string again = sweep_tiny(dir) + " --quiet";
   Ran r = sh(again, tmp.path);
   REQUIRE(r.status == 0);
   CHECK(nlohmann::json::parse(r.out)["skipped"] == 4);
@@ -1374,8 +1372,7 @@ TEST_CASE("sweep --reuse takes another sweep's finished runs of the same options
 TEST_CASE("a sweep directory holding another experiment is refused, even with other variant names") {
   TempDir tmp("other-experiment");
   const fs::path dir = tmp.path / "sweep";
-  const std::string tiny_json = shell_quote((kTests / "sweep" / "tiny.json").string());
-  Ran r = sh(lander_cmd("sweep " + tiny_json + " --out " + shell_quote(dir.string()) + " --emit parallel"), tmp.path);
+  Ran r = sh(sweep_tiny(dir) + " --emit parallel", tmp.path);
   INFO(r.err);
   REQUIRE(r.status == 0);
   const std::string saved = file(dir / "experiment.json"), commands = file(dir / "commands.txt");
@@ -1407,9 +1404,7 @@ TEST_CASE("a sweep's trainers hold its sweep.lock: one left running by a killed 
                                   shell_quote((dir / "sweep.lock").string()) + " ] && echo held >> " +
                                   shell_quote(marker.string()) + "\ndone\nexit 1\n");
   fs::permissions(fake, fs::perms::owner_all);
-  const Ran r = sh(lander_cmd("sweep " + shell_quote((kTests / "sweep" / "tiny.json").string()) + " --out " +
-                              shell_quote(dir.string()) + " --quiet --jobs 2 --lander " + shell_quote(fake.string())),
-                   tmp.path);
+  const Ran r = sh(sweep_tiny(dir) + " --quiet --jobs 2 --lander " + shell_quote(fake.string()), tmp.path);
   CHECK(r.status == 1);  // the stand-in fails every run
   CHECK(file(marker) == "held\nheld\nheld\nheld\n");
 }
@@ -1417,8 +1412,7 @@ TEST_CASE("a sweep's trainers hold its sweep.lock: one left running by a killed 
 TEST_CASE("a sweep refused because another runs in its directory leaves that sweep's files alone") {
   TempDir tmp("busy");
   const fs::path dir = tmp.path / "sweep";
-  const std::string base = lander_cmd("sweep " + shell_quote((kTests / "sweep" / "tiny.json").string()) + " --out " +
-                                      shell_quote(dir.string()) + " --quiet");
+  const std::string base = sweep_tiny(dir) + " --quiet";
   Ran r = sh(base + " --emit parallel", tmp.path);
   INFO(r.err);
   REQUIRE(r.status == 0);
@@ -1450,8 +1444,7 @@ TEST_CASE("a sweep refused because another runs in its directory leaves that swe
 TEST_CASE("emitted engine files run the same command lines as the local sweep") {
   TempDir tmp("emit");
   const fs::path dir = tmp.path / "sweep";
-  const std::string base = lander_cmd("sweep " + shell_quote((kTests / "sweep" / "tiny.json").string()) + " --out " +
-                                  shell_quote(dir.string()));
+  const std::string base = sweep_tiny(dir);
   Ran r = sh(base + " --emit slurm --jobs 3", tmp.path);
   INFO(r.err);
   REQUIRE(r.status == 0);
@@ -1484,9 +1477,7 @@ TEST_CASE("a tiny sweep through GNU parallel gives the local sweep's runs and re
   }
   const fs::path local = tmp.path / "local", par = tmp.path / "parallel";
   local_sweep(local, tmp.path);
-  Ran r = sh(lander_cmd("sweep " + shell_quote((kTests / "sweep" / "tiny.json").string()) + " --out " +
-                    shell_quote(par.string()) + " --emit parallel"),
-             tmp.path);
+  Ran r = sh(sweep_tiny(par) + " --emit parallel", tmp.path);
   REQUIRE(r.status == 0);
   r = sh("parallel --will-cite -j 2 < " + shell_quote((par / "jobs.txt").string()), tmp.path);
   INFO(r.err);
@@ -1505,9 +1496,7 @@ TEST_CASE("a tiny sweep through GNU parallel gives the local sweep's runs and re
 TEST_CASE("a tiny sweep on a private single-node Slurm gives the local sweep's runs and report") {
   TempDir tmp("slurm");
   const fs::path local = tmp.path / "local", slurm = tmp.path / "slurm";
-  Ran r = sh(lander_cmd("sweep " + shell_quote((kTests / "sweep" / "tiny.json").string()) + " --out " +
-                    shell_quote(slurm.string()) + " --emit slurm"),
-             tmp.path);
+  Ran r = sh(sweep_tiny(slurm) + " --emit slurm", tmp.path);
   INFO(r.err);
   REQUIRE(r.status == 0);
   // The helper starts munged, slurmctld and slurmd in its own directory and stops them by pid.
@@ -1746,8 +1735,7 @@ TEST_CASE("a sweep refuses a run of its options trained for another episode coun
   TempDir tmp("episodes");
   const fs::path ref = tmp.path / "ref", dir = tmp.path / "sweep";
   local_sweep(ref, tmp.path);  // 200 episodes a run
-  const std::string base = lander_cmd("sweep " + shell_quote((kTests / "sweep" / "tiny.json").string()) + " --out " +
-                                      shell_quote(dir.string()) + " --quiet --episodes 100");
+  const std::string base = sweep_tiny(dir) + " --quiet --episodes 100";
   // The same options and seeds, but 200 episodes where this sweep asks for 100: nothing to reuse.
   Ran r = sh(base + " --reuse " + shell_quote(ref.string()), tmp.path);
   INFO(r.err);
@@ -1769,8 +1757,7 @@ TEST_CASE("sweep --reuse takes no run the sweep directory has, and clears what a
   TempDir tmp("reuse-kept");
   const fs::path ref = tmp.path / "ref", dir = tmp.path / "sweep";
   local_sweep(ref, tmp.path);
-  const std::string base = lander_cmd("sweep " + shell_quote((kTests / "sweep" / "tiny.json").string()) + " --out " +
-                                      shell_quote(dir.string()) + " --quiet");
+  const std::string base = sweep_tiny(dir) + " --quiet";
   REQUIRE(sh(base + " --emit parallel", tmp.path).status == 0);  // the directory, no run yet
   // An interrupted reuse leaves its hidden temporary beside the run, with a file in it.
   const fs::path stale = dir / "runs" / "truncated" / ".seed-1.reuse";
@@ -1809,9 +1796,7 @@ TEST_CASE("a trainer that exits 0 without making its run counts as failed") {
   const fs::path dir = tmp.path / "sweep", fake = tmp.path / "fake-lander";
   write_file_atomically(fake, "#!/bin/sh\nexit 0\n");
   fs::permissions(fake, fs::perms::owner_all);
-  const Ran r = sh(lander_cmd("sweep " + shell_quote((kTests / "sweep" / "tiny.json").string()) + " --out " +
-                              shell_quote(dir.string()) + " --jobs 2 --lander " + shell_quote(fake.string())),
-                   tmp.path);
+  const Ran r = sh(sweep_tiny(dir) + " --jobs 2 --lander " + shell_quote(fake.string()), tmp.path);
   INFO(r.err);
   CHECK(r.status == 1);
   const auto j = nlohmann::json::parse(r.out);
@@ -1826,10 +1811,9 @@ TEST_CASE("a sweep refuses a directory that holds files but no sweep, and leaves
   const fs::path dir = tmp.path / "notes";
   fs::create_directories(dir);
   write_file_atomically(dir / "todo.txt", "mine\n");
-  const std::string tiny_json = shell_quote((kTests / "sweep" / "tiny.json").string());
   for (const std::string& extra : {std::string(), std::string(" --emit parallel")}) {
     INFO("sweep tiny.json" << extra);
-    const Ran r = sh(lander_cmd("sweep " + tiny_json + " --out " + shell_quote(dir.string()) + " --quiet" + extra), tmp.path);
+    const Ran r = sh(sweep_tiny(dir) + " --quiet" + extra, tmp.path);
     CHECK(r.status == 1);
     CHECK(r.err == "lander: error: '" + dir.string() + "' is not empty and holds no sweep (no experiment.json)\n");
     CHECK(names_in(dir) == std::vector<std::string>{"todo.txt"});
