@@ -35,7 +35,9 @@ cases=(
   "test_io_faults||"
   "test_reliability|~[heavy]|"
   "fuzz/fuzz_blob_replay||$corpus/blob"
+  "fuzz/fuzz_checkpoint_replay||$corpus/checkpoint"
   "fuzz/fuzz_config_replay||$corpus/config"
+  "fuzz/fuzz_episodes_replay||$corpus/episodes"
   "fuzz/fuzz_experiment_replay||$corpus/experiment"
   "fuzz/fuzz_observation_replay||$corpus/observation"
 )

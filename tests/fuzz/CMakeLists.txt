@@ -3,7 +3,7 @@
 # with a replay main instead, and ctest replays its seed corpus, so the targets compile with both
 # compilers and the corpus stays valid (under ASan+UBSan in the asan preset).
 set(LANDER_FUZZ_CORPUS ${CMAKE_CURRENT_SOURCE_DIR}/corpus)
-set(lander_fuzz_names blob config experiment observation)
+set(lander_fuzz_names blob checkpoint config episodes experiment observation)
 
 # Regenerates the committed seeds: make_fuzz_corpus tests/fuzz/corpus
 add_executable(make_fuzz_corpus make_fuzz_corpus.cpp)

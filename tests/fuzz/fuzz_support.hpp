@@ -1,5 +1,6 @@
 // What the fuzz targets share: a check that survives NDEBUG, the small configuration the seed
-// blobs use, and the controller's promises checked on every command it returns.
+// blobs use, the small run the seed checkpoints come from, and the controller's promises checked on
+// every command it returns.
 #pragma once
 #include <cstdio>
 #include <cstdlib>
@@ -8,6 +9,7 @@
 
 #include "lander/fw/controller.hpp"
 #include "lander/fw/crc32.hpp"
+#include "lander/learn/trainer.hpp"
 
 // A violated promise must stop the fuzzer with a report (assert() is compiled out in release).
 #define FUZZ_CHECK(cond)                                                                          \
@@ -73,6 +75,17 @@ void fly_and_check(Ctrl& ctrl, const std::vector<fw::Observation>& observations)
       FUZZ_CHECK(cmd.thrust == last.thrust && cmd.rcs == last.rcs);
     }
   }
+}
+
+// The run whose checkpoints fuzz_checkpoint reads (and make_fuzz_corpus writes as seeds): one
+// worker and a 2^8-row table, so a checkpoint is about 5 KiB.
+inline learn::TrainOptions small_run_options() {
+  learn::TrainOptions o;
+  o.episodes = 2000;
+  o.seed = 3;
+  o.coder.hash_bits = 8;
+  o.checkpoint_every = 100;
+  return o;
 }
 
 // Every index the last step wrote addresses a table row.

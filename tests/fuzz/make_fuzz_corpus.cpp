@@ -1,10 +1,14 @@
 // Writes the fuzz targets' seed corpus (tests/fuzz/corpus/): small valid policy blobs made with
 // learn::make_blob and one edited so that its tile count overflows (refused, with a valid CRC and
-// fingerprint), observation sequences, and run configurations made with config_json.
-//   make_fuzz_corpus DIR          writes DIR/blob, DIR/observation, DIR/config
+// fingerprint), observation sequences, run configurations made with config_json, episode logs
+// written by episode_row and a checkpoint written by write_checkpoint.
+//   make_fuzz_corpus DIR          writes DIR/blob, DIR/observation, DIR/config, DIR/episodes,
+//                                 DIR/checkpoint
 //   make_fuzz_corpus --check DIR  exits 1 unless DIR's blobs and observations are exactly what
 //                                 would be written (configurations carry the version: not compared)
 // Everything is a function of fixed seeds, so the committed files are reproducible.
+#include <unistd.h>
+
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -15,6 +19,7 @@
 #include <vector>
 
 #include "../blob_edit.hpp"
+#include "fuzz_support.hpp"
 #include "lander/learn/blob_writer.hpp"
 #include "lander/learn/trainer.hpp"
 
@@ -62,6 +67,38 @@ Bytes observations(std::initializer_list<fw::Observation> list) {
 }
 
 Bytes text(const std::string& s) { return Bytes(s.begin(), s.end()); }
+
+Bytes read_file(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  return Bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
+
+// fuzz_episodes' input: the episode count a checkpoint would claim, then the log.
+Bytes episode_log(const std::vector<learn::EpisodeRecord>& records) {
+  std::string s(1, static_cast<char>(records.size()));
+  s += learn::kEpisodesHeader;
+  for (std::size_t i = 0; i < records.size(); ++i) s += learn::episode_row(i + 1, records[i]);
+  return text(s);
+}
+
+// fuzz_checkpoint's input: a mode byte (1: the target recomputes the CRC), then a checkpoint of
+// fuzz::small_run_options() holding a random table, its first random states and 120 episodes. Made
+// without training, so that it changes only with the checkpoint format.
+Bytes checkpoint(std::uint8_t mode) {
+  learn::Trainer trainer(fuzz::small_run_options());
+  const learn::ParameterTable table = random_table(trainer.coder(), 8);
+  for (std::uint32_t i = 0; i < table.size(); ++i) {
+    std::memcpy(trainer.table().data()[i].p, table.data()[i].p, sizeof table.data()[i].p);
+  }
+  trainer.restore_records(std::vector<learn::EpisodeRecord>(120));
+  const fs::path path = fs::temp_directory_path() / ("lander-corpus-checkpoint-" + std::to_string(::getpid()));
+  learn::write_checkpoint(path, trainer, 9876);
+  Bytes out{mode};
+  const Bytes file = read_file(path);
+  fs::remove(path);
+  out.insert(out.end(), file.begin(), file.end());
+  return out;
+}
 
 // A configuration without its "build" object, which names the commit that wrote it: the committed
 // seeds stay the same from one commit to the next (the reader ignores the object).
@@ -118,12 +155,14 @@ std::vector<std::pair<std::string, Bytes>> corpus() {
                    text(R"({"episodes":10,"seed":1,"workers":1,"lambda":0.5,"alpha_v":0.1,"alpha_u":0.1,)"
                         R"("truncation":true,"subsets":"1,2","exponent":0,"hash_bits":10,"threshold":0.05,)"
                         R"("variant":"original"})"));
+  using sim::Outcome;
+  out.emplace_back("episodes/empty", episode_log({}));
+  out.emplace_back("episodes/three", episode_log({{-12.5, Outcome::crashed, 31, 4.25, 310.0, 20.5},
+                                                  {0.81349, Outcome::landed, 27, -0.0625, 71.0, 33.0},
+                                                  {-1.0e-300, Outcome::timeout, 200, 1.0e6, 0.0, 0.0}}));
+  out.emplace_back("checkpoint/small", checkpoint(0));
+  out.emplace_back("checkpoint/small_resealed", checkpoint(1));
   return out;
-}
-
-Bytes read_file(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  return Bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
 }
 
 }  // namespace
