@@ -417,6 +417,10 @@ TEST_CASE("episodes.csv rows: non-finite or malformed values are refused, naming
   CHECK_THROWS_WITH(parse_episodes_csv("episode,retuRN,outcome,decisions,final_x,peak_impact,fuel\n" + row1, 1, "RUN/episodes.csv"),
                     "RUN/episodes.csv: line 1 is not the episode log's header");
   CHECK_THROWS_WITH(parse_episodes_csv(header + row1, 2, "RUN/episodes.csv"), "RUN/episodes.csv holds 1 episodes, the checkpoint 2");
+  // A row cut inside its last number still has seven valid fields: its missing line end refuses it.
+  CHECK_THROWS_WITH(parse_episodes_csv(header + row1 + row2.substr(0, row2.size() - 5), 2, "RUN/episodes.csv"),
+                    "RUN/episodes.csv: row 2 (line 3): no line end (a row cut short)");
+  CHECK(parse_episodes_csv(header, 0, "RUN/episodes.csv").empty());
 }
 
 TEST_CASE("file inputs: a size limit from st_size or while reading, no open that waits for a FIFO's writer", "[reliability]") {

@@ -418,6 +418,10 @@ std::vector<EpisodeRecord> parse_episodes_csv(const std::string& text, std::uint
     std::uint64_t number = 0;
     const char* bad = parse_episode_row(line, number, r);
     if (bad == nullptr && number != row) bad = "episode number out of order";
+    // Every row is written with its line end, so a checkpoint's share of the log ends with one; a
+    // row cut inside its last number would otherwise parse, and the resumed run's first row would
+    // be appended to it.
+    if (bad == nullptr && nl == text.size()) bad = "no line end (a row cut short)";
     if (bad != nullptr) {
       throw std::runtime_error(name + ": row " + std::to_string(row) + " (line " + std::to_string(row + 1) + "): " + bad);
     }
