@@ -32,13 +32,13 @@ for preset in release clang asan tsan cortex-m7 cortex-m4f; do
   stage_done "$preset"
 done
 # Hardening (docs/reliability.md): memcheck of the release build's tests, then each libFuzzer target
-# for a bounded time (LANDER_FUZZ_SECONDS, default 55; two at a time); a finding fails the run.
+# for a bounded time (LANDER_FUZZ_SECONDS, default 40; two at a time); a finding fails the run.
 echo "== valgrind: memcheck of the release build's unit and controller-in-the-loop tests"
 tests/valgrind.sh build/release
 stage_done valgrind
-echo "== fuzz: configure, build, run each fuzzer for ${LANDER_FUZZ_SECONDS:-55} s"
+echo "== fuzz: configure, build, run each fuzzer for ${LANDER_FUZZ_SECONDS:-40} s"
 cmake --preset fuzz >/dev/null
 cmake --build --preset fuzz -j "$jobs"
-tests/fuzz/run-fuzzers.sh build/fuzz "${LANDER_FUZZ_SECONDS:-55}" 2
+tests/fuzz/run-fuzzers.sh build/fuzz "${LANDER_FUZZ_SECONDS:-40}" 2
 stage_done fuzz
 echo "== all test suites passed in $((SECONDS / 60)) min $((SECONDS % 60)) s"

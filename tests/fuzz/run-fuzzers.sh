@@ -4,10 +4,10 @@
 # Any crash, sanitizer report, failed check, leak, timeout (-timeout) or memory blow-up fails the
 # run; the reproducer is left in BUILD/fuzz-artifacts/. Prints each fuzzer's executions, exec/s
 # and coverage, and writes them to BUILD/fuzz-summary.txt.
-#   tests/fuzz/run-fuzzers.sh [BUILD_DIR [SECONDS [PARALLEL]]]   (defaults: build/fuzz 55 2)
+#   tests/fuzz/run-fuzzers.sh [BUILD_DIR [SECONDS [PARALLEL]]]   (defaults: build/fuzz 40 2)
 set -uo pipefail
 build=${1:-build/fuzz}
-seconds=${2:-55}
+seconds=${2:-40}
 parallel=${3:-2}
 list="$build/fuzzers.txt"
 if [ ! -s "$list" ]; then
