@@ -2,9 +2,9 @@
 // --resume` reads after a killed run). It must either throw std::runtime_error with a message or
 // load exactly the file's random states and rows into the trainer; any other exception, a crash,
 // undefined behaviour or an allocation the file's header asks for is a finding.
-// The first input byte chooses whether the CRC is recomputed over the rest (odd) or left as it is,
-// so that mutated headers reach the checks made after the CRC (episode count, configuration,
-// trailing bytes) and not only the CRC mismatch.
+// The first input byte chooses whether the CRC is recomputed (odd) or left as it is, so that
+// mutated headers reach the checks made after the CRC (trailing bytes, configuration, episode
+// count) and not only the CRC mismatch.
 #include <unistd.h>
 
 #include <cstdint>
@@ -41,10 +41,17 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   static learn::Trainer trainer(fuzz::small_run_options());
   static const ScratchFile scratch;
   if (size == 0) return 0;
+  // A checkpoint of this run: the header, each worker's random state, the rows, the CRC.
+  constexpr std::size_t kHeader = 48, kState = sizeof(fw::Rng::State), kRow = sizeof(learn::Weight) * learn::kParamCount;
+  const std::size_t rows = trainer.table().size();
+  const std::size_t covered = kHeader + static_cast<std::size_t>(trainer.options().workers) * kState + rows * kRow;
   std::vector<std::uint8_t> file(data + 1, data + size);
   if ((data[0] & 1) != 0 && file.size() >= 4) {
-    const std::uint32_t crc = fw::crc32_update(0, file.data(), file.size() - 4);
-    std::memcpy(file.data() + file.size() - 4, &crc, 4);
+    // Where this run's CRC goes if the file is long enough (so that bytes after it are trailing
+    // bytes), else in its last four bytes.
+    const std::size_t at = file.size() >= covered + 4 ? covered : file.size() - 4;
+    const std::uint32_t crc = fw::crc32_update(0, file.data(), at);
+    std::memcpy(file.data() + at, &crc, 4);
   }
   write_all(scratch.path, file);
   learn::CheckpointInfo info{};
@@ -55,10 +62,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     return 0;
   }
   // Accepted: a header of this run, the whole file read, and the trainer holding what it says.
-  constexpr std::size_t kHeader = 48, kState = sizeof(fw::Rng::State), kRow = sizeof(learn::Weight) * learn::kParamCount;
   const std::vector<fw::Rng::State> states = trainer.rng_states();
-  const std::size_t rows = trainer.table().size();
-  FUZZ_CHECK(file.size() == kHeader + states.size() * kState + rows * kRow + 4);
+  FUZZ_CHECK(file.size() == covered + 4);
   FUZZ_CHECK(info.episodes <= trainer.options().episodes);
   for (std::size_t w = 0; w < states.size(); ++w) {
     FUZZ_CHECK(std::memcmp(file.data() + kHeader + w * kState, states[w].words, kState) == 0);
