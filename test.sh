@@ -36,9 +36,10 @@ done
 echo "== valgrind: memcheck of the release build's unit and controller-in-the-loop tests"
 tests/valgrind.sh build/release
 stage_done valgrind
-echo "== fuzz: configure, build, run each fuzzer for ${LANDER_FUZZ_SECONDS:-40} s"
+fuzz_seconds=${LANDER_FUZZ_SECONDS:-40}
+echo "== fuzz: configure, build, run each fuzzer for $fuzz_seconds s"
 cmake --preset fuzz >/dev/null
 cmake --build --preset fuzz -j "$jobs"
-tests/fuzz/run-fuzzers.sh build/fuzz "${LANDER_FUZZ_SECONDS:-40}" 2
+tests/fuzz/run-fuzzers.sh build/fuzz "$fuzz_seconds" 2
 stage_done fuzz
 echo "== all test suites passed in $((SECONDS / 60)) min $((SECONDS % 60)) s"

@@ -44,7 +44,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   // A checkpoint of this run: the header, each worker's random state, the rows, the CRC.
   constexpr std::size_t kHeader = 48, kState = sizeof(fw::Rng::State), kRow = sizeof(learn::Weight) * learn::kParamCount;
   const std::size_t rows = trainer.table().size();
-  const std::size_t covered = kHeader + static_cast<std::size_t>(trainer.options().workers) * kState + rows * kRow;
+  const std::size_t rows_at = kHeader + static_cast<std::size_t>(trainer.options().workers) * kState;
+  const std::size_t covered = rows_at + rows * kRow;
   std::vector<std::uint8_t> file(data + 1, data + size);
   if ((data[0] & 1) != 0 && file.size() >= 4) {
     // Where this run's CRC goes if the file is long enough (so that bytes after it are trailing
@@ -68,7 +69,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   for (std::size_t w = 0; w < states.size(); ++w) {
     FUZZ_CHECK(std::memcmp(file.data() + kHeader + w * kState, states[w].words, kState) == 0);
   }
-  const std::uint8_t* row = file.data() + kHeader + states.size() * kState;
+  const std::uint8_t* row = file.data() + rows_at;
   for (std::size_t r = 0; r < rows; ++r, row += kRow) {
     FUZZ_CHECK(std::memcmp(row, trainer.table().data()[r].p, kRow) == 0);
   }

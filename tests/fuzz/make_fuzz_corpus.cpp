@@ -9,6 +9,7 @@
 // Everything is a function of fixed seeds, so the committed files are reproducible.
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -81,10 +82,9 @@ Bytes episode_log(const std::vector<learn::EpisodeRecord>& records) {
   return text(s);
 }
 
-// fuzz_checkpoint's input: a mode byte (1: the target recomputes the CRC), then a checkpoint of
-// fuzz::small_run_options() holding a random table, its first random states and 120 episodes. Made
-// without training, so that it changes only with the checkpoint format.
-Bytes checkpoint(std::uint8_t mode) {
+// A checkpoint of fuzz::small_run_options() holding a random table, its first random states and
+// 120 episodes. Made without training, so that it changes only with the checkpoint format.
+Bytes checkpoint() {
   learn::Trainer trainer(fuzz::small_run_options());
   const learn::ParameterTable table = random_table(trainer.coder(), 8);
   for (std::uint32_t i = 0; i < table.size(); ++i) {
@@ -93,10 +93,15 @@ Bytes checkpoint(std::uint8_t mode) {
   trainer.restore_records(std::vector<learn::EpisodeRecord>(120));
   const fs::path path = fs::temp_directory_path() / ("lander-corpus-checkpoint-" + std::to_string(::getpid()));
   learn::write_checkpoint(path, trainer, 9876);
-  Bytes out{mode};
   const Bytes file = read_file(path);
   fs::remove(path);
-  out.insert(out.end(), file.begin(), file.end());
+  return file;
+}
+
+// fuzz_checkpoint's input: a mode byte (odd: the target recomputes the CRC), then the checkpoint.
+Bytes with_mode(std::uint8_t mode, const Bytes& file) {
+  Bytes out(file.size() + 1, mode);
+  std::copy(file.begin(), file.end(), out.begin() + 1);
   return out;
 }
 
@@ -160,8 +165,9 @@ std::vector<std::pair<std::string, Bytes>> corpus() {
   out.emplace_back("episodes/three", episode_log({{-12.5, Outcome::crashed, 31, 4.25, 310.0, 20.5},
                                                   {0.81349, Outcome::landed, 27, -0.0625, 71.0, 33.0},
                                                   {-1.0e-300, Outcome::timeout, 200, 1.0e6, 0.0, 0.0}}));
-  out.emplace_back("checkpoint/small", checkpoint(0));
-  out.emplace_back("checkpoint/small_resealed", checkpoint(1));
+  const Bytes small_checkpoint = checkpoint();
+  out.emplace_back("checkpoint/small", with_mode(0, small_checkpoint));
+  out.emplace_back("checkpoint/small_resealed", with_mode(1, small_checkpoint));
   return out;
 }
 
